@@ -9,6 +9,7 @@ import sys
 COMMANDS = [
     "simulate",
     "bench",
+    "srr",
 ]
 
 

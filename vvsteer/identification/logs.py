@@ -1,0 +1,410 @@
+"""Lab-log format: read, convert and validate driving-simulator logs (see ``docs/lab_logs.md``).
+
+A log is a table of samples with units in the column names. Inside vvsteer every column is SI/radians:
+
+    required : t_s, x_m, y_m, psi_rad, yaw_rate_rad_s, steering_wheel_angle_rad
+    optional : y_target_m, speed_m_s, alpha,
+               omega_vis_rad_s, omega_ves_rad_s, omega_hat_rad_s, omega_star_rad_s
+
+Readers accept CSV, MATLAB ``.mat`` (``scipy.io.loadmat``; vectors of equal length) and parquet. Nothing is
+executed from a file (no pickle, no eval). A column map ``target=source`` renames a source column and converts
+its unit, taken from the suffix of the source name (``steering_wheel_angle_rad=SWA_deg`` multiplies by π/180);
+``target=source:unit`` states the unit of a source column whose name carries none.
+
+Every problem is a ``ValueError`` naming the column and the first offending row (rows count from 0, the first
+data row). Nothing is silently dropped, clipped or reordered; irregular sampling is either a warning that says
+by how much, or, only when ``resample=True``, linear interpolation onto a uniform grid recorded in the log.
+"""
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+REQUIRED_COLUMNS = ("t_s", "x_m", "y_m", "psi_rad", "yaw_rate_rad_s", "steering_wheel_angle_rad")
+CUE_COLUMNS = ("omega_vis_rad_s", "omega_ves_rad_s", "omega_hat_rad_s", "omega_star_rad_s")
+OPTIONAL_COLUMNS = ("y_target_m", "speed_m_s", "alpha") + CUE_COLUMNS
+CANONICAL_COLUMNS = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
+
+# unit suffix -> (dimension, factor to SI). Longest suffixes are matched first, so "_deg_s" wins over "_s".
+UNITS: dict[str, tuple[str, float]] = {
+    "deg_s": ("angular_rate", math.pi / 180.0),
+    "rad_s": ("angular_rate", 1.0),
+    "km_h": ("speed", 1.0 / 3.6),
+    "m_s": ("speed", 1.0),
+    "deg": ("angle", math.pi / 180.0),
+    "rad": ("angle", 1.0),
+    "ms": ("time", 1e-3),
+    "s": ("time", 1.0),
+    "cm": ("length", 1e-2),
+    "mm": ("length", 1e-3),
+    "m": ("length", 1.0),
+    "nd": ("dimensionless", 1.0),
+}
+_SUFFIXES = sorted(UNITS, key=len, reverse=True)
+
+# Plausibility limits, in SI, beyond which a column is almost certainly in the wrong unit.
+SUSPICIOUS_LIMITS = {
+    "steering_wheel_angle_rad": (20.0, "degrees passed as radians?"),
+    "yaw_rate_rad_s": (5.0, "deg/s passed as rad/s?"),
+    "omega_vis_rad_s": (5.0, "deg/s passed as rad/s?"),
+    "omega_ves_rad_s": (5.0, "deg/s passed as rad/s?"),
+    "omega_hat_rad_s": (5.0, "deg/s passed as rad/s?"),
+    "omega_star_rad_s": (5.0, "deg/s passed as rad/s?"),
+    "speed_m_s": (100.0, "km/h passed as m/s, or a unit mix-up?"),
+}
+MAX_SAMPLE_INTERVAL_S = 1.0      # a median interval above this suggests milliseconds passed as seconds
+PSI_JUMP_RAD = math.pi           # heading jumps above this between samples suggest wrapping: unwrap first
+DEFAULT_IRREGULAR_TOLERANCE = 0.01  # relative deviation of an interval from the median before it counts
+
+
+def unit_of(name: str) -> str | None:
+    """Unit suffix of a column name (``'SWA_deg'`` -> ``'deg'``), or None if it carries no known unit."""
+    for suffix in _SUFFIXES:
+        if name.endswith("_" + suffix) and len(name) > len(suffix) + 1:
+            return suffix
+    return None
+
+
+def _base_of(name: str) -> str:
+    unit = unit_of(name)
+    return name[: -len(unit) - 1] if unit else name
+
+
+def conversion_factor(source_unit: str | None, target: str) -> float:
+    """Factor that converts values in ``source_unit`` to the SI unit of canonical column ``target``."""
+    target_unit = unit_of(target)
+    if source_unit is None or target_unit is None:
+        return 1.0
+    if source_unit not in UNITS:
+        raise ValueError(f"unknown unit {source_unit!r} for column {target!r}; expected one of {sorted(UNITS)}")
+    dim_s, f_s = UNITS[source_unit]
+    dim_t, f_t = UNITS[target_unit]
+    if dim_s != dim_t:
+        raise ValueError(f"column {target!r} needs a {dim_t} ({target_unit}) but the source unit "
+                         f"{source_unit!r} is a {dim_s}")
+    return f_s / f_t
+
+
+def parse_column_map(spec: str | Mapping[str, str] | None) -> dict[str, str]:
+    """Parse ``"target=source,target2=source2:unit"`` (or a dict) into ``{target: source[:unit]}``."""
+    if spec is None or spec == "":
+        return {}
+    if isinstance(spec, Mapping):
+        items = list(spec.items())
+    else:
+        items = []
+        for part in str(spec).split(","):
+            part = part.strip()
+            if not part:
+                continue
+            if "=" not in part:
+                raise ValueError(f"column map entry {part!r}: expected TARGET=SOURCE, e.g. "
+                                 "steering_wheel_angle_rad=SWA_deg")
+            target, source = (s.strip() for s in part.split("=", 1))
+            items.append((target, source))
+    out = {}
+    for target, source in items:
+        if target not in CANONICAL_COLUMNS:
+            raise ValueError(f"column map target {target!r} is not a lab-log column; expected one of "
+                             f"{list(CANONICAL_COLUMNS)}")
+        if not source:
+            raise ValueError(f"column map entry for {target!r} has an empty source column name")
+        out[target] = source
+    return out
+
+
+@dataclass(frozen=True)
+class LabLog:
+    """A validated lab log: SI arrays keyed by canonical column name, plus provenance.
+
+    ``columns`` holds float arrays of equal length N; ``sources`` maps each canonical column to the source
+    column and conversion factor it came from; ``dt_s`` is the median sample interval; ``warnings`` lists
+    everything reported while reading (irregular sampling, resampling).
+    """
+
+    columns: dict[str, np.ndarray]
+    source: str = ""
+    sources: dict[str, str] = field(default_factory=dict)
+    dt_s: float = float("nan")
+    resampled: bool = False
+    warnings: tuple[str, ...] = ()
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.columns[name]
+        except KeyError:
+            raise ValueError(f"log {self.source or '<memory>'} has no column {name!r}; it has "
+                             f"{sorted(self.columns)}") from None
+
+    def has(self, name: str) -> bool:
+        return name in self.columns
+
+    @property
+    def t_s(self) -> np.ndarray:
+        return self.columns["t_s"]
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.columns["t_s"].size)
+
+    @property
+    def duration_s(self) -> float:
+        t = self.columns["t_s"]
+        return float(t[-1] - t[0])
+
+    @property
+    def rate_hz(self) -> float:
+        return 1.0 / self.dt_s
+
+    def to_frame(self):
+        """The log as a pandas DataFrame with canonical columns in canonical order."""
+        import pandas as pd
+
+        names = [c for c in CANONICAL_COLUMNS if c in self.columns]
+        names += sorted(c for c in self.columns if c not in CANONICAL_COLUMNS)
+        return pd.DataFrame({c: self.columns[c] for c in names})
+
+
+# ----------------------------------------------------------------------------------------------- readers
+
+def _read_table(path: Path) -> dict[str, np.ndarray]:
+    """Raw columns of a CSV, parquet or .mat file, as arrays (not yet numeric-checked)."""
+    suffix = path.suffix.lower()
+    if suffix in (".csv", ".txt"):
+        import pandas as pd
+
+        frame = pd.read_csv(path)
+        return {str(c): frame[c].to_numpy() for c in frame.columns}
+    if suffix in (".parquet", ".pq"):
+        import pandas as pd
+
+        frame = pd.read_parquet(path)
+        return {str(c): frame[c].to_numpy() for c in frame.columns}
+    if suffix == ".mat":
+        return read_mat_vectors(path)
+    raise ValueError(f"log file {str(path)!r}: unsupported extension {suffix!r}; expected .csv, .parquet or .mat")
+
+
+def read_mat_vectors(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Numeric variables of a MATLAB v4–v7.2 file: vectors become 1-D arrays, scalars 0-d arrays.
+
+    Non-numeric variables (structs, cells, strings) are not read; a matrix that is not a vector raises.
+    """
+    import scipy.io
+
+    try:
+        raw = scipy.io.loadmat(str(path), squeeze_me=False, struct_as_record=True)
+    except NotImplementedError as exc:  # v7.3 (HDF5) files
+        raise ValueError(f"{str(path)!r}: MATLAB v7.3 files are not supported; save with -v7") from exc
+    out = {}
+    for name, value in raw.items():
+        if name.startswith("__"):
+            continue
+        arr = np.asarray(value)
+        if arr.dtype.kind not in "biuf":
+            continue
+        if arr.size == 1:
+            out[name] = arr.reshape(())
+        elif arr.ndim == 2 and 1 in arr.shape or arr.ndim == 1:
+            out[name] = arr.reshape(-1)
+        else:
+            raise ValueError(f"{str(path)!r}: variable {name!r} has shape {arr.shape}; expected a vector")
+    return out
+
+
+def _numeric(name: str, values: np.ndarray) -> np.ndarray:
+    arr = np.asarray(values)
+    if arr.dtype.kind in "biuf":
+        return arr.astype(float)
+    out = np.empty(arr.size)
+    for i, v in enumerate(arr.reshape(-1)):
+        try:
+            out[i] = float(v)
+        except (TypeError, ValueError):
+            raise ValueError(f"column {name!r}, row {i}: value {v!r} is not a number") from None
+    return out
+
+
+def read_log(path: str | os.PathLike, columns: str | Mapping[str, str] | None = None, *,
+             resample: bool = False, rate_hz: float | None = None, min_samples: int = 3,
+             min_duration_s: float = 0.0, irregular_tolerance: float = DEFAULT_IRREGULAR_TOLERANCE) -> LabLog:
+    """Read and validate a lab log from CSV, parquet or MATLAB .mat.
+
+    ``columns``: column map (see :func:`parse_column_map`). ``rate_hz``: build ``t_s = i/rate_hz`` when the file
+    has no time column (only when asked). ``resample``: interpolate irregular samples onto a uniform grid at the
+    median interval. ``min_samples`` / ``min_duration_s``: how long the log must be for its use.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"log file {str(path)!r} does not exist")
+    raw = _read_table(path)
+    return log_from_columns(raw, columns, source=str(path), resample=resample, rate_hz=rate_hz,
+                            min_samples=min_samples, min_duration_s=min_duration_s,
+                            irregular_tolerance=irregular_tolerance)
+
+
+def log_from_columns(raw: Mapping[str, np.ndarray], columns: str | Mapping[str, str] | None = None, *,
+                     source: str = "", resample: bool = False, rate_hz: float | None = None,
+                     min_samples: int = 3, min_duration_s: float = 0.0,
+                     irregular_tolerance: float = DEFAULT_IRREGULAR_TOLERANCE) -> LabLog:
+    """Map, convert and validate raw columns (``{name: array}``) into a :class:`LabLog`."""
+    cmap = parse_column_map(columns)
+    where = f" in {source}" if source else ""
+    selected: dict[str, np.ndarray] = {}
+    provenance: dict[str, str] = {}
+
+    def take(target: str, src_spec: str) -> None:
+        src, unit = src_spec, None
+        if ":" in src_spec and src_spec not in raw:
+            src, unit = src_spec.rsplit(":", 1)
+            if unit not in UNITS:
+                raise ValueError(f"column map {target}={src_spec}: unknown unit {unit!r}; expected one of "
+                                 f"{sorted(UNITS)}")
+        if src not in raw:
+            raise ValueError(f"column map {target}={src_spec}: source column {src!r} not found{where}; "
+                             f"available: {sorted(raw)}")
+        if unit is None:
+            unit = unit_of(src)
+        factor = conversion_factor(unit, target)
+        selected[target] = _numeric(src, raw[src]).reshape(-1) * factor
+        provenance[target] = src if factor == 1.0 else f"{src} x {factor:.12g}"
+
+    for target, src_spec in cmap.items():
+        take(target, src_spec)
+    for target in CANONICAL_COLUMNS:
+        if target in selected:
+            continue
+        if target in raw:
+            take(target, target)
+            continue
+        # same quantity in another unit of the same dimension, e.g. steering_wheel_angle_deg
+        base, t_unit = _base_of(target), unit_of(target)
+        for name in raw:
+            u = unit_of(name)
+            if u is not None and t_unit is not None and _base_of(name) == base and \
+                    UNITS[u][0] == UNITS[t_unit][0]:
+                take(target, name)
+                break
+
+    if "t_s" not in selected and rate_hz is not None:
+        if not (rate_hz > 0 and math.isfinite(rate_hz)):
+            raise ValueError(f"rate_hz must be a positive number, got {rate_hz!r}")
+        lengths = {v.size for v in selected.values()}
+        if lengths:
+            selected["t_s"] = np.arange(max(lengths)) / float(rate_hz)
+            provenance["t_s"] = f"row index / {rate_hz:g} Hz"
+
+    missing = [c for c in REQUIRED_COLUMNS if c not in selected]
+    if missing:
+        raise ValueError(f"missing required column {missing[0]!r}{where} (all missing: {missing}); available: "
+                         f"{sorted(raw)}; map one with --columns {missing[0]}=SOURCE_unit")
+    return validate(selected, source=source, sources=provenance, resample=resample, min_samples=min_samples,
+                    min_duration_s=min_duration_s, irregular_tolerance=irregular_tolerance)
+
+
+def validate(columns: Mapping[str, np.ndarray], *, source: str = "", sources: Mapping[str, str] | None = None,
+             resample: bool = False, min_samples: int = 3, min_duration_s: float = 0.0,
+             irregular_tolerance: float = DEFAULT_IRREGULAR_TOLERANCE) -> LabLog:
+    """Check canonical SI columns and return a :class:`LabLog` (raises ValueError on the first problem)."""
+    where = f" in {source}" if source else ""
+    cols = {k: np.asarray(v, dtype=float).reshape(-1) for k, v in columns.items()}
+    for c in REQUIRED_COLUMNS:
+        if c not in cols:
+            raise ValueError(f"missing required column {c!r}{where}")
+    n = cols["t_s"].size
+    for c, v in cols.items():
+        if v.size != n:
+            raise ValueError(f"column {c!r}{where} has {v.size} rows but t_s has {n}")
+    for c in CANONICAL_COLUMNS:
+        if c not in cols:
+            continue
+        bad = np.flatnonzero(~np.isfinite(cols[c]))
+        if bad.size:
+            raise ValueError(f"column {c!r}{where}, row {bad[0]}: value {cols[c][bad[0]]} is not finite "
+                             f"({bad.size} non-finite rows); fill or cut the log first")
+    if n < max(min_samples, 2):
+        raise ValueError(f"log{where} is too short: {n} samples, need at least {max(min_samples, 2)}")
+    t = cols["t_s"]
+    dt = np.diff(t)
+    bad = np.flatnonzero(dt <= 0)
+    if bad.size:
+        i = bad[0] + 1
+        kind = "duplicated" if dt[bad[0]] == 0 else "decreases"
+        raise ValueError(f"column 't_s'{where}, row {i}: time {kind} (t[{i - 1}] = {t[i - 1]!r}, t[{i}] = "
+                         f"{t[i]!r}); time must increase strictly")
+    duration = float(t[-1] - t[0])
+    if duration < min_duration_s:
+        raise ValueError(f"log{where} is too short: {duration:.3f} s, need at least {min_duration_s:.3f} s")
+    dt_med = float(np.median(dt))
+    if dt_med > MAX_SAMPLE_INTERVAL_S:
+        raise ValueError(f"column 't_s'{where}: median sample interval {dt_med:g} s is implausible for a driving "
+                         f"log (milliseconds passed as seconds? map t_s=SOURCE_ms)")
+    for c, (limit, hint) in SUSPICIOUS_LIMITS.items():
+        if c in cols:
+            bad = np.flatnonzero(np.abs(cols[c]) > limit)
+            if bad.size:
+                raise ValueError(f"column {c!r}{where}, row {bad[0]}: |{cols[c][bad[0]]:.6g}| exceeds "
+                                 f"{limit:g} in SI units ({hint}); map it with the unit suffix, e.g. "
+                                 f"{c}={_base_of(c)}_deg")
+    jumps = np.flatnonzero(np.abs(np.diff(cols["psi_rad"])) > PSI_JUMP_RAD)
+    if jumps.size:
+        i = jumps[0] + 1
+        raise ValueError(f"column 'psi_rad'{where}, row {i}: heading jumps by "
+                         f"{cols['psi_rad'][i] - cols['psi_rad'][i - 1]:.3f} rad in one sample (wrapped "
+                         f"angle? unwrap it first, or degrees passed as radians)")
+    if "alpha" in cols:
+        bad = np.flatnonzero(cols["alpha"] < 0)
+        if bad.size:
+            raise ValueError(f"column 'alpha'{where}, row {bad[0]}: motion scaling {cols['alpha'][bad[0]]} < 0")
+
+    messages: list[str] = []
+    dev = np.abs(dt - dt_med) / dt_med
+    irregular = np.flatnonzero(dev > irregular_tolerance)
+    resampled = False
+    if irregular.size:
+        j = irregular[np.argmax(dev[irregular])]
+        msg = (f"irregular sampling{where}: {irregular.size} of {dt.size} intervals differ from the median "
+               f"{dt_med * 1e3:.4g} ms by more than {irregular_tolerance:.0%}; largest at row {j + 1}: "
+               f"{dt[j] * 1e3:.4g} ms ({dev[j]:.1%} off)")
+        if resample:
+            t_new = t[0] + dt_med * np.arange(int(math.floor(duration / dt_med + 1e-9)) + 1)
+            cols = {c: np.interp(t_new, t, v) for c, v in cols.items()}
+            cols["t_s"] = t_new
+            msg += f"; resampled linearly to {t_new.size} samples at {1 / dt_med:.6g} Hz (resample=True)"
+            resampled = True
+        else:
+            msg += "; pass resample=True (--resample) to interpolate onto a uniform grid"
+        warnings.warn(msg, stacklevel=3)
+        messages.append(msg)
+    return LabLog(columns=cols, source=source, sources=dict(sources or {}), dt_s=dt_med, resampled=resampled,
+                  warnings=tuple(messages))
+
+
+def write_log(log: LabLog, path: str | os.PathLike) -> Path:
+    """Write a log as CSV or parquet (by extension), atomically (temp file + os.replace)."""
+    path = Path(path)
+    frame = log.to_frame()
+    suffix = path.suffix.lower()
+    if suffix not in (".csv", ".parquet", ".pq"):
+        raise ValueError(f"output {str(path)!r}: expected a .csv or .parquet file name")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        if suffix == ".csv":
+            frame.to_csv(tmp, index=False, float_format="%.17g")
+        else:
+            frame.to_parquet(tmp, index=False)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+    return path

@@ -1,0 +1,214 @@
+"""The compiled per-run loop: task → vehicle → perception → controller → costs (spec §6.6).
+
+``run_kernel`` only composes the small compiled functions of the model modules; each equation
+lives in its own module. Scalars travel packed in ``prm`` (float) and ``iprm`` (int) arrays whose
+slots are named below, so the call stays cheap. Random numbers are drawn inside the loop from two
+numpy ``Generator`` objects per run (sensory and motor streams) in a fixed order:
+per step ν_vis, ν_ves, [ν_star], [n_acc]; per adjustment one motor draw.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .controllers import accumulator_step, continuous_rate, needed_adjustment
+from .perception import integrate_cues, vestibular_cue
+from .task import desired_yaw_rate, path_y
+from .vehicle import kinematics_step, vehicle_step
+
+# float slots
+(P_DT, P_V, P_TP, P_ALPHA, P_WVIS, P_WVES, P_K, P_KACC, P_SIGVIS, P_SIGVES, P_SIGSTAR, P_SIGM,
+ P_SIGN, P_LEAK, P_GATE, P_REFR, P_DELTAT, P_THRESH, P_KCODE, P_EMAX, P_LENGTH, P_X0, P_Y0,
+ P_PSI0, P_A11, P_A12, P_A21, P_A22, P_B1, P_B2, P_PATHA, P_PATHD, P_PATHDX, P_STEERFAC) = range(34)
+N_PRM = 34
+# int slots
+(I_DRIVER, I_OMODE, I_STARNOISE, I_SIDESLIP, I_RESCALE, I_NDELAY, I_NS, I_NM, I_PATHKIND,
+ I_NMAX, I_PLANNED, I_ESTIMATOR, I_RECORD, I_SMALLANGLE) = range(14)
+N_IPRM = 14
+
+#: Columns of the recorded time series (``record`` array), in order.
+SIGNALS = ("t_s", "x_m", "y_m", "y_target_m", "psi_rad", "yaw_rate_rad_s", "omega_vis_rad_s",
+           "omega_ves_rad_s", "omega_hat_rad_s", "omega_star_rad_s", "steering_wheel_angle_rad",
+           "steering_rate_rad_s", "delta_error_rad", "accumulator", "v_y_m_s")
+N_SIG = len(SIGNALS)
+
+# kernel outputs (float array `out`)
+(O_N, O_SUM_E2, O_STEER, O_NADJ, O_DIVERGED, O_SSQ_VIS, O_SSQ_VES, O_SUM_R2, O_PEAK_R,
+ O_DIVERGED_AT) = range(10)
+N_OUT = 10
+
+
+@njit(cache=True)
+def _linear_filter_step(x, u, A, B, C, D):
+    """One step of a discrete LTI filter x⁺ = A x + B u, y = C x + D u (returns y; x updated)."""
+    y = D * u
+    for j in range(x.size):
+        y += C[j] * x[j]
+    if x.size:
+        xn = A @ x + B * u
+        x[:] = xn
+    return y
+
+
+@njit(cache=True)
+def run_kernel(prm, iprm, rng_sense, rng_motor, Gdot, H, table, vesA, vesB, vesC, vesD,
+               estF, estG, estH, estK, est_x0, record, adj_t, adj_amp, out):
+    """Simulate one run; fills ``out`` (see O_* slots), ``record`` and the adjustment arrays."""
+    dt = prm[P_DT]
+    v = prm[P_V]
+    T_P = prm[P_TP]
+    alpha = prm[P_ALPHA]
+    W_vis = prm[P_WVIS]
+    W_ves = prm[P_WVES]
+    K = prm[P_K]  # the K in P = Δδ = −K(ω̂ − ω̂*): K, or 1 under k_acts_on="yaw_rate_error"
+    k = prm[P_KACC]
+    K_code = prm[P_KCODE]
+    intermittent = iprm[I_DRIVER] == 0
+    n_max = iprm[I_NMAX]
+    n_s = iprm[I_NS]
+    n_m = iprm[I_NM]
+    d = iprm[I_NDELAY]
+    nG = Gdot.size
+    nH = H.size
+    path_kind = iprm[I_PATHKIND]
+    pA, pD, pdx = prm[P_PATHA], prm[P_PATHD], prm[P_PATHDX]
+    length = prm[P_LENGTH]
+    e_max = prm[P_EMAX]
+    refractory_steps = int(round(prm[P_REFR] / dt))
+    sqrt_dt = math.sqrt(dt)
+    cap = adj_t.size
+    do_record = iprm[I_RECORD] != 0
+
+    P = np.zeros(n_max)  # Δδ (after the sensory delay, as seen by the controller)
+    ddot = np.zeros(n_max + nG + n_m + 1)
+    Pp = np.zeros(n_max + nH + n_s + n_m + 1)
+    ves_state = np.zeros(vesA.shape[0])
+    est_x = est_x0.copy()
+    P_raw = np.zeros(n_s + 1)  # ring buffer for the sensory delay
+
+    X, Y, psi = prm[P_X0], prm[P_Y0], prm[P_PSI0]
+    vy = 0.0
+    r = 0.0
+    delta = 0.0
+    delta_prev = 0.0
+    A = 0.0
+    last_adj = -(10 ** 9)
+    n_adj = 0
+    sum_e2 = 0.0
+    steer = 0.0
+    ssq_vis = 0.0
+    ssq_ves = 0.0
+    sum_r2 = 0.0
+    peak_r = 0.0
+    diverged = 0
+    diverged_at = -1
+    n = n_max
+    for i in range(n_max):
+        if i > 0:
+            X, Y, psi = kinematics_step(X, Y, psi, v, vy, r, dt, iprm[I_SIDESLIP] != 0,
+                                        iprm[I_SMALLANGLE] != 0)
+            vy, r = vehicle_step(vy, r, delta, prm[P_A11], prm[P_A12], prm[P_A21], prm[P_A22],
+                                 prm[P_B1], prm[P_B2], dt)
+            delta_prev = delta
+            delta = delta + ddot[i - 1] * dt
+        if X >= length:
+            n = i
+            break
+        cps, sps = math.cos(psi), math.sin(psi)
+        y_star = path_y(X, path_kind, pA, pD, pdx, table)
+        e = Y - y_star
+        if not (abs(e) <= e_max) or cps <= 0.0 or not math.isfinite(delta):
+            diverged = 1
+            diverged_at = i
+            n = i
+            break
+        # --- task: desired yaw rate (noise-free unless omega_star_noise) ---------------------
+        y_t = path_y(X + v * T_P, path_kind, pA, pD, pdx, table)
+        om_star = desired_yaw_rate(X, Y, cps, sps, y_t, v, T_P, iprm[I_OMODE])
+        # --- perception ---------------------------------------------------------------------
+        nu_vis = prm[P_SIGVIS] * rng_sense.standard_normal()
+        nu_ves = prm[P_SIGVES] * rng_sense.standard_normal()
+        if iprm[I_STARNOISE]:
+            om_star += prm[P_SIGSTAR] * rng_sense.standard_normal()
+        om_body = _linear_filter_step(ves_state, r, vesA, vesB, vesC, vesD[0])
+        om_vis = r + nu_vis
+        om_ves = vestibular_cue(om_body, alpha, nu_ves, iprm[I_RESCALE] != 0)
+        if iprm[I_ESTIMATOR] == 0:
+            om_hat = integrate_cues(om_vis, om_ves, W_vis, W_ves)
+        else:  # linear (steady-state Kalman) estimator driven by the efference copy δ_{i-1}
+            if i > 0:
+                est_x[:] = estF @ est_x + estG * delta_prev
+            z0 = om_vis - (estH[0] @ est_x)
+            z1 = om_ves - (estH[1] @ est_x)
+            est_x[:] = est_x + estK[:, 0] * z0 + estK[:, 1] * z1
+            om_hat = est_x[1]
+        # --- controller -----------------------------------------------------------------------
+        dd_now = needed_adjustment(om_hat, om_star, K)
+        P_raw[i % (n_s + 1)] = dd_now
+        Pi = P_raw[(i - n_s) % (n_s + 1)] if i >= n_s else 0.0
+        P[i] = Pi
+        if intermittent:
+            if i > 0:
+                eps = Pi - Pp[i]
+                noise = 0.0
+                if prm[P_SIGN] > 0.0:
+                    noise = prm[P_SIGN] * sqrt_dt * rng_sense.standard_normal()
+                A = accumulator_step(A, eps, k, prm[P_LEAK], prm[P_GATE], noise, dt)
+                if abs(A) >= prm[P_THRESH] and i - last_adj >= refractory_steps:
+                    A = 0.0
+                    last_adj = i
+                    eps_t = (1.0 + prm[P_SIGM] * rng_motor.standard_normal()) * eps
+                    g = K_code * eps_t
+                    if n_adj < cap:
+                        adj_t[n_adj] = i * dt
+                        adj_amp[n_adj] = g
+                    n_adj += 1
+                    amp = g if iprm[I_PLANNED] == 0 else K_code * eps
+                    steer += amp * amp
+                    for j in range(nG):
+                        ddot[i + n_m + j] += g * Gdot[j]
+                    for j in range(nH):
+                        Pp[i + n_s + n_m + j] += eps_t * H[j]
+        else:
+            idx = i - d - n_m
+            ddot[i] = continuous_rate(P[idx], prm[P_DELTAT]) if idx >= 0 else 0.0
+            steer += ddot[i] * ddot[i]
+        # --- bookkeeping for costs and reweighting ------------------------------------------
+        sum_e2 += e * e
+        ssq_vis += (om_vis - r) * (om_vis - r)
+        ssq_ves += (om_ves - r) * (om_ves - r)
+        sum_r2 += r * r
+        if abs(r) > peak_r:
+            peak_r = abs(r)
+        if do_record:
+            rec = record[i]
+            rec[0] = i * dt
+            rec[1] = X
+            rec[2] = Y
+            rec[3] = y_star
+            rec[4] = psi
+            rec[5] = r
+            rec[6] = om_vis
+            rec[7] = om_ves
+            rec[8] = om_hat
+            rec[9] = om_star
+            rec[10] = delta
+            rec[11] = ddot[i]
+            rec[12] = Pi
+            rec[13] = A
+            rec[14] = vy
+    if not diverged and n == n_max:
+        diverged = 1  # never reached the end of the track
+        diverged_at = n_max
+    out[O_N] = n
+    out[O_SUM_E2] = sum_e2
+    out[O_STEER] = steer * prm[P_STEERFAC]
+    out[O_NADJ] = n_adj
+    out[O_DIVERGED] = diverged
+    out[O_SSQ_VIS] = ssq_vis
+    out[O_SSQ_VES] = ssq_ves
+    out[O_SUM_R2] = sum_r2
+    out[O_PEAK_R] = peak_r
+    out[O_DIVERGED_AT] = diverged_at

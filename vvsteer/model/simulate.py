@@ -1,0 +1,317 @@
+"""Batched simulation front end: ``simulate(config, n_runs, seed, **per_run) -> SimulationResult``.
+
+Each run draws its noise from its own ``SeedSequence`` (children 0: sensory, 1: motor), so a run
+gives the same numbers alone or in a batch of any size or order. Parameters that may differ per run
+(``PER_RUN``) are passed as scalars or arrays of length ``n_runs``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.random import Generator, PCG64, SeedSequence
+
+from . import engine as E
+from .config import SteeringConfig
+from .costs import J_tot
+from .perception import per_sample_std, reliabilities
+from .primitives import motor_primitive_rate, prediction_primitive
+from .task import OMEGA_STAR_MODES, path_from_config
+from .vehicle import discretise, steady_state_yaw_gain, vehicle_from_config
+
+#: Parameters that may vary from run to run within one batch.
+PER_RUN = ("alpha", "W_vis", "K_s", "k", "T_P_s", "sigma_vis_rad_s", "sigma_ves_rad_s",
+           "vestibular_rescaling")
+
+
+def run_seeds(seed: int | SeedSequence, n_runs: int, offset: int = 0) -> list[SeedSequence]:
+    """The SeedSequences of runs ``offset … offset+n_runs−1`` of an experiment with root ``seed``.
+
+    Run i is ``SeedSequence(entropy, spawn_key=root_key + (i,))``, i.e. the i-th child of ``spawn()``,
+    whatever the batch it is simulated in.
+    """
+    root = seed if isinstance(seed, SeedSequence) else SeedSequence(seed)
+    return [SeedSequence(root.entropy, spawn_key=tuple(root.spawn_key) + (offset + i,))
+            for i in range(n_runs)]
+
+
+def run_generators(ss: SeedSequence) -> tuple[Generator, Generator]:
+    """(sensory, motor) generators of one run."""
+    keys = tuple(ss.spawn_key)
+    return (Generator(PCG64(SeedSequence(ss.entropy, spawn_key=keys + (0,)))),
+            Generator(PCG64(SeedSequence(ss.entropy, spawn_key=keys + (1,)))))
+
+
+def seed_record(ss: SeedSequence) -> dict:
+    return {"entropy": int(ss.entropy) if isinstance(ss.entropy, int) else list(ss.entropy),
+            "spawn_key": list(ss.spawn_key)}
+
+
+@dataclass
+class Prepared:
+    """Everything the kernel needs that is shared by all runs of a batch (built once)."""
+
+    config: SteeringConfig
+    prm: np.ndarray
+    iprm: np.ndarray
+    Gdot: np.ndarray
+    H_normalised: np.ndarray
+    G_ss: float
+    table: np.ndarray
+    ves_filter: tuple
+    n_nominal: int
+    path: object
+    F: np.ndarray
+    g: np.ndarray
+
+
+def prepare(config: SteeringConfig) -> Prepared:
+    c = config
+    path = path_from_config(c)
+    veh = vehicle_from_config(c)
+    A = np.asarray(veh.A)
+    b = np.asarray(veh.B)[:, 0]
+    F, g = discretise(veh, c.dt_s, "euler")
+    X0, Y0, psi0 = path.start_state()
+    kind, pA, pD, pdx, table = path.numba_args()
+    n_nominal = int(math.ceil(path.length_m / (c.speed_m_s * c.dt_s)))
+    prm = np.zeros(E.N_PRM)
+    prm[[E.P_DT, E.P_V, E.P_SIGSTAR, E.P_SIGM, E.P_SIGN, E.P_LEAK, E.P_GATE, E.P_REFR,
+         E.P_DELTAT, E.P_THRESH, E.P_EMAX, E.P_LENGTH, E.P_X0, E.P_Y0, E.P_PSI0]] = [
+        c.dt_s, c.speed_m_s, per_sample_std(c.sigma_star_rad_s, c.dt_s, c.noise_mode), c.sigma_m,
+        c.sigma_n, c.leak, c.gating, c.refractory_s, c.delta_T_s, c.threshold,
+        c.max_lateral_error_m, path.length_m, X0, Y0, psi0]
+    prm[[E.P_A11, E.P_A12, E.P_A21, E.P_A22, E.P_B1, E.P_B2]] = [A[0, 0], A[0, 1], A[1, 0], A[1, 1], b[0], b[1]]
+    prm[[E.P_PATHA, E.P_PATHD, E.P_PATHDX]] = [pA, pD, pdx]
+    unit = (180.0 / math.pi) ** 2 if c.steer_cost_units == "deg" else 1.0
+    cont_avg = c.driver == "continuous" and c.steer_cost_cont_sum == "time_average"
+    prm[E.P_STEERFAC] = unit * (c.dt_s if cont_avg else 1.0)
+    iprm = np.zeros(E.N_IPRM, dtype=np.int64)
+    iprm[E.I_DRIVER] = 0 if c.driver == "intermittent" else 1
+    iprm[E.I_OMODE] = OMEGA_STAR_MODES[c.omega_star_mode]
+    iprm[E.I_STARNOISE] = int(c.omega_star_noise)
+    iprm[E.I_SIDESLIP] = int(c.sideslip)
+    iprm[E.I_SMALLANGLE] = int(c.kinematics == "small_angle")
+    iprm[E.I_NDELAY] = c.n_delay_steps
+    iprm[E.I_NS] = int(round(c.tau_s / c.dt_s))
+    iprm[E.I_NM] = int(round(c.tau_m / c.dt_s))
+    iprm[E.I_PATHKIND] = kind
+    iprm[E.I_NMAX] = int(1.5 * n_nominal) + 200
+    iprm[E.I_PLANNED] = int(c.steer_cost_amplitude == "planned")
+    iprm[E.I_ESTIMATOR] = 0 if c.perception == "cue_integration" else 1
+    Gdot = motor_primitive_rate(c.delta_T_s, c.dt_s)
+    Hn = prediction_primitive(F, g, c.delta_T_s, c.dt_s, c.H_duration_s)
+    if c.cueing:
+        from .cueing import vestibular_channel  # motion-cueing block (washout etc.)
+
+        ves = vestibular_channel(c)
+    else:
+        ves = (np.zeros((0, 0)), np.zeros(0), np.zeros(0), np.ones(1))
+    return Prepared(c, prm, iprm, Gdot, Hn, steady_state_yaw_gain(veh), table, ves, n_nominal, path, F, g)
+
+
+def _per_run_values(config: SteeringConfig, n_runs: int, overrides: dict) -> dict:
+    unknown = set(overrides) - set(PER_RUN)
+    if unknown:
+        raise ValueError(f"unknown per-run parameter(s) {sorted(unknown)}; per-run parameters are {PER_RUN}")
+    values = {}
+    for name in PER_RUN:
+        v = overrides.get(name, getattr(config, name))
+        arr = np.broadcast_to(np.asarray(v, dtype=bool if name == "vestibular_rescaling" else float), (n_runs,)) \
+            if np.ndim(v) == 0 else np.asarray(v)
+        if arr.shape != (n_runs,):
+            raise ValueError(f"{name} has {arr.shape[0] if arr.ndim else 1} values; expected 1 or n_runs={n_runs}")
+        if name != "vestibular_rescaling":
+            arr = arr.astype(float)
+            if not np.all(np.isfinite(arr)):
+                i = int(np.flatnonzero(~np.isfinite(arr))[0])
+                raise ValueError(f"{name} must be finite; run {i} has {arr[i]!r}")
+            strict = name in ("K_s", "k", "T_P_s")
+            bad = arr <= 0 if strict else arr < 0
+            if name == "W_vis":
+                bad |= arr > 1
+            if np.any(bad):
+                i = int(np.flatnonzero(bad)[0])
+                want = "> 0" if strict else ("in [0, 1]" if name == "W_vis" else ">= 0")
+                raise ValueError(f"{name} must be {want}; run {i} has {arr[i]!r}")
+        values[name] = arr
+    return values
+
+
+@dataclass
+class SimulationResult:
+    """Per-run costs and diagnostics of a batch; optional time series; the config and seeds.
+
+    J_path [m²], J_steer [rad²/s intermittent, rad²/s³ continuous], J_tot; ``diverged`` runs are
+    stopped when |y − y*| > ``max_lateral_error_m`` (or the heading turns back, or the steering is
+    non-finite), and the rest of the nominal run is charged at the bound (see ``docs/model.md``).
+    """
+
+    config: SteeringConfig
+    seeds: list
+    params: dict
+    J_path: np.ndarray
+    J_steer: np.ndarray
+    J_tot: np.ndarray
+    n_adjustments: np.ndarray
+    diverged: np.ndarray
+    n_samples: np.ndarray
+    peak_yaw_rate_rad_s: np.ndarray
+    ssq_vis: np.ndarray
+    ssq_ves: np.ndarray
+    sum_r2: np.ndarray
+    adjustments: list = field(default_factory=list)  # per run: (t_s, amplitude_rad) arrays
+    timeseries: list = field(default_factory=list)  # per recorded run: {signal: array}
+
+    @property
+    def n_runs(self) -> int:
+        return int(self.J_tot.size)
+
+    def reliabilities(self):
+        """Eq. 4 reliabilities (r_vis, r_ves) per run from the perceived cues (or literal, per config)."""
+        if self.config.reliability_inputs == "literal":
+            alpha = self.params["alpha"]
+            ssq_ves = (1.0 - alpha) ** 2 * self.sum_r2
+            with np.errstate(divide="ignore"):
+                return np.full(self.n_runs, np.inf), (self.n_samples - 1.0) / ssq_ves
+        return reliabilities(self.ssq_vis, self.ssq_ves, self.n_samples)
+
+    def summary(self) -> dict:
+        """Means plus per-run lists, the config and seeds (JSON-ready)."""
+        out = {"n_runs": self.n_runs}
+        for name in ("J_path", "J_steer", "J_tot", "n_adjustments"):
+            arr = getattr(self, name)
+            out[name] = float(np.mean(arr))
+            out[f"{name}_runs"] = [float(x) for x in arr]
+        out["diverged"] = bool(np.any(self.diverged))
+        out["diverged_runs"] = [bool(x) for x in self.diverged]
+        out["peak_yaw_rate_deg_s"] = float(np.degrees(np.mean(self.peak_yaw_rate_rad_s)))
+        out["params"] = {k: [float(x) for x in v] for k, v in self.params.items()}
+        out["config"] = self.config.to_dict()
+        out["seeds"] = self.seeds
+        return out
+
+    def plot(self, kind: str = "both", run: int = 0, t_max_s: float | None = None, fig=None):
+        """Fig. 3 style (yaw-rate estimates) and/or Fig. 4 style (path, steering) panels."""
+        from .plotting import plot_simulation
+
+        return plot_simulation(self, kind=kind, run=run, t_max_s=t_max_s, fig=fig)
+
+    def save(self, out_dir, csv_run: int = 0):
+        """Write results.json, timeseries.csv (first recorded run) and simulation.png atomically."""
+        from ..io import save_simulation
+
+        return save_simulation(self, out_dir, csv_run=csv_run)
+
+
+def simulate(config: SteeringConfig | None = None, n_runs: int | None = None, seed=0, seeds=None,
+             record: bool | int = False, **per_run) -> SimulationResult:
+    """Simulate ``n_runs`` independent runs of the driver–vehicle model.
+
+    config: the model (default ``SteeringConfig()``); seed: root of the experiment (run i uses
+    ``run_seeds(seed, n)[i]``), or ``seeds``: explicit SeedSequences/ints, one per run;
+    record: keep the time series of all runs (True) or of the first ``record`` runs;
+    per_run: any of ``PER_RUN`` as a scalar or an array of length n_runs.
+    """
+    config = config or SteeringConfig()
+    if seeds is None:
+        n_runs = 1 if n_runs is None else n_runs
+        if not isinstance(n_runs, (int, np.integer)) or n_runs < 1:
+            raise ValueError(f"n_runs must be a whole number >= 1, got {n_runs!r}")
+        seeds = run_seeds(seed, int(n_runs))
+    else:
+        seeds = [s if isinstance(s, SeedSequence) else SeedSequence(s) for s in seeds]
+        if n_runs is not None and n_runs != len(seeds):
+            raise ValueError(f"n_runs={n_runs} disagrees with len(seeds)={len(seeds)}")
+        n_runs = len(seeds)
+    values = _per_run_values(config, n_runs, per_run)
+    prep = prepare(config)
+    return run_prepared(prep, seeds, values, record)
+
+
+def _estimator_for(prep: Prepared, alpha: float):
+    if prep.config.perception == "cue_integration":
+        return _NO_ESTIMATOR
+    from .kalman import estimator_matrices
+
+    return estimator_matrices(prep.config, alpha, prep)
+
+
+_NO_ESTIMATOR = (np.zeros((0, 0)), np.zeros(0), np.zeros((2, 0)), np.zeros((0, 2)), np.zeros(0))
+
+
+def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False) -> SimulationResult:
+    c = prep.config
+    n_runs = len(seeds)
+    n_rec = n_runs if record is True else int(record)
+    n_max = int(prep.iprm[E.I_NMAX])
+    outs = np.zeros((n_runs, E.N_OUT))
+    adjustments, timeseries = [], []
+    est_cache: dict = {}
+    vesA, vesB, vesC, vesD = prep.ves_filter
+    dummy_rec = np.zeros((1, E.N_SIG))
+    adj_t = np.zeros(n_max)
+    adj_amp = np.zeros(n_max)
+    delta_error = c.k_acts_on == "delta_error"
+    alpha_v, Wvis_v, K_v, k_v = values["alpha"], values["W_vis"], values["K_s"], values["k"]
+    TP_v, resc_v = values["T_P_s"], values["vestibular_rescaling"]
+    sv = np.array([per_sample_std(s, c.dt_s, c.noise_mode) for s in values["sigma_vis_rad_s"]])
+    sb = np.array([per_sample_std(s, c.dt_s, c.noise_mode) for s in values["sigma_ves_rad_s"]])
+    W_vis_used = np.array(Wvis_v, float)
+    H_cache: dict = {}
+    for i, ss in enumerate(seeds):
+        prm = prep.prm.copy()
+        iprm = prep.iprm.copy()
+        alpha = float(alpha_v[i])
+        W_vis = float(Wvis_v[i])
+        rescale = bool(resc_v[i])
+        if rescale and alpha == 0.0:
+            if c.B_alpha0 == "skip":
+                raise ValueError("vestibular_rescaling at alpha=0 is undefined (B_alpha0='skip')")
+            W_vis = 1.0  # B_alpha0 = "vis_only"
+        W_vis_used[i] = W_vis
+        K = float(K_v[i])
+        prm[E.P_ALPHA], prm[E.P_WVIS], prm[E.P_WVES] = alpha, W_vis, 1.0 - W_vis
+        prm[E.P_K] = K if (delta_error or c.driver == "continuous") else 1.0
+        prm[E.P_KCODE] = 1.0 if delta_error else K
+        prm[E.P_KACC] = k_v[i]
+        prm[E.P_TP] = TP_v[i]
+        prm[E.P_SIGVIS], prm[E.P_SIGVES] = sv[i], sb[i]
+        iprm[E.I_RESCALE] = int(rescale)
+        iprm[E.I_RECORD] = int(i < n_rec)
+        if c.H_scaling == "normalised":
+            H = prep.H_normalised
+        else:
+            H = H_cache.get(K)
+            if H is None:
+                H = H_cache[K] = prediction_primitive(prep.F, prep.g, c.delta_T_s, c.dt_s, c.H_duration_s,
+                                                      scale=K * prep.G_ss)
+        est = est_cache.get(alpha)
+        if est is None:
+            est = est_cache[alpha] = _estimator_for(prep, alpha)
+        rec = np.zeros((n_max, E.N_SIG)) if i < n_rec else dummy_rec
+        rs, rm = run_generators(ss)
+        E.run_kernel(prm, iprm, rs, rm, prep.Gdot, H, prep.table, vesA, vesB, vesC, vesD,
+                     est[0], est[1], est[2], est[3], est[4], rec, adj_t, adj_amp, outs[i])
+        n_adj = int(outs[i, E.O_NADJ])
+        adjustments.append((adj_t[:n_adj].copy(), adj_amp[:n_adj].copy()))
+        if i < n_rec:
+            n = int(outs[i, E.O_N])
+            timeseries.append({name: rec[:n, j].copy() for j, name in enumerate(E.SIGNALS)})
+    n = outs[:, E.O_N]
+    div = outs[:, E.O_DIVERGED] > 0
+    n_cost = np.where(div, np.maximum(n, prep.n_nominal), n)
+    sum_e2 = outs[:, E.O_SUM_E2] + np.where(div, (n_cost - n) * c.max_lateral_error_m ** 2, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        Jp = sum_e2 / n_cost
+        Js = outs[:, E.O_STEER] / (n_cost * c.dt_s)
+    params = {k: np.asarray(v, float) for k, v in values.items()}
+    params["W_vis"] = W_vis_used
+    return SimulationResult(
+        config=c, seeds=[seed_record(s) for s in seeds], params=params,
+        J_path=Jp, J_steer=Js, J_tot=J_tot(Jp, Js, c.k_path, c.k_steer_effective),
+        n_adjustments=outs[:, E.O_NADJ].astype(int), diverged=div, n_samples=n.astype(int),
+        peak_yaw_rate_rad_s=outs[:, E.O_PEAK_R], ssq_vis=outs[:, E.O_SSQ_VIS],
+        ssq_ves=outs[:, E.O_SSQ_VES], sum_r2=outs[:, E.O_SUM_R2],
+        adjustments=adjustments, timeseries=timeseries)

@@ -1,0 +1,108 @@
+"""Task: the desired path y*(x), the start state and the desired yaw rate ω̂* (paper §2.1.1, §2.1.3).
+
+The path is a small numba-friendly description: ``kind = 0`` is the analytic slalom
+y*(x) = A sin(πx/D); ``kind = 1`` is a table sampled at ``dx`` (other manoeuvres).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+PATH_SINE, PATH_TABLE = 0, 1
+OMEGA_STAR_MODES = {"arc": 0, "arc_small_angle": 1, "bearing": 2}
+
+
+@dataclass(frozen=True)
+class DesiredPath:
+    """Desired lateral position y*(x) in m as a function of longitudinal position x in m."""
+
+    kind: int
+    amplitude_m: float = 0.0
+    half_wavelength_m: float = 1.0
+    dx_m: float = 1.0
+    table_y_m: np.ndarray = None  # type: ignore[assignment]
+    length_m: float = 0.0  # the run ends when X >= length_m
+    name: str = "slalom"
+
+    def y(self, x_m):
+        """y*(x), vectorised."""
+        x = np.asarray(x_m, dtype=float)
+        if self.kind == PATH_SINE:
+            return self.amplitude_m * np.sin(np.pi * x / self.half_wavelength_m)
+        return np.interp(x / self.dx_m, np.arange(self.table_y_m.size), self.table_y_m)
+
+    def slope(self, x_m):
+        """dy*/dx."""
+        x = np.asarray(x_m, dtype=float)
+        if self.kind == PATH_SINE:
+            k = np.pi / self.half_wavelength_m
+            return self.amplitude_m * k * np.cos(k * x)
+        return np.interp(x / self.dx_m, np.arange(self.table_y_m.size), np.gradient(self.table_y_m, self.dx_m))
+
+    def start_state(self):
+        """(X0, Y0, ψ0): on the path at x = 0, heading along its tangent (spec §2)."""
+        return 0.0, float(self.y(0.0)), float(np.arctan(self.slope(0.0)))
+
+    def numba_args(self):
+        table = self.table_y_m if self.table_y_m is not None else np.zeros(1)
+        return self.kind, self.amplitude_m, self.half_wavelength_m, self.dx_m, np.ascontiguousarray(table, float)
+
+
+def slalom_path(amplitude_m: float = 3.0, cone_spacing_m: float = 62.5, n_cones: int = 10) -> DesiredPath:
+    """y*(x) = A sin(πx/D): cone spacing D is half the wavelength; cones (apexes) at x = D(n + ½)."""
+    return DesiredPath(PATH_SINE, amplitude_m, cone_spacing_m, length_m=n_cones * cone_spacing_m, name="slalom")
+
+
+def table_path(x_m, y_m, length_m: float, name: str, dx_m: float = 0.05) -> DesiredPath:
+    """A path from samples, re-tabulated at a uniform ``dx_m`` starting at x = 0."""
+    x_m, y_m = np.asarray(x_m, float), np.asarray(y_m, float)
+    if x_m[0] > 0 or np.any(np.diff(x_m) <= 0):
+        raise ValueError("path x_m must start at or before 0 and increase strictly")
+    grid = np.arange(0.0, x_m[-1] + dx_m / 2, dx_m)
+    return DesiredPath(PATH_TABLE, dx_m=dx_m, table_y_m=np.interp(grid, x_m, y_m), length_m=length_m, name=name)
+
+
+def path_from_config(config) -> DesiredPath:
+    if config.manoeuvre == "slalom":
+        return slalom_path(config.path_amplitude_m, config.cone_spacing_m, config.n_cones)
+    from .manoeuvres import manoeuvre_path  # other manoeuvres (lane changes)
+
+    return manoeuvre_path(config)
+
+
+@njit(cache=True)
+def path_y(x, kind, amplitude, half_wavelength, dx, table):
+    """y*(x) in m (compiled)."""
+    if kind == PATH_SINE:
+        return amplitude * math.sin(math.pi * x / half_wavelength)
+    u = x / dx
+    if u <= 0.0:
+        return table[0]
+    i = int(u)
+    if i >= table.size - 1:
+        return table[table.size - 1]
+    f = u - i
+    return table[i] * (1.0 - f) + table[i + 1] * f
+
+
+@njit(cache=True)
+def desired_yaw_rate(X, Y, cos_psi, sin_psi, y_target, v, T_P, mode):
+    """ω̂* (rad/s): the yaw rate that takes the vehicle back to the path in preview time T_P.
+
+    ``y_target`` = y*(X + vT_P).  mode 0 "arc": the circular arc tangent to the heading through
+    the target, ω* = 2vΔy/(Δx²+Δy²); 1 "arc_small_angle": 2[(y_t − Y) − vT_P ψ]/(vT_P²);
+    2 "bearing": atan2(Δy, Δx)/T_P (spec §4).
+    """
+    dxw = v * T_P
+    dyw = y_target - Y
+    dx = cos_psi * dxw + sin_psi * dyw
+    dy = -sin_psi * dxw + cos_psi * dyw
+    if mode == 0:
+        return 2.0 * v * dy / (dx * dx + dy * dy)
+    if mode == 1:
+        psi = math.atan2(sin_psi, cos_psi)
+        return 2.0 * (dyw - dxw * psi) / (v * T_P * T_P)
+    return math.atan2(dy, dx) / T_P

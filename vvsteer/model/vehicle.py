@@ -1,0 +1,104 @@
+"""Linear lateral vehicle models as python-control ``StateSpace`` objects (paper §2.2, spec §3).
+
+State q = [v_y, r] (lateral velocity m/s, yaw rate rad/s), input δ = steering-wheel angle (rad),
+outputs [v_y, r, a_y] with a_y = v̇_y + u r (lateral acceleration, m/s²).
+"""
+from __future__ import annotations
+
+import math
+
+import control as ct
+import numpy as np
+from numba import njit
+
+#: Fitted 2-state model (spec §3.1; steady-state yaw gain 0.5103 1/s).
+A_FITTED = np.array([[-3.8986, -18.8082], [0.2965, -8.7535]])
+B_FITTED = np.array([2.5504, 5.0029])
+FITTED_SPEED_M_S = 70.0 / 3.6
+
+#: Single-track baseline (kalman_and_vehicle.md §3): C_r is solved to hold r/δ_sw = 0.510 1/s.
+SINGLE_TRACK_BASELINE = dict(mass_kg=1800.0, Iz_kg_m2=3500.0, a_m=1.48, b_m=1.48, Cf_N_rad=120e3)
+TARGET_YAW_GAIN_1_S = 0.510
+
+
+def _with_outputs(A, b, u, name):
+    A = np.asarray(A, float)
+    b = np.asarray(b, float).reshape(2, 1)
+    C = np.vstack([np.eye(2), A[0] + np.array([0.0, u])])  # v_y, r, a_y = v̇_y + u r
+    D = np.vstack([np.zeros((2, 1)), b[:1]])
+    return ct.ss(A, b, C, D, name=name, inputs=["delta_rad"],
+                 outputs=["v_y_m_s", "yaw_rate_rad_s", "a_y_m_s2"], states=["v_y", "r"])
+
+
+def fitted_2state() -> ct.StateSpace:
+    """The fitted 2-state model (spec §3.1), valid at 70 km/h."""
+    return _with_outputs(A_FITTED, B_FITTED, FITTED_SPEED_M_S, "fitted_2state")
+
+
+def solve_rear_stiffness(speed_m_s, steering_ratio, mass_kg, a_m, b_m, Cf_N_rad,
+                         yaw_gain_1_s=TARGET_YAW_GAIN_1_S, **_):
+    """C_r (N/rad) such that r/δ_sw = (u/L)/(i_s(1 + K_us u²)) equals ``yaw_gain_1_s``."""
+    L = a_m + b_m
+    K_us = ((speed_m_s / L) / (yaw_gain_1_s * steering_ratio) - 1.0) / speed_m_s**2
+    inv = (b_m / Cf_N_rad - K_us * L**2 / mass_kg) / a_m
+    if inv <= 0:
+        raise ValueError(f"steering_ratio={steering_ratio} needs a negative rear cornering stiffness "
+                         f"to give r/δ = {yaw_gain_1_s} 1/s at {speed_m_s} m/s")
+    return 1.0 / inv
+
+
+def single_track(speed_m_s=FITTED_SPEED_M_S, steering_ratio=12.0, Cr_N_rad=None, **params) -> ct.StateSpace:
+    """Parametric single-track ("bicycle") model; C_r solved for 0.510 1/s unless given."""
+    p = dict(SINGLE_TRACK_BASELINE, **params)
+    m, Iz, a, b, Cf = p["mass_kg"], p["Iz_kg_m2"], p["a_m"], p["b_m"], p["Cf_N_rad"]
+    if speed_m_s <= 0:
+        raise ValueError(f"speed_m_s must be > 0, got {speed_m_s}")
+    Cr = Cr_N_rad if Cr_N_rad is not None else solve_rear_stiffness(speed_m_s, steering_ratio, m, a, b, Cf)
+    u, i_s = speed_m_s, steering_ratio
+    A = [[-(Cf + Cr) / (m * u), (b * Cr - a * Cf) / (m * u) - u],
+         [(b * Cr - a * Cf) / (Iz * u), -(a * a * Cf + b * b * Cr) / (Iz * u)]]
+    B = [Cf / (m * i_s), a * Cf / (Iz * i_s)]
+    return _with_outputs(A, B, u, "single_track")
+
+
+def vehicle_from_config(config) -> ct.StateSpace:
+    if config.vehicle_model == "fitted_2state":
+        return fitted_2state()
+    return single_track(config.speed_m_s, config.steering_ratio)
+
+
+def steady_state_yaw_gain(vehicle: ct.StateSpace) -> float:
+    """G_ss = r/δ at DC (1/s)."""
+    return float(np.squeeze(ct.dcgain(vehicle[1, 0])))
+
+
+def discretise(vehicle: ct.StateSpace, dt_s: float, method: str = "euler"):
+    """Discrete (F, g) of q_{i} = F q_{i-1} + g δ_{i-1}: ``euler`` as the simulator (spec §3.2), or ``zoh``."""
+    A, b = np.asarray(vehicle.A), np.asarray(vehicle.B)[:, 0]
+    if method == "euler":
+        return np.eye(A.shape[0]) + A * dt_s, b * dt_s
+    if method == "zoh":
+        d = ct.c2d(ct.ss(A, b.reshape(-1, 1), np.eye(A.shape[0]), 0), dt_s, method="zoh")
+        return np.asarray(d.A), np.asarray(d.B)[:, 0]
+    raise ValueError(f"method={method!r}; expected 'euler' or 'zoh'")
+
+
+@njit(cache=True)
+def kinematics_step(X, Y, psi, v, v_y, r, dt, sideslip, small_angle):
+    """Explicit-Euler position and heading update (spec §3.2); v_y enters only with sideslip.
+
+    ``small_angle``: cos ψ → 1, sin ψ → ψ (the linearised kinematics of the frequency and OCP views).
+    """
+    if small_angle:
+        c, s = 1.0, psi
+    else:
+        c, s = math.cos(psi), math.sin(psi)
+    if sideslip:
+        return X + (v * c - v_y * s) * dt, Y + (v * s + v_y * c) * dt, psi + r * dt
+    return X + v * c * dt, Y + v * s * dt, psi + r * dt
+
+
+@njit(cache=True)
+def vehicle_step(vy, r, delta, a11, a12, a21, a22, b1, b2, dt):
+    """q_i = q_{i-1} + (A q_{i-1} + b δ_{i-1}) Δt."""
+    return vy + (a11 * vy + a12 * r + b1 * delta) * dt, r + (a21 * vy + a22 * r + b2 * delta) * dt
