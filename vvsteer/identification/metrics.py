@@ -141,9 +141,8 @@ def high_frequency_fraction(angle_rad, rate_hz: float, above_hz: float = 0.6,
     if nperseg is None:
         nperseg = min(x.size, max(16, int(round(8 * rate_hz / above_hz))))
     f, p = signal.welch(x, fs=rate_hz, nperseg=nperseg, detrend="constant")
-    total = np.trapezoid(p, f) if hasattr(np, "trapezoid") else np.trapz(p, f)
+    total = float(np.sum(p))  # uniform bins: power fractions are ratios of bin sums (Parseval)
     if total <= 0:
         return 0.0
-    hi = f >= above_hz
-    part = np.trapezoid(p[hi], f[hi]) if hasattr(np, "trapezoid") else np.trapz(p[hi], f[hi])
-    return float(part / total)
+    part = float(np.sum(p[f >= above_hz]))
+    return part / total
