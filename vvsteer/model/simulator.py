@@ -111,7 +111,7 @@ def prepare(config: SteeringConfig) -> Prepared:
     return Prepared(c, prm, iprm, Gdot, Hn, steady_state_yaw_gain(veh), table, ves, n_nominal, path, F, g)
 
 
-def _per_run_values(config: SteeringConfig, n_runs: int, overrides: dict) -> dict:
+def per_run_values(config: SteeringConfig, n_runs: int, overrides: dict) -> dict:
     unknown = set(overrides) - set(PER_RUN)
     if unknown:
         raise ValueError(f"unknown per-run parameter(s) {sorted(unknown)}; per-run parameters are {PER_RUN}")
@@ -225,7 +225,7 @@ def simulate(config: SteeringConfig | None = None, n_runs: int | None = None, se
         if n_runs is not None and n_runs != len(seeds):
             raise ValueError(f"n_runs={n_runs} disagrees with len(seeds)={len(seeds)}")
         n_runs = len(seeds)
-    values = _per_run_values(config, n_runs, per_run)
+    values = per_run_values(config, n_runs, per_run)
     prep = prepare(config)
     return run_prepared(prep, seeds, values, record)
 
