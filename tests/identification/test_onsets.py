@@ -1,0 +1,57 @@
+"""Accumulator (shifted-Wald) fit to steering-onset times: recovery on synthetic data and the real data set."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from vvsteer.identification.onsets import PARAMS, fit_wald, load_onsets, wald_distribution
+
+
+def _synthetic(k=120.0, sigma=0.9, t0=0.15, n_per=1500, seed=1, frame_s=1 / 60):
+    rng = np.random.default_rng(seed)
+    h = np.repeat(np.radians([1.0, 2.0]), n_per)
+    t = wald_distribution(k, sigma, t0, h).rvs(random_state=rng)
+    t = np.round(t / frame_s) * frame_s  # quantised like the 60 Hz data
+    return h, t
+
+
+def test_wald_parametrisation_matches_first_passage_moments():
+    k, sigma, h = 100.0, 0.8, math.radians(1.5)
+    d = wald_distribution(k, sigma, 0.0, h)
+    v = k * h
+    assert d.mean() == pytest.approx(1 / v)
+    assert d.var() == pytest.approx(sigma**2 / v**3)
+
+
+def test_recovers_known_parameters_with_honest_stderr():
+    true = {"k_per_rad_s": 120.0, "sigma_per_sqrt_s": 0.9, "t0_s": 0.15}
+    h, t = _synthetic(*true.values())
+    fit = fit_wald(h, t)
+    assert fit.converged and not fit.t0_at_bound
+    for p in PARAMS:
+        assert np.isfinite(fit.stderr[p]) and fit.stderr[p] > 0
+        assert abs(fit.values[p] - true[p]) < 4 * fit.stderr[p], p
+        assert abs(fit.values[p] / true[p] - 1) < 0.1, p
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="heading_rad"):
+        fit_wald(np.full(10, -0.01), np.full(10, 0.4))
+    with pytest.raises(ValueError, match="at least 5"):
+        fit_wald([0.02], [0.4])
+
+
+def test_real_onsets_units_and_pooled_fit(real_data):
+    data = load_onsets(real_data / "steering_onsets" / "magnitudedata.csv")
+    assert set(np.round(np.degrees(data.heading_rad), 6)) == {1.0, 2.0}
+    assert data.n_excluded_early > 0 and data.onset_s.min() > 0.15
+    fit = fit_wald(data.heading_rad, data.onset_s)
+    assert fit.converged and fit.values["k_per_rad_s"] > 0
+    assert 0 < fit.values["t0_s"] < data.onset_s.min()
+    # larger heading offsets are steered for sooner, in the data and in the fitted model
+    means = [data.onset_s[np.isclose(data.heading_rad, math.radians(x))].mean() for x in (1.0, 2.0)]
+    assert means[1] < means[0]
+    pred = [wald_distribution(*fit.values.values(), math.radians(x)).mean() for x in (1.0, 2.0)]
+    assert pred[1] < pred[0]

@@ -1,0 +1,236 @@
+"""Steering-onset timing: an evidence accumulator fitted by maximum likelihood to first-steering times.
+
+Model (drift diffusion to a single threshold, the intermittent model's accumulator with constant input):
+
+    dA = k·h dt + σ dW,   A(0) = 0,   onset T = t0 + inf{t : A(t) ≥ 1}
+
+with h the heading offset [rad], k the accumulator gain [1/(rad·s)], σ the accumulator noise [1/√s] and t0 a
+non-decision (sensory + motor) time [s]. The first-passage time is inverse-Gaussian (Wald) with mean 1/(k h) and
+shape 1/σ²; here ``scipy.stats.invgauss(mu=σ²/(k h), scale=1/σ², loc=t0)``. Times in the data are quantised to
+the 60 Hz frame rate, so the likelihood of a trial is the model probability of its frame bin, F(t + b/2) −
+F(t − b/2). Standard errors come from the observed information (central-difference Hessian)
+in (log k, log σ, t0) and the delta method.
+
+Data: ``steering_onsets/magnitudedata.csv`` of Goodridge et al. (2022): ``heading`` in degrees (1 or 2),
+``FirstSteeringTime`` in seconds, ``pNum`` the participant, ``EarlyResponses`` flags anticipatory responses
+(all at ≤ 0.15 s), which are excluded and counted.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy import optimize, stats
+
+PARAMS = ("k_per_rad_s", "sigma_per_sqrt_s", "t0_s")
+
+
+@dataclass(frozen=True)
+class OnsetData:
+    heading_rad: np.ndarray   # |heading offset| per trial, rad
+    onset_s: np.ndarray       # time to first steering, s
+    participant: np.ndarray   # participant id per trial
+    n_excluded_early: int = 0
+    source: str = ""
+    notes: tuple[str, ...] = ()
+
+
+@dataclass
+class OnsetFit:
+    """Maximum-likelihood estimates with standard errors (s.e.); ``converged`` and the fit's diagnostics."""
+
+    values: dict
+    stderr: dict
+    neg_log_likelihood: float
+    n_trials: int
+    converged: bool
+    t0_at_bound: bool
+    bin_s: float
+    group: str = "pooled"
+    extra: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"group": self.group, "n_trials": self.n_trials, "neg_log_likelihood": self.neg_log_likelihood,
+                "converged": self.converged, "t0_at_bound": self.t0_at_bound, "bin_s": self.bin_s,
+                "parameters": {p: {"value": self.values[p], "stderr": self.stderr[p]} for p in PARAMS}}
+
+
+def load_onsets(path: str | Path, exclude_early: bool = True) -> OnsetData:
+    """Read ``magnitudedata.csv``; check columns and units; convert headings from degrees to radians."""
+    import pandas as pd
+
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"onset data file {str(path)!r} does not exist")
+    frame = pd.read_csv(path)
+    for col in ("heading", "FirstSteeringTime", "pNum"):
+        if col not in frame.columns:
+            raise ValueError(f"{str(path)!r}: missing column {col!r}")
+    for col in ("heading", "FirstSteeringTime", "pNum"):
+        v = pd.to_numeric(frame[col], errors="coerce").to_numpy(float)
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            raise ValueError(f"{str(path)!r}: column {col!r}, row {bad[0]}: not a finite number")
+    heading_deg = np.abs(frame["heading"].to_numpy(float))
+    onset = frame["FirstSteeringTime"].to_numpy(float)
+    notes = []
+    if heading_deg.max() < 0.2:
+        raise ValueError("column 'heading': values below 0.2 look like radians; the published unit is degrees")
+    if onset.max() > 30 or np.any(onset <= 0):
+        i = int(np.flatnonzero((onset > 30) | (onset <= 0))[0])
+        raise ValueError(f"column 'FirstSteeringTime', row {i}: {onset[i]} is not a plausible onset in seconds")
+    keep = np.ones(onset.size, bool)
+    n_early = 0
+    if exclude_early and "EarlyResponses" in frame.columns:
+        early = frame["EarlyResponses"].astype(str).str.upper().eq("TRUE").to_numpy()
+        n_early = int(early.sum())
+        if n_early:
+            notes.append(f"excluded {n_early} early (anticipatory) responses, onset "
+                         f"{onset[early].min():.3f}–{onset[early].max():.3f} s")
+        keep &= ~early
+    return OnsetData(heading_rad=np.radians(heading_deg[keep]), onset_s=onset[keep],
+                     participant=frame["pNum"].to_numpy()[keep], n_excluded_early=n_early, source=str(path),
+                     notes=tuple(notes))
+
+
+def wald_distribution(k: float, sigma: float, t0: float, heading_rad):
+    """Frozen ``scipy.stats.invgauss`` of the onset time for drift k·h, noise σ, threshold 1, shift t0."""
+    h = np.asarray(heading_rad, float)
+    lam = 1.0 / sigma**2
+    mean = 1.0 / (k * h)
+    return stats.invgauss(mu=mean / lam, scale=lam, loc=t0)
+
+
+def _nll(theta, h, t, bin_s):
+    logk, logs, t0 = theta
+    d = wald_distribution(math.exp(logk), math.exp(logs), t0, h)
+    if bin_s > 0:
+        p = d.cdf(t + bin_s / 2) - d.cdf(t - bin_s / 2)
+    else:
+        p = d.pdf(t)
+    return -float(np.sum(np.log(np.maximum(p, 1e-300))))
+
+
+def _hessian(f, x, step):
+    """Observed information: central-difference Hessian of a scalar function, steps ``step`` per coordinate."""
+    x = np.asarray(x, float)
+    n = x.size
+    e = np.diag(np.broadcast_to(np.asarray(step, float), (n,)))
+    H = np.empty((n, n))
+    f0 = f(x)
+    for i in range(n):
+        H[i, i] = (f(x + e[i]) - 2 * f0 + f(x - e[i])) / e[i, i] ** 2
+        for j in range(i):
+            H[i, j] = H[j, i] = (f(x + e[i] + e[j]) - f(x + e[i] - e[j]) - f(x - e[i] + e[j])
+                                 + f(x - e[i] - e[j])) / (4 * e[i, i] * e[j, j])
+    return H
+
+
+def fit_wald(heading_rad, onset_s, bin_s: float = 1 / 60, group: str = "pooled") -> OnsetFit:
+    """Maximum-likelihood (k, σ, t0) of the shifted-Wald accumulator for trials (h_i, T_i)."""
+    h = np.asarray(heading_rad, float).reshape(-1)
+    t = np.asarray(onset_s, float).reshape(-1)
+    if h.size != t.size or h.size < 5:
+        raise ValueError(f"need at least 5 trials with one heading each; got {t.size} onsets, {h.size} headings")
+    if np.any(h <= 0) or np.any(~np.isfinite(h)):
+        raise ValueError("heading_rad must be positive and finite (use |heading offset|)")
+    if np.any(~np.isfinite(t)) or np.any(t <= 0):
+        raise ValueError("onset_s must be positive and finite")
+    t0_max = float(t.min()) - bin_s / 2 - 1e-6
+    # moment-based start: FPT mean 1/(k h) and variance σ²/(k h)³, with t0 a bit below the earliest onset
+    t0_init = max(0.0, min(t0_max - 0.01, float(np.quantile(t, 0.01)) - 0.05))
+    fpt = t - t0_init
+    kh = 1.0 / np.mean(fpt)
+    k0 = kh / np.mean(h)
+    s0 = math.sqrt(max(np.var(fpt) * kh**3, 1e-6))
+    x0 = np.array([math.log(k0), math.log(s0), t0_init])
+    bounds = [(math.log(k0) - 8, math.log(k0) + 8), (math.log(s0) - 8, math.log(s0) + 8), (0.0, t0_max)]
+    f = lambda th: _nll(th, h, t, bin_s)  # noqa: E731
+    res = optimize.minimize(f, x0, method="L-BFGS-B", bounds=bounds)
+    res2 = optimize.minimize(f, res.x, method="Nelder-Mead", options={"xatol": 1e-7, "fatol": 1e-9,
+                                                                        "maxiter": 4000})
+    xhat = res2.x if res2.fun <= res.fun and bounds[2][0] <= res2.x[2] <= t0_max else res.x
+    at_bound = bool(xhat[2] > t0_max - 1e-4 or xhat[2] < 1e-4)
+    step = np.array([1e-3, 1e-3, min(1e-3, max(1e-5, (t0_max - xhat[2]) / 4))])
+    se = {p: float("nan") for p in PARAMS}
+    try:
+        Hm = _hessian(f, xhat, step=step)
+        cov = np.linalg.inv(Hm)
+        if np.all(np.isfinite(cov)) and np.all(np.diag(cov) > 0):
+            k, s = math.exp(xhat[0]), math.exp(xhat[1])
+            se = {"k_per_rad_s": k * math.sqrt(cov[0, 0]), "sigma_per_sqrt_s": s * math.sqrt(cov[1, 1]),
+                  "t0_s": math.sqrt(cov[2, 2])}
+    except np.linalg.LinAlgError:
+        pass
+    values = {"k_per_rad_s": math.exp(xhat[0]), "sigma_per_sqrt_s": math.exp(xhat[1]), "t0_s": float(xhat[2])}
+    return OnsetFit(values=values, stderr=se, neg_log_likelihood=float(f(xhat)), n_trials=int(t.size),
+                    converged=bool(res.success or res2.success), t0_at_bound=at_bound, bin_s=bin_s, group=group)
+
+
+def fit_all(data: OnsetData, bin_s: float = 1 / 60) -> tuple[OnsetFit, list[OnsetFit]]:
+    """Pooled fit and one fit per participant."""
+    pooled = fit_wald(data.heading_rad, data.onset_s, bin_s, "pooled")
+    per = []
+    for pid in np.unique(data.participant):
+        m = data.participant == pid
+        per.append(fit_wald(data.heading_rad[m], data.onset_s[m], bin_s, f"participant {int(pid)}"))
+    return pooled, per
+
+
+def plot_fit(data: OnsetData, pooled: OnsetFit, per: list[OnsetFit] | None = None, path=None):
+    """Observed onset-time histograms per heading with the pooled and per-participant-mixture predictions."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    headings = np.unique(np.round(data.heading_rad, 9))
+    fig, axes = plt.subplots(2, headings.size, figsize=(5 * headings.size, 7), squeeze=False)
+    edges = (np.arange(-0.5, 73.0, 2.0)) / 60  # two 60 Hz frames per bin, centred on the frame times
+    grid = np.linspace(0.0, 1.2, 600)
+    pids = np.unique(data.participant)
+    for j, hr in enumerate(headings):
+        m = np.isclose(data.heading_rad, hr)
+        t = data.onset_s[m]
+        ax = axes[0, j]
+        ax.hist(t, bins=edges, density=True, color="0.75", label=f"observed (n = {t.size})")
+        v = pooled.values
+        ax.plot(grid, wald_distribution(v["k_per_rad_s"], v["sigma_per_sqrt_s"], v["t0_s"], hr).pdf(grid),
+                "k-", lw=2, label="pooled fit")
+        if per:
+            mix = np.zeros_like(grid)
+            cdf_mix = np.zeros_like(grid)
+            for fit, pid in zip(per, pids):
+                w = np.sum(m & (data.participant == pid)) / m.sum()
+                d = wald_distribution(fit.values["k_per_rad_s"], fit.values["sigma_per_sqrt_s"],
+                                      fit.values["t0_s"], hr)
+                mix += w * d.pdf(grid)
+                cdf_mix += w * d.cdf(grid)
+            ax.plot(grid, mix, "C1--", lw=2, label="per-participant fits (mixture)")
+        ax.set_title(f"heading offset {math.degrees(hr):.1f}°")
+        ax.set_xlabel("time to first steering (s)")
+        ax.set_ylabel("density (1/s)")
+        ax.legend(fontsize=8)
+        ax = axes[1, j]
+        ts = np.sort(t)
+        ax.step(ts, np.arange(1, ts.size + 1) / ts.size, where="post", color="0.4", label="observed")
+        ax.plot(grid, wald_distribution(v["k_per_rad_s"], v["sigma_per_sqrt_s"], v["t0_s"], hr).cdf(grid),
+                "k-", label="pooled fit")
+        if per:
+            ax.plot(grid, cdf_mix, "C1--", label="per-participant mixture")
+        ax.set_xlabel("time to first steering (s)")
+        ax.set_ylabel("cumulative probability")
+        ax.set_xlim(0, 1.2)
+        ax.legend(fontsize=8)
+    fig.suptitle("Shifted-Wald accumulator fitted to Goodridge et al. (2022) first-steering times")
+    fig.tight_layout()
+    if path is not None:
+        from ..io import atomic_write_bytes
+        import io as _io
+
+        buf = _io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110)
+        atomic_write_bytes(path, buf.getvalue())
+    return fig
