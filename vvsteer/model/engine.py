@@ -15,7 +15,7 @@ from numba import njit
 
 from .controllers import accumulator_step, continuous_rate, needed_adjustment
 from .perception import integrate_cues, vestibular_cue
-from .task import desired_yaw_rate, path_y
+from .task import PATH_SINE, desired_yaw_rate, path_y
 from .vehicle import kinematics_step, vehicle_step
 
 # float slots
@@ -50,6 +50,22 @@ def _linear_filter_step(x, u, A, B, C, D):
         xn = A @ x + B * u
         x[:] = xn
     return y
+
+
+@njit(cache=True)
+def _rotate(c, s, h):
+    """(cos(θ+h), sin(θ+h)) from (cos θ, sin θ): angle addition, with a Taylor series for small h.
+
+    The loop keeps cos/sin of the heading and of the slalom phase πX/D up to date this way
+    instead of calling sin/cos several times per step (the series is exact to ~1e-18 for |h| < 0.05).
+    """
+    if abs(h) < 0.05:
+        h2 = h * h
+        sh = h * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0 * (1.0 - h2 / 42.0)))
+        ch = 1.0 - h2 / 2.0 * (1.0 - h2 / 12.0 * (1.0 - h2 / 30.0 * (1.0 - h2 / 56.0)))
+    else:
+        sh, ch = math.sin(h), math.cos(h)
+    return c * ch - s * sh, s * ch + c * sh
 
 
 @njit(cache=True)
@@ -89,6 +105,11 @@ def run_kernel(prm, iprm, rng_sense, rng_motor, Gdot, H, table, vesA, vesB, vesC
     P_raw = np.zeros(n_s + 1)  # ring buffer for the sensory delay
 
     X, Y, psi = prm[P_X0], prm[P_Y0], prm[P_PSI0]
+    cps, sps = math.cos(psi), math.sin(psi)
+    sine_path = path_kind == PATH_SINE
+    kp = math.pi / pD
+    cX, sX = math.cos(kp * X), math.sin(kp * X)  # phase of the slalom at X
+    cP, sP = math.cos(kp * v * T_P), math.sin(kp * v * T_P)  # phase advance of the preview point
     vy = 0.0
     r = 0.0
     delta = 0.0
@@ -107,8 +128,17 @@ def run_kernel(prm, iprm, rng_sense, rng_motor, Gdot, H, table, vesA, vesB, vesC
     n = n_max
     for i in range(n_max):
         if i > 0:
-            X, Y, psi = kinematics_step(X, Y, psi, v, vy, r, dt, iprm[I_SIDESLIP] != 0,
-                                        iprm[I_SMALLANGLE] != 0)
+            X_new, Y, psi_new = kinematics_step(X, Y, psi, cps, sps, v, vy, r, dt, iprm[I_SIDESLIP] != 0,
+                                                iprm[I_SMALLANGLE] != 0)
+            if sine_path:
+                cX, sX = _rotate(cX, sX, kp * (X_new - X))
+            cps, sps = _rotate(cps, sps, psi_new - psi)
+            if (i & 255) == 0:  # remove rounding drift of the recurrences
+                nrm = math.sqrt(cps * cps + sps * sps)
+                cps, sps = cps / nrm, sps / nrm
+                nrm = math.sqrt(cX * cX + sX * sX)
+                cX, sX = cX / nrm, sX / nrm
+            X, psi = X_new, psi_new
             vy, r = vehicle_step(vy, r, delta, prm[P_A11], prm[P_A12], prm[P_A21], prm[P_A22],
                                  prm[P_B1], prm[P_B2], dt)
             delta_prev = delta
@@ -116,8 +146,12 @@ def run_kernel(prm, iprm, rng_sense, rng_motor, Gdot, H, table, vesA, vesB, vesC
         if X >= length:
             n = i
             break
-        cps, sps = math.cos(psi), math.sin(psi)
-        y_star = path_y(X, path_kind, pA, pD, pdx, table)
+        if sine_path:
+            y_star = pA * sX
+            y_t = pA * (sX * cP + cX * sP)  # y*(X + v T_P)
+        else:
+            y_star = path_y(X, path_kind, pA, pD, pdx, table)
+            y_t = path_y(X + v * T_P, path_kind, pA, pD, pdx, table)
         e = Y - y_star
         if not (abs(e) <= e_max) or cps <= 0.0 or not math.isfinite(delta):
             diverged = 1
@@ -125,7 +159,6 @@ def run_kernel(prm, iprm, rng_sense, rng_motor, Gdot, H, table, vesA, vesB, vesC
             n = i
             break
         # --- task: desired yaw rate (noise-free unless omega_star_noise) ---------------------
-        y_t = path_y(X + v * T_P, path_kind, pA, pD, pdx, table)
         om_star = desired_yaw_rate(X, Y, cps, sps, y_t, v, T_P, iprm[I_OMODE])
         # --- perception ---------------------------------------------------------------------
         nu_vis = prm[P_SIGVIS] * rng_sense.standard_normal()

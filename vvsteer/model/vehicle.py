@@ -84,15 +84,16 @@ def discretise(vehicle: ct.StateSpace, dt_s: float, method: str = "euler"):
 
 
 @njit(cache=True)
-def kinematics_step(X, Y, psi, v, v_y, r, dt, sideslip, small_angle):
+def kinematics_step(X, Y, psi, cos_psi, sin_psi, v, v_y, r, dt, sideslip, small_angle):
     """Explicit-Euler position and heading update (spec §3.2); v_y enters only with sideslip.
 
+    ``cos_psi``, ``sin_psi`` are those of ψ_{i−1} (the engine keeps them up to date).
     ``small_angle``: cos ψ → 1, sin ψ → ψ (the linearised kinematics of the frequency and OCP views).
     """
     if small_angle:
         c, s = 1.0, psi
     else:
-        c, s = math.cos(psi), math.sin(psi)
+        c, s = cos_psi, sin_psi
     if sideslip:
         return X + (v * c - v_y * s) * dt, Y + (v * s + v_y * c) * dt, psi + r * dt
     return X + v * c * dt, Y + v * s * dt, psi + r * dt

@@ -1,0 +1,146 @@
+"""``vvsteer bench``: speed of the compiled engine against a plain per-step Python loop.
+
+``plain_run`` is an independent, straightforward transcription of the spec's per-step algorithm
+(model.md §6.6), written the way a one-off research script would be (numpy state vectors, slices
+for the primitive superposition). It lives here, not in the library: it is the reference the
+engine is checked against (tests/model/test_engine_reference.py) and the baseline of the speed-up.
+It supports the default options (exact kinematics, no sideslip, arc ω*, per-sample noise,
+``k_acts_on="delta_error"``, normalised H, no leak/gating/accumulator noise/delays).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from .model import SteeringConfig, prepare, run_prepared, run_seeds, per_run_values
+from .model.simulator import run_generators
+from .model.primitives import motor_primitive_rate, prediction_primitive
+from .model.vehicle import discretise, vehicle_from_config
+
+
+def plain_run(config: SteeringConfig, seed_sequence) -> dict:
+    """One run of the model as a plain Python loop; same noise streams as the engine."""
+    c = config
+    rng_sense, rng_motor = run_generators(seed_sequence)
+    veh = vehicle_from_config(c)
+    A_veh, b_veh = np.asarray(veh.A), np.asarray(veh.B)[:, 0]
+    F, g = discretise(veh, c.dt_s)
+    Gdot = motor_primitive_rate(c.delta_T_s, c.dt_s)
+    H = prediction_primitive(F, g, c.delta_T_s, c.dt_s, c.H_duration_s)
+    dt, v, T_P, A_p, D = c.dt_s, c.speed_m_s, c.T_P_s, c.path_amplitude_m, c.cone_spacing_m
+    L = c.n_cones * D
+    intermittent = c.driver == "intermittent"
+    d = int(round(c.delta_T_s / 2 / dt))
+    n_max = int(1.5 * math.ceil(L / (v * dt))) + 200
+    X, Y, psi = 0.0, 0.0, math.atan(A_p * math.pi / D)
+    q = np.zeros(2)
+    delta = 0.0
+    acc = 0.0
+    ddot = np.zeros(n_max + Gdot.size + 1)
+    Pp = np.zeros(n_max + H.size + 1)
+    P = []
+    err2, steer, adjustments, delta_log = [], 0.0, [], []
+    for i in range(n_max):
+        if i > 0:
+            X, Y, psi = X + v * math.cos(psi) * dt, Y + v * math.sin(psi) * dt, psi + q[1] * dt
+            q = q + (A_veh @ q + b_veh * delta) * dt
+            delta = delta + ddot[i - 1] * dt
+        if X >= L:
+            break
+        y_star = A_p * math.sin(math.pi * X / D)
+        # desired yaw rate: arc through the path point v*T_P ahead
+        xt = X + v * T_P
+        yt = A_p * math.sin(math.pi * xt / D)
+        dx = math.cos(psi) * (xt - X) + math.sin(psi) * (yt - Y)
+        dy = -math.sin(psi) * (xt - X) + math.cos(psi) * (yt - Y)
+        om_star = 2 * v * dy / (dx ** 2 + dy ** 2)
+        r = q[1]
+        om_vis = r + c.sigma_vis_rad_s * rng_sense.standard_normal()
+        om_ves = c.alpha * r + c.sigma_ves_rad_s * rng_sense.standard_normal()
+        om_hat = c.W_vis * om_vis + (1 - c.W_vis) * om_ves
+        P.append(-c.K_s * (om_hat - om_star))
+        if intermittent:
+            if i > 0:
+                eps = P[i] - Pp[i]
+                acc += c.k * eps * dt
+                if abs(acc) >= c.threshold:
+                    acc = 0.0
+                    eps_t = (1 + c.sigma_m * rng_motor.standard_normal()) * eps
+                    adjustments.append((i * dt, eps_t))
+                    steer += eps_t ** 2
+                    ddot[i:i + Gdot.size] += eps_t * Gdot
+                    Pp[i:i + H.size] += eps_t * H
+        else:
+            ddot[i] = P[i - d] / c.delta_T_s if i >= d else 0.0
+            steer += ddot[i] ** 2
+        err2.append((Y - y_star) ** 2)
+        delta_log.append(delta)
+    n = len(err2)
+    J_path = sum(err2) / n
+    J_steer = steer / (n * dt)
+    k_steer = c.k_steer_effective
+    return {"J_path": J_path, "J_steer": J_steer, "J_tot": c.k_path * J_path + k_steer * J_steer,
+            "n_samples": n, "adjustments": adjustments, "delta": np.array(delta_log)}
+
+
+def _runs_per_s(fn, n_runs, repeat=3):
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return n_runs / best
+
+
+def engine_runs_per_s(config: SteeringConfig, n_runs: int, repeat: int = 3) -> float:
+    prep = prepare(config)
+    seeds = run_seeds(12345, n_runs)
+    values = per_run_values(config, n_runs, {})
+    run_prepared(prep, seeds[:2], per_run_values(config, 2, {}))  # compile / warm up
+    return _runs_per_s(lambda: run_prepared(prep, seeds, values), n_runs, repeat)
+
+
+def plain_runs_per_s(config: SteeringConfig, n_runs: int = 10) -> float:
+    seeds = run_seeds(12345, n_runs)
+    return _runs_per_s(lambda: [plain_run(config, s) for s in seeds], n_runs, repeat=1)
+
+
+def benchmark(n_runs: int = 1000, n_plain: int = 10, scaling=(1, 4, 16), progress: bool = True) -> dict:
+    """Runs per second of the engine and of the plain loop, both drivers, in this process.
+
+    ``scaling`` reports the engine's wall time for ``n × 100`` runs to check linear cost.
+    """
+    from tqdm import tqdm
+
+    out: dict = {"n_runs": n_runs, "n_plain_runs": n_plain}
+    steps = [(drv, what) for drv in ("intermittent", "continuous") for what in ("engine", "plain", "scaling")]
+    for drv, what in tqdm(steps, desc="bench", disable=not progress):
+        cfg = SteeringConfig(driver=drv)
+        if what == "engine":
+            out[f"{drv}_runs_per_s"] = engine_runs_per_s(cfg, n_runs)
+        elif what == "plain":
+            out[f"plain_{drv}_runs_per_s"] = plain_runs_per_s(cfg, n_plain)
+        else:
+            times = {}
+            for m in scaling:
+                n = 100 * m
+                times[str(n)] = n / engine_runs_per_s(cfg, n, repeat=2)
+            out[f"{drv}_scaling_wall_s"] = times
+    for drv in ("intermittent", "continuous"):
+        out[f"speedup_{drv}"] = out[f"{drv}_runs_per_s"] / out[f"plain_{drv}_runs_per_s"]
+    return out
+
+
+def format_benchmark(b: dict) -> str:
+    lines = [f"{'driver':<14}{'engine runs/s':>15}{'plain runs/s':>14}{'speed-up':>10}"]
+    for drv in ("intermittent", "continuous"):
+        lines.append(f"{drv:<14}{b[f'{drv}_runs_per_s']:>15.0f}{b[f'plain_{drv}_runs_per_s']:>14.1f}"
+                     f"{b[f'speedup_{drv}']:>9.0f}x")
+    for drv in ("intermittent", "continuous"):
+        sc = b[f"{drv}_scaling_wall_s"]
+        base_n, base_t = next(iter(sc.items()))
+        ratios = ", ".join(f"{n} runs: {t:.3f} s ({t / base_t:.1f}x)" for n, t in sc.items())
+        lines.append(f"linear cost, {drv}: {ratios}")
+    return "\n".join(lines)
