@@ -66,9 +66,10 @@ class Prepared:
     g: np.ndarray
 
 
-def prepare(config: SteeringConfig) -> Prepared:
+def prepare(config: SteeringConfig, path=None) -> Prepared:
+    """Build the shared kernel inputs; ``path`` (a ``task.DesiredPath``) replaces the config's path."""
     c = config
-    path = path_from_config(c)
+    path = path_from_config(c) if path is None else path
     veh = vehicle_from_config(c)
     A = np.asarray(veh.A)
     b = np.asarray(veh.B)[:, 0]
@@ -206,12 +207,13 @@ class SimulationResult:
 
 
 def simulate(config: SteeringConfig | None = None, n_runs: int | None = None, seed=0, seeds=None,
-             record: bool | int = False, **per_run) -> SimulationResult:
+             record: bool | int = False, path=None, **per_run) -> SimulationResult:
     """Simulate ``n_runs`` independent runs of the driver–vehicle model.
 
     config: the model (default ``SteeringConfig()``); seed: root of the experiment (run i uses
     ``run_seeds(seed, n)[i]``), or ``seeds``: explicit SeedSequences/ints, one per run;
     record: keep the time series of all runs (True) or of the first ``record`` runs;
+    path: optional ``task.DesiredPath`` used instead of the config's manoeuvre (e.g. ``task.table_path``);
     per_run: any of ``PER_RUN`` as a scalar or an array of length n_runs.
     """
     config = config or SteeringConfig()
@@ -226,7 +228,7 @@ def simulate(config: SteeringConfig | None = None, n_runs: int | None = None, se
             raise ValueError(f"n_runs={n_runs} disagrees with len(seeds)={len(seeds)}")
         n_runs = len(seeds)
     values = per_run_values(config, n_runs, per_run)
-    prep = prepare(config)
+    prep = prepare(config, path)
     return run_prepared(prep, seeds, values, record)
 
 
