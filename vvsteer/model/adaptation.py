@@ -1,0 +1,305 @@
+"""Behavioural adaptation mechanisms (A)–(F) of the paper (§2.1.5; spec model.md §9, §10).
+
+All mechanisms start from the pre-exposure driver (gains ``k0``, ``K0`` from the α = 1 grid search and
+cue weights from r = σ⁻², Eq. 3) and report ``n_runs`` consecutive runs at one motion scaling α:
+
+- ``none``: no change.
+- ``A``: reliability-based reweighting. After every run, Eq. 4 reliabilities are estimated from the
+  perceived cues against the true yaw rate and Eq. 3 gives the weights of the next run. The reported
+  runs are preceded by ``n_convergence_runs`` (2) runs from the initial weights, and reweighting goes
+  on during the reported runs.
+- ``B``: vestibular rescaling ω̂_ves = (αω + ν_ves)/α plus reweighting as in (A). At α = 0 the
+  rescaling is undefined: ``B_alpha0="vis_only"`` uses W_vis = 1, ``"skip"`` returns no result.
+- ``C``: grid search over the steering gain K (k = k0), minimising the mean J_tot of ``n_runs`` runs.
+- ``D``: grid search over the accumulator gain k (K = K0). Intermittent driver only.
+- ``E``: (A) + (C) + (D). ``E_search="nested"``: at every (k, K) grid point, the convergence runs then
+  the reported runs with continued reweighting; the point with the lowest mean J_tot of the reported
+  runs wins. ``"sequential"``: the weights are first converged at (k0, K0), then every grid point runs
+  the reported runs with continued reweighting starting from those weights. For the continuous driver
+  (no k) E is (A) + (C).
+- ``F``: grid search over W_vis (W_ves = 1 − W_vis), no reliability estimation.
+
+Randomness: a mechanism at one α takes one ``SeedSequence``; the convergence runs use the runs of its
+child key 0 and the reported runs those of child key 1 (``run_seeds``). Every grid point of a search
+uses the same seeds (common random numbers), so the argmin is not driven by noise differences between
+points, and the same seed given to every (mechanism, α) gives common random numbers across conditions.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.random import SeedSequence
+
+from .config import SteeringConfig
+from .perception import optimal_weights, weights_from_noise
+from .simulator import SimulationResult, per_run_values, prepare, run_prepared, run_seeds
+
+MECHANISMS = ("none", "A", "B", "C", "D", "E", "F")
+#: Mechanisms that re-estimate the cue weights after every run (corrected labels, spec §10.3).
+REWEIGHTING = ("A", "B", "E")
+
+#: Default search grids (spec §9); the grids actually used are recorded in every result.
+GRID_k = tuple(float(x) for x in np.r_[np.arange(50.0, 1000.0 + 1, 50.0), [1200.0, 1600.0, 2000.0]])
+GRID_K = tuple(float(x) for x in np.round(np.arange(1.0, 3.0 + 1e-9, 0.04), 2))
+GRID_W = tuple(float(x) for x in np.round(np.arange(0.0, 1.0 + 1e-9, 0.05), 2))
+
+
+def default_grids() -> dict:
+    """The spec §9 grids: ``{"k": …, "K_s": …, "W_vis": …}``."""
+    return {"k": GRID_k, "K_s": GRID_K, "W_vis": GRID_W}
+
+
+def _as_seed(seed) -> SeedSequence:
+    return seed if isinstance(seed, SeedSequence) else SeedSequence(seed)
+
+
+def _child(seed: SeedSequence, key: int) -> SeedSequence:
+    return SeedSequence(seed.entropy, spawn_key=tuple(seed.spawn_key) + (key,))
+
+
+def reweighted_W_vis(result: SimulationResult, previous_W_vis) -> np.ndarray:
+    """Mechanism (A): next-run W_vis from Eq. 4 reliabilities of ``result`` fed into Eq. 3.
+
+    Where Eq. 3 is undefined (both reliabilities infinite, ``reliability_inputs="literal"`` at α = 1)
+    the previous weight is kept.
+    """
+    r_vis, r_ves = result.reliabilities()
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w = np.where(np.isinf(r_vis) & np.isfinite(r_ves), 1.0,
+                     np.where(np.isinf(r_ves) & np.isfinite(r_vis), 0.0, optimal_weights(r_vis, r_ves)[0]))
+    w = np.where(np.isfinite(w), w, np.asarray(previous_W_vis, float))
+    return np.clip(w, 0.0, 1.0)
+
+
+def initial_W_vis(config: SteeringConfig) -> float:
+    """Pre-exposure W_vis from the true reliabilities r = σ⁻² (paper §2.1.4; 0.5 when σ_vis = σ_ves)."""
+    return float(weights_from_noise(config.sigma_vis_rad_s, config.sigma_ves_rad_s)[0])
+
+
+def concat_results(results: list[SimulationResult]) -> SimulationResult:
+    """One ``SimulationResult`` holding the runs of several (same config), in order."""
+    first = results[0]
+    cat = lambda name: np.concatenate([getattr(r, name) for r in results])  # noqa: E731
+    return SimulationResult(
+        config=first.config, seeds=[s for r in results for s in r.seeds],
+        params={k: np.concatenate([r.params[k] for r in results]) for k in first.params},
+        J_path=cat("J_path"), J_steer=cat("J_steer"), J_tot=cat("J_tot"),
+        n_adjustments=cat("n_adjustments"), diverged=cat("diverged"), n_samples=cat("n_samples"),
+        peak_yaw_rate_rad_s=cat("peak_yaw_rate_rad_s"), ssq_vis=cat("ssq_vis"), ssq_ves=cat("ssq_ves"),
+        sum_r2=cat("sum_r2"), adjustments=[a for r in results for a in r.adjustments],
+        timeseries=[t for r in results for t in r.timeseries])
+
+
+def _take(result: SimulationResult, idx) -> SimulationResult:
+    idx = np.asarray(idx, int)
+    arr = lambda name: getattr(result, name)[idx]  # noqa: E731
+    return SimulationResult(
+        config=result.config, seeds=[result.seeds[i] for i in idx],
+        params={k: v[idx] for k, v in result.params.items()},
+        J_path=arr("J_path"), J_steer=arr("J_steer"), J_tot=arr("J_tot"),
+        n_adjustments=arr("n_adjustments"), diverged=arr("diverged"), n_samples=arr("n_samples"),
+        peak_yaw_rate_rad_s=arr("peak_yaw_rate_rad_s"), ssq_vis=arr("ssq_vis"), ssq_ves=arr("ssq_ves"),
+        sum_r2=arr("sum_r2"), adjustments=[result.adjustments[i] for i in idx],
+        timeseries=[result.timeseries[i] for i in idx if i < len(result.timeseries)])
+
+
+class ChainRuns:
+    """Reported runs of P reweighting chains run in lock step: ``steps[j]`` holds run j of all chains."""
+
+    def __init__(self, steps: list[SimulationResult], history: np.ndarray):
+        self.steps = steps
+        self.history = history  # (P, n_convergence + n_report + 1) W_vis before each run (+ final)
+
+    @property
+    def J_tot_mean(self) -> np.ndarray:
+        """Mean J_tot over the reported runs, per chain."""
+        return np.mean([s.J_tot for s in self.steps], axis=0)
+
+    def chain(self, p: int) -> SimulationResult:
+        """The reported runs of chain ``p`` as one result."""
+        return concat_results([_take(s, [p]) for s in self.steps])
+
+
+def reweighting_chains(prep, W0, n_convergence: int, n_report: int, seed, record: int = 0,
+                       **per_chain) -> ChainRuns:
+    """Run P independent reweighting chains (mechanism A) in lock step, one batched call per run index.
+
+    W0 and every ``per_chain`` value (any per-run parameter) are scalars or arrays of length P. Run j
+    of every chain uses the same seed (convergence runs: child 0 of ``seed``; reported: child 1).
+    After every run, Eq. 4 → Eq. 3 gives each chain's next W_vis. ``record``: keep time series of the
+    first ``record`` reported runs of chain 0.
+    """
+    seed = _as_seed(seed)
+    P = max([np.size(W0)] + [np.size(v) for v in per_chain.values()])
+    W = np.broadcast_to(np.asarray(W0, float), (P,)).copy()
+    conv_seeds = run_seeds(_child(seed, 0), n_convergence)
+    rep_seeds = run_seeds(_child(seed, 1), n_report)
+    history = [W.copy()]
+    steps: list[SimulationResult] = []
+    for j, ss in enumerate(conv_seeds + rep_seeds):
+        is_report = j >= n_convergence
+        rec = 1 if (is_report and j - n_convergence < record) else 0
+        values = per_run_values(prep.config, P, dict(per_chain, W_vis=W))
+        res = run_prepared(prep, [ss] * P, values, record=rec)
+        if is_report:
+            steps.append(res)
+        W = reweighted_W_vis(res, res.params["W_vis"])
+        history.append(W.copy())
+    return ChainRuns(steps, np.array(history).T)
+
+
+@dataclass
+class MechanismResult:
+    """The reported runs of one mechanism at one α, the adapted parameters and any grid search.
+
+    ``runs``: the ``n_runs`` reported runs; ``k``, ``K_s``: gains used; ``W_vis_runs``: W_vis of each
+    reported run; ``W_vis_history``: every weight from the initial one (reweighting mechanisms);
+    ``grid``: {"names": [...], "values": {name: list}, "J_tot_mean": nested list} when searched.
+    """
+
+    mechanism: str
+    alpha: float
+    k: float
+    K_s: float
+    runs: SimulationResult | None
+    W_vis_runs: np.ndarray
+    W_vis_history: np.ndarray | None = None
+    grid: dict | None = None
+    skipped: str | None = None
+
+    def mean(self, name: str) -> float:
+        if self.runs is None:
+            return float("nan")
+        return float(np.mean(getattr(self.runs, name)))
+
+    @property
+    def W_vis(self) -> float:
+        return float(np.mean(self.W_vis_runs)) if self.W_vis_runs.size else float("nan")
+
+    def summary(self, per_run: bool = True) -> dict:
+        out = {"mechanism": self.mechanism, "alpha": self.alpha, "k": self.k, "K_s": self.K_s,
+               "skipped": self.skipped}
+        if self.runs is not None:
+            for name in ("J_path", "J_steer", "J_tot", "n_adjustments"):
+                out[name] = self.mean(name)
+                if per_run:
+                    out[f"{name}_runs"] = [float(x) for x in getattr(self.runs, name)]
+            out["n_diverged"] = int(np.sum(self.runs.diverged))
+            out["peak_yaw_rate_deg_s"] = float(np.degrees(np.mean(self.runs.peak_yaw_rate_rad_s)))
+            out["W_vis"] = self.W_vis
+            out["W_vis_runs"] = [float(x) for x in self.W_vis_runs]
+            out["W_vis_min"] = float(np.min(self.W_vis_runs))
+            out["W_vis_max"] = float(np.max(self.W_vis_runs))
+            if per_run:
+                out["seeds"] = self.runs.seeds
+        if self.W_vis_history is not None:
+            out["W_vis_history"] = [float(x) for x in np.ravel(self.W_vis_history)]
+        if self.grid is not None:
+            out["grid"] = self.grid
+        return out
+
+
+def _grid_search(prep, names, axes, n_runs, seed, fixed: dict):
+    """Exhaustive grid over per-run parameters; every point uses the same ``n_runs`` seeds."""
+    mesh = np.meshgrid(*[np.asarray(a, float) for a in axes], indexing="ij")
+    n_pts = mesh[0].size
+    seeds = run_seeds(_child(seed, 1), n_runs) * n_pts
+    over = {name: np.repeat(m.ravel(), n_runs) for name, m in zip(names, mesh)}
+    over.update({k: v for k, v in fixed.items() if k not in over})
+    res = run_prepared(prep, seeds, per_run_values(prep.config, len(seeds), over))
+    J = res.J_tot.reshape(n_pts, n_runs).mean(axis=1)
+    best = int(np.argmin(J))
+    grid = {"names": list(names), "values": {n: [float(x) for x in a] for n, a in zip(names, axes)},
+            "J_tot_mean": J.reshape(mesh[0].shape).tolist()}
+    point = {name: float(m.ravel()[best]) for name, m in zip(names, mesh)}
+    return point, grid, _take(res, np.arange(best * n_runs, (best + 1) * n_runs))
+
+
+def run_mechanism(config: SteeringConfig, mechanism: str, alpha: float, n_runs: int = 10, seed=0,
+                  k0: float | None = None, K0: float | None = None, W0: float | None = None,
+                  grids: dict | None = None, n_convergence_runs: int | None = None,
+                  record: int = 0, prep=None) -> MechanismResult:
+    """Mechanism ``mechanism`` (none, A–F) at motion scaling ``alpha``: ``n_runs`` reported runs.
+
+    k0, K0: pre-exposure gains (default ``config.k``, ``config.K_s``); W0: initial W_vis (default
+    from r = σ⁻², Eq. 3); grids: override ``default_grids()`` entries; n_convergence_runs: default
+    ``config.n_convergence_runs``; record: keep time series of the first ``record`` reported runs.
+    """
+    if mechanism not in MECHANISMS:
+        raise ValueError(f"mechanism={mechanism!r}; expected one of {MECHANISMS}")
+    if not isinstance(n_runs, (int, np.integer)) or n_runs < 1:
+        raise ValueError(f"n_runs must be a whole number >= 1, got {n_runs!r}")
+    alpha = float(alpha)
+    if not np.isfinite(alpha) or alpha < 0:
+        raise ValueError(f"alpha must be a finite number >= 0, got {alpha!r}")
+    if config.mechanism_labels == "literal":
+        raise ValueError("mechanism_labels='literal' is not implemented: the literal labels contradict "
+                         "the mechanism definitions (spec §9, §12); use 'corrected'")
+    continuous = config.driver == "continuous"
+    if mechanism == "D" and continuous:
+        raise ValueError("mechanism D (accumulator gain k) is not applicable to the continuous driver")
+    g = default_grids()
+    for name, values in (grids or {}).items():
+        if name not in g:
+            raise ValueError(f"unknown grid {name!r}; grids are {sorted(g)}")
+        if len(values) < 1:
+            raise ValueError(f"grid {name!r} is empty")
+        g[name] = tuple(float(x) for x in values)
+    k0 = float(config.k if k0 is None else k0)
+    K0 = float(config.K_s if K0 is None else K0)
+    W0 = initial_W_vis(config) if W0 is None else float(W0)
+    n_conv = config.n_convergence_runs if n_convergence_runs is None else int(n_convergence_runs)
+    seed = _as_seed(seed)
+    rescale = mechanism == "B"
+    if rescale and alpha == 0.0 and config.B_alpha0 == "skip":
+        return MechanismResult(mechanism, alpha, k0, K0, None, np.zeros(0),
+                               skipped="B undefined at alpha=0 (B_alpha0='skip')")
+    prep = prep if prep is not None else prepare(config)
+    fixed = dict(alpha=alpha, k=k0, K_s=K0, W_vis=W0, vestibular_rescaling=rescale)
+
+    if mechanism in ("none", "C", "D", "F"):
+        if mechanism == "none":
+            seeds = run_seeds(_child(seed, 1), n_runs)
+            res = run_prepared(prep, seeds, per_run_values(config, n_runs, fixed), record=record)
+            return MechanismResult(mechanism, alpha, k0, K0, res, res.params["W_vis"].copy())
+        name = {"C": "K_s", "D": "k", "F": "W_vis"}[mechanism]
+        point, grid, res = _grid_search(prep, [name], [g[name]], n_runs, seed, fixed)
+        if record:  # re-run the winning point with time series (same seeds, same numbers)
+            res = run_prepared(prep, run_seeds(_child(seed, 1), n_runs),
+                               per_run_values(config, n_runs, dict(fixed, **point)), record=record)
+        p = dict(fixed, **point)
+        return MechanismResult(mechanism, alpha, p["k"], p["K_s"], res, res.params["W_vis"].copy(), grid=grid)
+
+    if mechanism in ("A", "B"):
+        ch = reweighting_chains(prep, W0, n_conv, n_runs, seed, record=record, alpha=alpha, k=k0,
+                                K_s=K0, vestibular_rescaling=rescale)
+        res = ch.chain(0)
+        return MechanismResult(mechanism, alpha, k0, K0, res, res.params["W_vis"].copy(), ch.history[0])
+
+    # (E) = (A) + (C) + (D)
+    names = ["K_s"] if continuous else ["k", "K_s"]
+    axes = [g[n] for n in names]
+    mesh = np.meshgrid(*[np.asarray(a, float) for a in axes], indexing="ij")
+    chain_params = {n: m.ravel() for n, m in zip(names, mesh)}
+    if continuous:
+        chain_params["k"] = k0
+    if config.E_search == "nested":
+        ch = reweighting_chains(prep, W0, n_conv, n_runs, seed, alpha=alpha, **chain_params)
+    else:  # sequential: converge W at (k0, K0) first, then the grid with continued reweighting
+        Wc = float(reweighting_chains(prep, W0, n_conv, 0, seed, alpha=alpha, k=k0, K_s=K0).history[0, -1])
+        ch = reweighting_chains(prep, Wc, 0, n_runs, seed, alpha=alpha, **chain_params)
+    J = ch.J_tot_mean
+    hist = ch.history
+    best = int(np.argmin(J))
+    grid = {"names": names, "values": {n: [float(x) for x in a] for n, a in zip(names, axes)},
+            "J_tot_mean": J.reshape(mesh[0].shape).tolist(), "E_search": config.E_search}
+    k_best = float(chain_params["k"][best]) if not continuous else k0
+    K_best = float(chain_params["K_s"][best])
+    res = ch.chain(best)
+    if record:  # re-run the winning chain with time series (same seeds, same numbers)
+        n_c = n_conv if config.E_search == "nested" else 0
+        res = reweighting_chains(prep, float(hist[best, 0]), n_c, n_runs, seed, record=record,
+                                 alpha=alpha, k=k_best, K_s=K_best).chain(0)
+    return MechanismResult(mechanism, alpha, k_best, K_best, res, res.params["W_vis"].copy(),
+                           hist[best], grid=grid)
