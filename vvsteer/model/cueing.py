@@ -1,0 +1,316 @@
+"""Motion cueing between the vehicle's motion and the vestibular cue (python-control systems,
+discretised for the simulator).
+
+**Yaw channel (used by the engine).** The simulator's vestibular cue is
+ω_ves = α·ω_body + ν_ves with ω_body = F(r), where r is the true yaw rate and F the *unit-gain*
+filter returned by :func:`vestibular_channel`:
+
+    F(s) = W(s)·S(s),   W(s) = (s/(s + ω_b))^n   (classical high-pass washout, order n = 1…3,
+                                                 break frequency ω_b = 2π f_b; W = 1 for "scaling")
+                        S(s) = semicircular-canal dynamics when ``config.kalman["scc"]`` is set
+                               (``vvsteer.model.sensors.scc_discrete``), else 1.
+
+**Gain convention (one place):** the motion gain of the cueing algorithm — linear scaling's α and
+the washout gain G alike — is ``config.alpha`` (or the per-run ``alpha`` of ``simulate``). The
+filter in ``config.cueing`` only shapes the signal and always has unit high-frequency gain, so a
+washout with f_b → 0 is exactly linear scaling by α, and mechanism (B) (``vestibular_rescaling``)
+still divides by the platform gain α. ``config.cueing`` therefore never holds a gain:
+
+    config.cueing = {"kind": "washout", "washout_break_hz": f_b, "washout_order": n}   # gain: config.alpha
+    config.cueing = {"kind": "scaling"}                                                # today's behaviour
+
+Each first-order section s/(s + ω_b) is discretised by zero-order hold, (z − 1)/(z − a) with
+a = exp(−ω_b Δt), and the sections are put in series (``yaw_washout_discrete``); the OCP model of
+the study repeats exactly this recursion.
+
+**Lateral channel (library functions; the engine has no otolith measurement yet).** For the
+lateral specific force a_y (m/s²) the classical algorithm splits the demand into a high-pass
+translational part and a low-frequency part rendered by tilting the cab (tilt coordination):
+
+    a_platform = G_a·W_a(s)·a_y           (high-pass washout of order n_a, break f_a)
+    θ_cmd      = asin(G_a·L(s)·a_y / g)   (L: 2nd-order critically damped low-pass, break f_t)
+    θ          = θ_cmd rate-limited to |θ̇| ≤ θ̇_max (default 3 °/s, a common roll-rate
+                 perception threshold used in tilt coordination, e.g. Reid & Nahon 1985 [L?])
+    f_y        = a_platform + g sin θ     (lateral specific force felt in the cab)
+
+and the otoliths' response to f_y uses the Nash, Cole & Bigler (2016, Table 3) transfer function
+0.4(1 + 10s)/((1 + 5s)(1 + 0.016s)) (``otolith_tf``).
+"""
+from __future__ import annotations
+
+import math
+
+import control as ct
+import numpy as np
+from scipy.signal import lfilter
+
+G_M_S2 = 9.81
+CUEING_KINDS = ("scaling", "washout")
+_YAW_KEYS = {"kind", "washout_break_hz", "washout_order"}
+_LATERAL_KEYS = {"lateral_gain", "lateral_break_hz", "lateral_order", "tilt_break_hz",
+                 "tilt_rate_limit_deg_s", "tilt"}
+DEFAULT_TILT_RATE_LIMIT_DEG_S = 3.0
+
+
+# ----------------------------------------------------------------------------- options
+def cueing_options(cueing: dict) -> dict:
+    """Validated yaw-channel options of ``config.cueing`` with defaults filled in.
+
+    kind ∈ {"scaling", "washout"}; washout_break_hz f_b ≥ 0 (Hz); washout_order n ∈ {1, 2, 3}.
+    Lateral-channel keys (``lateral_*``, ``tilt*``) are accepted and checked by ``lateral_options``.
+    """
+    if not isinstance(cueing, dict):
+        raise ValueError(f"cueing must be a dict of options, got {type(cueing).__name__}")
+    unknown = set(cueing) - _YAW_KEYS - _LATERAL_KEYS
+    if "washout_gain" in unknown or "gain" in unknown or "alpha" in unknown:
+        raise ValueError("cueing must not hold a gain: the washout gain is config.alpha "
+                         "(use config.replace(**cueing_options_from_cli(...)))")
+    if unknown:
+        raise ValueError(f"unknown cueing option(s) {sorted(unknown)}; expected {sorted(_YAW_KEYS | _LATERAL_KEYS)}")
+    kind = cueing.get("kind", "washout" if "washout_break_hz" in cueing else "scaling")
+    if kind not in CUEING_KINDS:
+        raise ValueError(f"cueing kind={kind!r}; expected one of {CUEING_KINDS}")
+    f_b = _nonneg(cueing.get("washout_break_hz", 0.0), "washout_break_hz")
+    order = cueing.get("washout_order", 2)
+    if isinstance(order, bool) or order not in (1, 2, 3):
+        raise ValueError(f"washout_order must be 1, 2 or 3, got {order!r}")
+    if kind == "scaling" and f_b != 0.0:
+        raise ValueError("washout_break_hz is only used with kind='washout' (got kind='scaling')")
+    out = {"kind": kind, "washout_break_hz": f_b, "washout_order": int(order)}
+    out.update(lateral_options(cueing))
+    return out
+
+
+def lateral_options(cueing: dict) -> dict:
+    """Lateral-channel options: lateral_gain G_a ≥ 0, lateral_break_hz f_a ≥ 0, lateral_order 1–3,
+    tilt (bool), tilt_break_hz f_t > 0, tilt_rate_limit_deg_s θ̇_max > 0."""
+    g = _nonneg(cueing.get("lateral_gain", 1.0), "lateral_gain")
+    f_a = _nonneg(cueing.get("lateral_break_hz", 0.0), "lateral_break_hz")
+    n_a = cueing.get("lateral_order", 2)
+    if isinstance(n_a, bool) or n_a not in (1, 2, 3):
+        raise ValueError(f"lateral_order must be 1, 2 or 3, got {n_a!r}")
+    tilt = cueing.get("tilt", True)
+    if not isinstance(tilt, bool):
+        raise ValueError(f"tilt must be True or False, got {tilt!r}")
+    f_t = _nonneg(cueing.get("tilt_break_hz", 0.2), "tilt_break_hz")
+    rate = _nonneg(cueing.get("tilt_rate_limit_deg_s", DEFAULT_TILT_RATE_LIMIT_DEG_S), "tilt_rate_limit_deg_s")
+    if tilt and (f_t <= 0 or rate <= 0):
+        raise ValueError("tilt_break_hz and tilt_rate_limit_deg_s must be > 0 when tilt is on")
+    return {"lateral_gain": g, "lateral_break_hz": f_a, "lateral_order": int(n_a), "tilt": tilt,
+            "tilt_break_hz": f_t, "tilt_rate_limit_deg_s": rate}
+
+
+def _nonneg(value, name):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    return float(value)
+
+
+def cueing_options_from_cli(kind: str, gain: float | None = None, break_hz: float | None = None,
+                            order: int | None = None) -> dict:
+    """SteeringConfig changes for ``--cueing KIND --washout-gain G --washout-break-hz F --washout-order N``.
+
+    Returns ``{"alpha": G, "cueing": {...}}`` (``alpha`` only when G is given) for
+    ``config.replace(**changes)``: the gain goes to ``alpha`` (the one gain convention, see the
+    module docstring). ``kind="scaling"`` with a gain is plain linear scaling.
+    """
+    if kind not in CUEING_KINDS:
+        raise ValueError(f"--cueing {kind!r}: expected one of {CUEING_KINDS}")
+    cue = {"kind": kind}
+    if kind == "washout":
+        if break_hz is None:
+            raise ValueError("--cueing washout needs --washout-break-hz")
+        cue["washout_break_hz"] = break_hz
+        cue["washout_order"] = 2 if order is None else order
+    elif break_hz is not None or order is not None:
+        raise ValueError("--washout-break-hz/--washout-order need --cueing washout")
+    cue = {k: v for k, v in cueing_options(cue).items() if k in _YAW_KEYS}
+    changes = {"cueing": cue}
+    if gain is not None:
+        changes["alpha"] = _nonneg(gain, "washout gain (--washout-gain)")
+    return changes
+
+
+# ----------------------------------------------------------------------------- yaw channel
+def yaw_washout_tf(break_hz: float, order: int = 2) -> ct.TransferFunction:
+    """Classical yaw-rate washout W(s) = (s/(s + ω_b))^n, ω_b = 2π f_b (unit high-frequency gain)."""
+    _nonneg(break_hz, "washout_break_hz")
+    w = 2.0 * math.pi * break_hz
+    sec = ct.tf([1.0, 0.0], [1.0, w])
+    out = ct.tf([1.0], [1.0])
+    for _ in range(int(order)):
+        out = out * sec
+    return out
+
+
+def washout_section_pole(break_hz: float, dt_s: float) -> float:
+    """Discrete pole a = exp(−ω_b Δt) of one ZOH-discretised section s/(s + ω_b) → (z − 1)/(z − a)."""
+    return math.exp(-2.0 * math.pi * break_hz * dt_s)
+
+
+def yaw_washout_discrete(break_hz: float, order: int, dt_s: float) -> ct.StateSpace:
+    """Series of ``order`` ZOH-discretised sections s/(s + ω_b) (sample time Δt); the identity at f_b = 0."""
+    _nonneg(break_hz, "washout_break_hz")
+    if not dt_s > 0:
+        raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
+    if break_hz == 0.0:
+        return ct.ss([], [], [], [[1.0]], dt_s)
+    a = washout_section_pole(break_hz, dt_s)
+    # x⁺ = a x + (1 − a) u (low-pass state), y = u − x: (z − 1)/(z − a)
+    sec = ct.ss([[a]], [[1.0 - a]], [[-1.0]], [[1.0]], dt_s)
+    out = sec
+    for _ in range(int(order) - 1):
+        out = ct.series(out, sec)
+    return out
+
+
+def scc_discrete_system(config):
+    """Discrete semicircular-canal dynamics S(z) when ``config.kalman["scc"]`` is set, else None."""
+    scc = config.kalman.get("scc") if isinstance(config.kalman, dict) else None
+    if not scc:
+        return None
+    try:
+        from .sensors import scc_discrete
+    except ImportError as exc:  # pragma: no cover - depends on the sensors module being present
+        raise ValueError("config.kalman['scc'] needs vvsteer.model.sensors.scc_discrete") from exc
+    kind = scc if isinstance(scc, str) else config.kalman.get("scc_tf", "sensory_dynamics")
+    sys = scc_discrete(config.dt_s, kind)
+    if not isinstance(sys, ct.StateSpace):
+        A, B, C, D = (np.atleast_2d(np.asarray(m, float)) for m in sys)
+        sys = ct.ss(A, B.reshape(-1, 1), C.reshape(1, -1), D.reshape(1, 1), config.dt_s)
+    return sys
+
+
+def vestibular_system(config) -> ct.StateSpace:
+    """The unit-gain discrete filter F(z) from true yaw rate r to ω_body (washout, then canals)."""
+    opts = cueing_options(config.cueing)
+    if opts["kind"] == "washout":
+        sys = yaw_washout_discrete(opts["washout_break_hz"], opts["washout_order"], config.dt_s)
+    else:
+        sys = ct.ss([], [], [], [[1.0]], config.dt_s)
+    scc = scc_discrete_system(config)
+    if scc is not None:
+        sys = ct.series(sys, scc)
+    return sys
+
+
+def vestibular_channel(config):
+    """Engine hook: discrete (A, B, C, D) of F(z), shapes (nv,nv), (nv,), (nv,), (1,).
+
+    The engine applies it to r each step (y = C x + D r, then x⁺ = A x + B r) and forms
+    ω_ves = α·y + ν_ves: the gain is ``config.alpha`` (module docstring).
+    """
+    sys = vestibular_system(config)
+    A = np.ascontiguousarray(np.asarray(sys.A, float).reshape(sys.nstates, sys.nstates))
+    B = np.ascontiguousarray(np.asarray(sys.B, float).reshape(sys.nstates))
+    C = np.ascontiguousarray(np.asarray(sys.C, float).reshape(sys.nstates))
+    D = np.asarray(sys.D, float).reshape(1).copy()
+    return A, B, C, D
+
+
+def apply_discrete(sys: ct.StateSpace, u, axis: int = -1) -> np.ndarray:
+    """Output of a discrete SISO system from rest for the input samples u (along ``axis``).
+
+    Same convention as the engine (y_i = C x_i + D u_i, x_{i+1} = A x_i + B u_i); evaluated through
+    the system's transfer function with ``scipy.signal.lfilter`` so a batch of runs is one call.
+    """
+    u = np.asarray(u, float)
+    if sys.nstates == 0:
+        return float(np.squeeze(sys.D)) * u
+    num, den = ct.tfdata(ct.ss2tf(sys))
+    num, den = np.asarray(num[0][0], float), np.asarray(den[0][0], float)
+    num = np.concatenate([np.zeros(den.size - num.size), num])  # align powers of z⁻¹
+    return lfilter(num / den[0], den / den[0], u, axis=axis)
+
+
+def cued_yaw_rate(r_rad_s, config, alpha=None) -> np.ndarray:
+    """Platform yaw rate α·W(z) r (rad/s) that the cueing commands for the vehicle yaw rate r
+    (time along the last axis; ``alpha`` overrides ``config.alpha``, e.g. per run)."""
+    alpha = config.alpha if alpha is None else alpha
+    opts = cueing_options(config.cueing) if config.cueing else {"kind": "scaling"}
+    if opts["kind"] == "washout":
+        w = yaw_washout_discrete(opts["washout_break_hz"], opts["washout_order"], config.dt_s)
+        return alpha * apply_discrete(w, r_rad_s)
+    return alpha * np.asarray(r_rad_s, float)
+
+
+def platform_yaw_rad(r_rad_s, config, alpha=None) -> np.ndarray:
+    """Platform yaw angle ψ_p (rad): ψ_p,i = ψ_p,i−1 + Δt·(cued yaw rate)_{i−1}, ψ_p,0 = 0."""
+    rate = cued_yaw_rate(r_rad_s, config, alpha)
+    out = np.zeros_like(rate)
+    out[..., 1:] = np.cumsum(rate[..., :-1], axis=-1) * config.dt_s
+    return out
+
+
+def yaw_envelope_rad(psi_platform_rad) -> float:
+    """Yaw envelope a run needs, (max ψ_p − min ψ_p)/2: the half-range about the best centre."""
+    psi = np.asarray(psi_platform_rad, float)
+    return float((np.max(psi) - np.min(psi)) / 2.0) if psi.size else 0.0
+
+
+# ----------------------------------------------------------------------------- lateral channel
+def lateral_washout_tf(gain: float, break_hz: float, order: int = 2) -> ct.TransferFunction:
+    """Translational washout of lateral specific force: G_a (s/(s + ω_a))^n."""
+    return _nonneg(gain, "lateral_gain") * yaw_washout_tf(break_hz, order)
+
+
+def tilt_lowpass_tf(break_hz: float) -> ct.TransferFunction:
+    """Tilt-coordination low-pass L(s) = ω_t²/(s + ω_t)² (critically damped, unit DC gain)."""
+    if not break_hz > 0:
+        raise ValueError(f"tilt_break_hz must be > 0, got {break_hz!r}")
+    w = 2.0 * math.pi * break_hz
+    return ct.tf([w * w], [1.0, 2.0 * w, w * w])
+
+
+def rate_limit(x, dt_s: float, max_rate: float) -> np.ndarray:
+    """y_i = y_{i−1} + clip(x_i − y_{i−1}, ±max_rate·Δt), y_0 = clip(x_0, ±max_rate·Δt): |ẏ| ≤ max_rate."""
+    if not max_rate > 0:
+        raise ValueError(f"max_rate must be > 0, got {max_rate!r}")
+    x = np.asarray(x, float)
+    y = np.empty_like(x)
+    step = max_rate * dt_s
+    prev = 0.0
+    for i, xi in enumerate(x):
+        prev = prev + min(step, max(-step, xi - prev))
+        y[i] = prev
+    return y
+
+
+def tilt_coordination(a_y_m_s2, dt_s: float, break_hz: float = 0.2,
+                      rate_limit_deg_s: float = DEFAULT_TILT_RATE_LIMIT_DEG_S, gain: float = 1.0,
+                      g_m_s2: float = G_M_S2) -> np.ndarray:
+    """Cab tilt θ (rad): asin(clip(G_a·L(s)a_y/g, ±1)) rate-limited to θ̇_max; θ contributes g sin θ to f_y."""
+    if not rate_limit_deg_s > 0:
+        raise ValueError(f"tilt_rate_limit_deg_s must be > 0, got {rate_limit_deg_s!r}")
+    lp = ct.c2d(ct.ss(tilt_lowpass_tf(break_hz)), dt_s, method="zoh")
+    a_lp = _nonneg(gain, "lateral_gain") * apply_discrete(lp, a_y_m_s2)
+    theta_cmd = np.arcsin(np.clip(a_lp / g_m_s2, -1.0, 1.0))
+    return rate_limit(theta_cmd, dt_s, math.radians(rate_limit_deg_s))
+
+
+def otolith_tf() -> ct.TransferFunction:
+    """Otolith afferent response to specific force, Nash, Cole & Bigler (2016) Table 3:
+    0.4(1 + 10s)/((1 + 5s)(1 + 0.016s)) (DC gain 0.4, mid-band 0.8)."""
+    return ct.tf([4.0, 0.4], np.polymul([5.0, 1.0], [0.016, 1.0]))
+
+
+def lateral_cue(a_y_m_s2, dt_s: float, cueing: dict | None = None, g_m_s2: float = G_M_S2) -> dict:
+    """The lateral cueing chain for a vehicle specific-force trace a_y (m/s², sampled at Δt).
+
+    Returns arrays ``a_platform_m_s2`` (high-pass part), ``tilt_rad`` (θ), ``f_y_m_s2`` (felt lateral
+    specific force a_platform + g sin θ) and ``otolith`` / ``otolith_vehicle`` (otolith responses to
+    f_y and to the vehicle's own a_y: their difference is the cueing error the driver could sense).
+    """
+    o = lateral_options(cueing or {})
+    a = np.asarray(a_y_m_s2, float)
+    wash = ct.c2d(ct.ss(lateral_washout_tf(1.0, o["lateral_break_hz"], o["lateral_order"])), dt_s, "zoh") \
+        if o["lateral_break_hz"] > 0 else ct.ss([], [], [], [[1.0]], dt_s)
+    a_p = o["lateral_gain"] * apply_discrete(wash, a)
+    if o["tilt"] and o["lateral_break_hz"] > 0:
+        theta = tilt_coordination(a, dt_s, o["tilt_break_hz"], o["tilt_rate_limit_deg_s"], o["lateral_gain"], g_m_s2)
+    else:
+        theta = np.zeros_like(a)
+    f_y = a_p + g_m_s2 * np.sin(theta)
+    oto = ct.c2d(ct.ss(otolith_tf()), dt_s, method="zoh")
+    return {"a_platform_m_s2": a_p, "tilt_rad": theta, "f_y_m_s2": f_y,
+            "otolith": apply_discrete(oto, f_y), "otolith_vehicle": apply_discrete(oto, a)}
