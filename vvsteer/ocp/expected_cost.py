@@ -1,0 +1,272 @@
+"""Exact expected cost of the continuous driver, built symbolically in casadi (issue 4, item 1).
+
+With small-angle kinematics (``kinematics="small_angle"``), the small-angle desired yaw rate
+(``omega_star_mode="arc_small_angle"``), no sideslip and per-sample white cue noise, the closed
+loop of the continuous driver (paper §2.2, spec §7) is a linear time-invariant discrete system with
+a deterministic periodic input (the slalom) and white noise:
+
+    z_i = A z_{i-1} + b·y*(X_i + v T_P) + e_P w_i ,        w_i ~ N(0, q) i.i.d.
+
+    z_i = [Y_i, ψ_i, v_y,i, r_i, δ_i, Δδ_i, Δδ_{i-1}, …, Δδ_{i-L}]   (L = delay in samples, 20)
+
+in the simulator's update order (``vvsteer.model.engine.run_kernel``): Euler from the states and
+inputs at i−1, then Δδ_i = −K(ω̂_i − ω̂*_i) from the new states, and δ̇_i = Δδ_{i−L}/ΔT. With the
+mean m_i and the impulse response h_l = A^l e_P, the expectations of the run's costs are exactly
+
+    E[J_path]  = (1/N) Σ_i [(m_Y,i − y*_i)²      + q Σ_{l≤i} h_Y,l²]
+    E[J_steer] = (1/(NΔt)) Σ_i [(m_L,i/ΔT)²      + q Σ_{l≤i} (h_L,l/ΔT)²]
+
+and Σ_i Σ_{l≤i} h_l² = Σ_l (N − l) h_l², the trace form of the covariance recursion
+Σ_i = A Σ_{i−1} Aᵀ + q e_P e_Pᵀ. Both recursions run in one casadi ``mapaccum`` over the N samples,
+so the cost is differentiable (to any order) in K, W_vis, T_P, α and the noise levels.
+
+For configs with exact kinematics or the exact arc, the same function is the small-angle
+linearisation of the loop: a surrogate, not exact (see ``docs/optimisation.md``). Divergence
+(|y − y*| > bound) is not modelled; it does not occur near the optima.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..model.config import SteeringConfig
+from ..model.perception import per_sample_std
+from ..model.vehicle import discretise, vehicle_from_config
+
+#: The differentiable parameters, in the order of the parameter vector p.
+PARAMS = ("K_s", "W_vis", "T_P_s", "alpha", "sigma_vis_rad_s", "sigma_ves_rad_s")
+
+
+@dataclass(frozen=True)
+class LinearLoop:
+    """The constants of the linear closed loop of one config (everything but the parameters p)."""
+
+    config: SteeringConfig
+    F: np.ndarray  # Euler vehicle transition q_i = F q_{i-1} + g δ_{i-1}
+    g: np.ndarray
+    v: float  # speed v (m/s)
+    dt: float  # Δt (s)
+    delta_T: float  # ΔT (s); δ̇ = Δδ(t − L Δt)/ΔT
+    L: int  # total delay in samples (ΔT/2 + sensory + motor delay)
+    N: int  # samples in the run (the run ends when X ≥ n_cones·D)
+    X: np.ndarray  # X_i (m), i = 0..N-1, as the simulator accumulates it
+    amplitude: float  # slalom amplitude A (m)
+    D: float  # cone spacing (m)
+    psi0: float  # start heading (rad)
+    noise_factor: float  # per-sample std / σ (noise_mode)
+    sigma_star: float  # per-sample std of ω̂* noise (0 unless omega_star_noise)
+    rescale: bool  # mechanism (B) input side
+    steer_factor: float  # unit/time-average factor of J_steer
+    k_path: float
+    k_steer: float
+    exact: bool  # True when the config is exactly the linear loop modelled here
+
+
+def linear_loop(config: SteeringConfig) -> LinearLoop:
+    """Check that the config has a linear continuous-driver loop and collect its constants.
+
+    Raises ValueError for settings this model cannot represent (intermittent driver, sideslip,
+    Kalman perception, motion cueing, non-slalom manoeuvres, the bearing ω̂*).
+    """
+    c = config
+    if c.driver != "continuous":
+        raise ValueError(f"driver={c.driver!r}: the expected-cost model is for driver='continuous'")
+    if c.manoeuvre != "slalom":
+        raise ValueError(f"manoeuvre={c.manoeuvre!r}: the expected-cost model needs the slalom")
+    if c.sideslip:
+        raise ValueError("sideslip=True makes X depend on v_y (not linear); use sideslip=False")
+    if c.perception != "cue_integration" or c.cueing:
+        raise ValueError("the expected-cost model needs perception='cue_integration' and no cueing")
+    if c.omega_star_mode == "bearing":
+        raise ValueError("omega_star_mode='bearing' is not modelled; use 'arc_small_angle' (or 'arc')")
+    F, g = discretise(vehicle_from_config(c), c.dt_s, "euler")
+    v, dt = float(c.speed_m_s), float(c.dt_s)
+    length = c.n_cones * c.cone_spacing_m
+    n_max = int(1.5 * math.ceil(length / (v * dt))) + 200
+    xs = []
+    x = 0.0
+    for _ in range(n_max):  # the simulator's own accumulation of X (small angle: X += v·1·Δt)
+        if x >= length:
+            break
+        xs.append(x)
+        x = x + v * 1.0 * dt
+    L = c.n_delay_steps + int(round(c.tau_s / dt)) + int(round(c.tau_m / dt))
+    unit = (180.0 / math.pi) ** 2 if c.steer_cost_units == "deg" else 1.0
+    steer_factor = unit * (dt if c.steer_cost_cont_sum == "time_average" else 1.0)
+    psi0 = math.atan(c.path_amplitude_m * math.pi / c.cone_spacing_m)
+    return LinearLoop(
+        config=c, F=F, g=g, v=v, dt=dt, delta_T=float(c.delta_T_s), L=L, N=len(xs), X=np.array(xs),
+        amplitude=float(c.path_amplitude_m), D=float(c.cone_spacing_m), psi0=psi0,
+        noise_factor=per_sample_std(1.0, dt, c.noise_mode),
+        sigma_star=per_sample_std(c.sigma_star_rad_s, dt, c.noise_mode) if c.omega_star_noise else 0.0,
+        rescale=bool(c.vestibular_rescaling), steer_factor=steer_factor, k_path=float(c.k_path),
+        k_steer=float(c.k_steer_effective),
+        exact=c.kinematics == "small_angle" and c.omega_star_mode == "arc_small_angle")
+
+
+def perceived_gain(W_vis, alpha, rescale: bool):
+    """Gain of ω̂ on the true yaw rate: W_vis + W_ves·α (Eq. 2), or W_vis + W_ves under rescaling (B)."""
+    return W_vis + (1 - W_vis) * (1 if rescale else alpha)
+
+
+def delta_error_noise_variance(K, W_vis, alpha, sigma_vis, sigma_ves, sigma_star, rescale: bool):
+    """q = Var(w) of the noise on Δδ = −K(ω̂ − ω̂*): K²(W_vis²σ_vis² + W_ves²σ_ves²[/α²] + σ*²)."""
+    ves = (1 - W_vis) ** 2 * sigma_ves ** 2
+    if rescale:
+        ves = ves / alpha ** 2
+    return K ** 2 * (W_vis ** 2 * sigma_vis ** 2 + ves + sigma_star ** 2)
+
+
+def _transition(loop: LinearLoop, z, y_target, K, gain, T_P):
+    """One sample of the closed loop (simulator order); returns z_i from z_{i-1}."""
+    F, g, v, dt = loop.F, loop.g, loop.v, loop.dt
+    Y, psi, vy, r, delta = z[0], z[1], z[2], z[3], z[4]
+    buf = z[5:]
+    Yn = Y + v * dt * psi  # small angle: sin ψ → ψ
+    psin = psi + dt * r
+    vyn = F[0, 0] * vy + F[0, 1] * r + g[0] * delta
+    rn = F[1, 0] * vy + F[1, 1] * r + g[1] * delta
+    deltan = delta + dt * buf[loop.L] / loop.delta_T  # δ_i = δ_{i-1} + δ̇_{i-1}Δt
+    omega_star = 2.0 * ((y_target - Yn) - v * T_P * psin) / (v * T_P ** 2)  # arc, small angle
+    P = -K * (gain * rn - omega_star)  # Eq. 1 (mean part of ω̂)
+    return ca.vertcat(Yn, psin, vyn, rn, deltan, P, buf[:loop.L])
+
+
+def _build(loop: LinearLoop):
+    nz = 6 + loop.L
+    p = ca.SX.sym("p", len(PARAMS))
+    K, W_vis, T_P, alpha, s_vis, s_ves = (p[j] for j in range(len(PARAMS)))
+    gain = perceived_gain(W_vis, alpha, loop.rescale)
+    phi = math.pi * loop.v * T_P / loop.D  # y*(X + vT_P) = A sin(πX/D + φ)
+    cphi, sphi = ca.cos(phi), ca.sin(phi)
+    s = ca.SX.sym("s", 2 * nz + 6)
+    d = ca.SX.sym("d", 4)  # [y*(X_i), sin(πX_i/D), cos(πX_i/D), N − i]
+    m, h = s[:nz], s[nz:2 * nz]
+    y_t = loop.amplitude * (d[1] * cphi + d[2] * sphi)
+    mn = _transition(loop, m, y_t, K, gain, T_P)
+    hn = _transition(loop, h, 0.0, K, gain, T_P)
+    ddm = mn[5 + loop.L] / loop.delta_T
+    ddh = hn[5 + loop.L] / loop.delta_T
+    acc = s[2 * nz:] + ca.vertcat((mn[0] - d[0]) ** 2, ddm ** 2, d[3] * hn[0] ** 2, d[3] * ddh ** 2,
+                                  mn[3] ** 2, d[3] * hn[3] ** 2)
+    step = ca.Function("closed_loop_step", [s, d, p], [ca.vertcat(mn, hn, acc)])
+
+    # step 0 (i = 0): start state, Δδ_0 from the noise-free start, buffer empty
+    X = loop.X
+    N = loop.N
+    kx = math.pi / loop.D
+    y0t = loop.amplitude * (math.sin(kx * X[0]) * cphi + math.cos(kx * X[0]) * sphi)
+    Y0 = loop.amplitude * math.sin(kx * X[0])
+    omega_star0 = 2.0 * ((y0t - Y0) - loop.v * T_P * loop.psi0) / (loop.v * T_P ** 2)
+    m0 = ca.vertcat(Y0, loop.psi0, 0, 0, 0, -K * (0 - omega_star0), ca.DM.zeros(loop.L))
+    h0 = ca.DM.zeros(nz)
+    h0[5] = 1.0  # e_P: a unit noise sample enters Δδ_i
+    acc0 = ca.vertcat(0.0, (m0[5 + loop.L] / loop.delta_T) ** 2, 0.0, 0.0, 0.0, 0.0)  # e_0 = r_0 = 0
+    s0 = ca.vertcat(m0, h0, acc0)
+    data = np.vstack([loop.amplitude * np.sin(kx * X[1:]), np.sin(kx * X[1:]), np.cos(kx * X[1:]),
+                      N - np.arange(1, N)])
+    run = step.mapaccum("closed_loop_run", N - 1)
+    pp = ca.MX.sym("p", len(PARAMS))
+    s0f = ca.Function("s0", [p], [s0])
+    traj = run(s0f(pp), ca.DM(data), ca.repmat(pp, 1, N - 1))
+    final = traj[:, -1]
+    a = final[2 * nz:]
+    q = delta_error_noise_variance(pp[0], pp[1], pp[3], loop.noise_factor * pp[4], loop.noise_factor * pp[5],
+                                   loop.sigma_star, loop.rescale)
+    # the start sample's own noise enters through h_0; its Y- and δ̇-components are zero
+    Jp = (a[0] + q * a[2]) / N
+    Js = (a[1] + q * a[3]) / (N * loop.dt) * loop.steer_factor
+    Jt = loop.k_path * Jp + loop.k_steer * Js
+    sum_r2 = a[4] + q * a[5]  # E[Σ_i r_i²] (for the expected reliabilities, Eq. 4)
+    return ca.Function("expected_cost", [pp], [Jp, Js, Jt, sum_r2], ["p"],
+                       ["J_path", "J_steer", "J_tot", "sum_r2"]), \
+        ca.Function("expected_trajectory", [pp], [traj[:nz, :], traj[nz:2 * nz, :], q], ["p"],
+                    ["mean", "impulse", "q"])
+
+
+class ExpectedCost:
+    """Symbolic expected cost of the continuous driver for one config.
+
+    ``ec = ExpectedCost(config)``; ``ec.function`` is a casadi ``Function`` p ↦ (E[J_path],
+    E[J_steer], E[J_tot], E[Σ r²]) with p = (K_s, W_vis, T_P_s, alpha, sigma_vis_rad_s, sigma_ves_rad_s)
+    (``PARAMS``; σ as in the config, converted per ``noise_mode``). ``ec(**values)`` evaluates it
+    with any parameter overridden (the rest from the config) and returns a dict of floats.
+    """
+
+    def __init__(self, config: SteeringConfig):
+        self.loop = linear_loop(config)
+        self.config = config
+        self.function, self.trajectory = _build(self.loop)
+        self._sx = None
+
+    @property
+    def sx_function(self) -> ca.Function:
+        """The same function expanded to casadi SX (slower to build, much faster derivatives)."""
+        if self._sx is None:
+            self._sx = self.function.expand()
+        return self._sx
+
+    @property
+    def exact(self) -> bool:
+        """True when the simulated loop is exactly the modelled linear loop."""
+        return self.loop.exact
+
+    def p(self, **values) -> np.ndarray:
+        """The parameter vector (config values with ``values`` overriding them)."""
+        unknown = set(values) - set(PARAMS)
+        if unknown:
+            raise ValueError(f"unknown parameter(s) {sorted(unknown)}; expected some of {PARAMS}")
+        return np.array([float(values.get(name, getattr(self.config, name))) for name in PARAMS])
+
+    def __call__(self, **values) -> dict:
+        out = self.function(p=self.p(**values))
+        return {k: float(out[k]) for k in ("J_path", "J_steer", "J_tot", "sum_r2")}
+
+
+def expected_cost(config: SteeringConfig, **values) -> dict:
+    """E[J_path], E[J_steer], E[J_tot] of the continuous driver (one-off; builds the function)."""
+    return ExpectedCost(config)(**values)
+
+
+def covariance_reference(config: SteeringConfig, **values) -> dict:
+    """Plain numpy reference: mean recursion plus full covariance recursion Σ_i = AΣAᵀ + q e_P e_Pᵀ.
+
+    Independent of the casadi build (uses the dense transition matrix); for tests only (slow-ish).
+    """
+    ec = ExpectedCost(config)
+    loop = ec.loop
+    p = ec.p(**values)
+    K, W_vis, T_P, alpha, s_vis, s_ves = p
+    gain = float(perceived_gain(W_vis, alpha, loop.rescale))
+    nz = 6 + loop.L
+    z = ca.SX.sym("z", nz)
+    yt = ca.SX.sym("yt")
+    fz = ca.Function("f", [z, yt], [_transition(loop, z, yt, K, gain, T_P)])
+    A = np.array(ca.Function("A", [z, yt], [ca.jacobian(fz(z, yt), z)])(np.zeros(nz), 0.0))
+    b = np.array(fz(np.zeros(nz), 1.0)).ravel()
+    q = float(delta_error_noise_variance(K, W_vis, alpha, loop.noise_factor * s_vis, loop.noise_factor * s_ves,
+                                         loop.sigma_star, loop.rescale))
+    kx = math.pi / loop.D
+    ystar = loop.amplitude * np.sin(kx * loop.X)
+    ytar = loop.amplitude * np.sin(kx * (loop.X + loop.v * T_P))
+    m = np.zeros(nz)
+    m[0], m[1] = ystar[0], loop.psi0
+    m[5] = 2.0 * ((ytar[0] - m[0]) - loop.v * T_P * loop.psi0) * K / (loop.v * T_P ** 2)
+    S = np.zeros((nz, nz))
+    S[5, 5] = q
+    e2 = dd2 = r2 = 0.0
+    iL = 5 + loop.L
+    for i in range(loop.N):
+        if i > 0:
+            m = A @ m + b * ytar[i]
+            S = A @ S @ A.T
+            S[5, 5] += q
+        e2 += (m[0] - ystar[i]) ** 2 + S[0, 0]
+        dd2 += (m[iL] ** 2 + S[iL, iL]) / loop.delta_T ** 2
+        r2 += m[3] ** 2 + S[3, 3]
+    Jp = e2 / loop.N
+    Js = dd2 / (loop.N * loop.dt) * loop.steer_factor
+    return {"J_path": Jp, "J_steer": Js, "J_tot": loop.k_path * Jp + loop.k_steer * Js, "sum_r2": r2}

@@ -1,0 +1,279 @@
+"""ipopt optimisation of the continuous driver's gains and cue weights on the exact expected cost
+(issue 4, item 2), and the reference grid search over simulations.
+
+``optimise_continuous(config, ("K_s",), alpha)`` minimises E[J_tot] (``ExpectedCost``) with ipopt
+(exact Hessian from casadi). Mechanism (C) frees K, (F) frees W_vis, and both together give the joint
+optimum. With ``reweighting=True`` W_vis is tied to K by the expected reliability fixed point
+(mechanism A inside E): W_vis = r_vis/(r_vis + r_ves) with the Eq. 4 reliabilities in expectation.
+
+An ipopt run that does not converge raises ``OptimisationError``: a silent wrong optimum is never
+returned.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..model import SteeringConfig, per_run_values, prepare, run_prepared, run_seeds
+from .expected_cost import PARAMS, ExpectedCost
+
+#: Default search boxes of the free parameters.
+BOUNDS = {"K_s": (0.1, 10.0), "W_vis": (0.0, 1.0), "T_P_s": (0.2, 6.0), "alpha": (0.0, 2.0),
+          "sigma_vis_rad_s": (0.0, 1.0), "sigma_ves_rad_s": (0.0, 1.0), "k": (5.0, 5000.0)}
+#: Grids of the reproduction (spec §9), recorded in every result that uses them.
+GRID_K = tuple(float(x) for x in np.round(np.arange(1.0, 3.0 + 1e-9, 0.04), 2))
+GRID_W = tuple(float(x) for x in np.round(np.arange(0.0, 1.0 + 1e-9, 0.05), 2))
+GRID_k = tuple(float(x) for x in np.r_[np.arange(50.0, 1000.0 + 1, 50.0), [1200.0, 1600.0, 2000.0]])
+#: ipopt return statuses accepted as converged.
+CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+class OptimisationError(RuntimeError):
+    """ipopt (or a surrogate search) did not converge; the message names the status."""
+
+
+@dataclass
+class OptimisationResult:
+    """Optimum and cost accounting of one optimisation.
+
+    ``n_cost_evaluations`` counts objective + gradient + Hessian evaluations of the cost model;
+    ``n_simulated_runs`` the simulator runs used (0 for the exact expected cost).
+    """
+
+    optimum: dict
+    J_tot: float
+    J_path: float
+    J_steer: float
+    n_iterations: int
+    n_cost_evaluations: int
+    n_simulated_runs: int
+    wall_s: float
+    status: str
+    method: str
+    alpha: float
+    config: dict
+    details: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class GridResult:
+    """Grid search over simulations: mean J_tot of ``n_runs`` common-random-number runs per point."""
+
+    names: tuple
+    axes: dict
+    J_tot: np.ndarray  # shape = tuple(len(axis) for axis in axes)
+    J_path: np.ndarray
+    J_steer: np.ndarray
+    optimum: dict
+    J_opt: float
+    n_points: int
+    n_runs_per_point: int
+    n_simulated_runs: int
+    wall_s: float
+    alpha: float
+    seed: int
+    config: dict
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        for k in ("J_tot", "J_path", "J_steer"):
+            d[k] = np.asarray(getattr(self, k)).tolist()
+        return d
+
+
+def _check_params(params, allowed=PARAMS) -> tuple:
+    params = tuple(params)
+    if not params:
+        raise ValueError("params must name at least one parameter to optimise")
+    bad = [p for p in params if p not in allowed]
+    if bad:
+        raise ValueError(f"params {bad} cannot be optimised here; expected some of {allowed}")
+    if len(set(params)) != len(params):
+        raise ValueError(f"params {params} repeats a name")
+    return params
+
+
+def solve_ipopt(f, x, x0, lbx, ubx, g=None, lbg=None, ubg=None, verbose=False, ipopt_options=None):
+    """Minimise f(x) s.t. lbx ≤ x ≤ ubx (and lbg ≤ g(x) ≤ ubg) with ipopt; casadi exact derivatives.
+
+    Returns (x_opt, f_opt, stats, wall_s); raises OptimisationError when ipopt does not converge
+    or returns a non-finite point.
+    """
+    opts = {"ipopt.print_level": 5 if verbose else 0, "print_time": bool(verbose),
+            "ipopt.sb": "yes", "ipopt.tol": 1e-8, "ipopt.mu_strategy": "adaptive",
+            "ipopt.max_iter": 100}
+    for key, val in (ipopt_options or {}).items():
+        opts[key if key.startswith("ipopt.") or key in ("print_time",) else f"ipopt.{key}"] = val
+    nlp = {"x": x, "f": f}
+    if g is not None:
+        nlp["g"] = g
+    solver = ca.nlpsol("solver", "ipopt", nlp, opts)
+    args = {"x0": x0, "lbx": lbx, "ubx": ubx}
+    if g is not None:
+        args.update(lbg=lbg, ubg=ubg)
+    t0 = time.perf_counter()
+    sol = solver(**args)
+    wall = time.perf_counter() - t0
+    stats = solver.stats()
+    status = stats.get("return_status", "unknown")
+    x_opt = np.array(sol["x"]).ravel()
+    f_opt = float(sol["f"])
+    if status not in CONVERGED or not stats.get("success", False):
+        raise OptimisationError(f"ipopt did not converge: status {status!r} after {stats.get('iter_count')} "
+                                f"iterations (x = {x_opt.tolist()}, f = {f_opt})")
+    if not (np.all(np.isfinite(x_opt)) and math.isfinite(f_opt)):
+        raise OptimisationError(f"ipopt returned a non-finite point x = {x_opt.tolist()}, f = {f_opt}")
+    return x_opt, f_opt, stats, wall
+
+
+def n_evaluations(stats) -> dict:
+    """Objective, gradient and Hessian evaluation counts of an ipopt run."""
+    n_f = int(stats.get("n_call_nlp_f", 0))
+    n_g = int(stats.get("n_call_nlp_grad_f", 0))
+    n_h = int(stats.get("n_call_nlp_hess_l", 0))
+    return {"n_f": n_f, "n_grad_f": n_g, "n_hess": n_h, "total": n_f + n_g + n_h,
+            "n_iterations": int(stats.get("iter_count", 0))}
+
+
+def expected_reweighted_W_vis(ec: ExpectedCost, p, sum_r2):
+    """Mechanism (A) fixed point in expectation: W_vis = r_vis/(r_vis + r_ves) with
+    r_vis⁻¹ = Nσ_vis²/(N−1), r_ves⁻¹ = (Nσ_ves² + (1−α)² E[Σr²])/(N−1) (Eq. 4; σ² /α² under B)."""
+    loop = ec.loop
+    N = loop.N
+    s_vis = loop.noise_factor * p[4]
+    s_ves = loop.noise_factor * p[5]
+    inv_vis = N * s_vis ** 2 / (N - 1)
+    if loop.rescale:
+        inv_ves = N * s_ves ** 2 / p[3] ** 2 / (N - 1)
+    else:
+        inv_ves = (N * s_ves ** 2 + (1 - p[3]) ** 2 * sum_r2) / (N - 1)
+    return inv_ves / (inv_vis + inv_ves)
+
+
+def optimise_continuous(config: SteeringConfig, params=("K_s",), alpha: float | None = None, x0=None,
+                        bounds: dict | None = None, reweighting: bool = False, verbose: bool = False,
+                        ipopt_options: dict | None = None, expected_cost: ExpectedCost | None = None
+                        ) -> OptimisationResult:
+    """Minimise the exact expected J_tot of the continuous driver over ``params`` with ipopt.
+
+    config: a continuous-driver config (exact when ``kinematics="small_angle"`` and
+    ``omega_star_mode="arc_small_angle"``, otherwise the small-angle surrogate); params: names from
+    ``PARAMS``; alpha: motion scaling (default config.alpha); x0: start values (default: config);
+    bounds: {name: (lo, hi)} overriding ``BOUNDS``; reweighting: tie W_vis to the expected
+    reliability fixed point (mechanism A; W_vis must then not be in params).
+    Raises OptimisationError if ipopt fails.
+    """
+    params = _check_params(params)
+    if config.driver != "continuous":
+        raise ValueError(f"driver={config.driver!r}; optimise_continuous needs driver='continuous'")
+    if reweighting and "W_vis" in params:
+        raise ValueError("reweighting=True sets W_vis by the reliability fixed point; drop W_vis from params")
+    t_start = time.perf_counter()
+    if alpha is not None:
+        config = config.replace(alpha=float(alpha))
+    ec = expected_cost or ExpectedCost(config)
+    box = dict(BOUNDS, **(bounds or {}))
+    base = ec.p()
+    x = ca.SX.sym("x", len(params) + (1 if reweighting else 0))
+    pe = [base[j] for j in range(len(PARAMS))]
+    for j, name in enumerate(params):
+        pe[PARAMS.index(name)] = x[j]
+    if reweighting:
+        pe[PARAMS.index("W_vis")] = x[len(params)]
+    pvec = ca.vertcat(*pe)
+    out = ec.sx_function(pvec)
+    f = out[2]
+    g = lbg = ubg = None
+    if reweighting:
+        g = x[len(params)] - expected_reweighted_W_vis(ec, pvec, out[3])
+        lbg = ubg = 0.0
+    start = [float(getattr(config, n)) for n in params] if x0 is None else [float(v) for v in np.ravel(x0)]
+    if len(start) != len(params):
+        raise ValueError(f"x0 has {len(start)} values; expected {len(params)} for {params}")
+    lbx = [box[n][0] for n in params]
+    ubx = [box[n][1] for n in params]
+    if reweighting:
+        start.append(float(config.W_vis))
+        lbx.append(0.0)
+        ubx.append(1.0)
+    start = [min(max(s, lo), hi) for s, lo, hi in zip(start, lbx, ubx)]
+    x_opt, f_opt, stats, solve_s = solve_ipopt(f, x, start, lbx, ubx, g, lbg, ubg, verbose, ipopt_options)
+    wall = time.perf_counter() - t_start  # model build + expansion + ipopt
+    opt = {n: float(x_opt[j]) for j, n in enumerate(params)}
+    if reweighting:
+        opt["W_vis"] = float(x_opt[-1])
+    costs = ec(**opt)
+    ev = n_evaluations(stats)
+    return OptimisationResult(
+        optimum=opt, J_tot=costs["J_tot"], J_path=costs["J_path"], J_steer=costs["J_steer"],
+        n_iterations=ev["n_iterations"], n_cost_evaluations=ev["total"], n_simulated_runs=0, wall_s=wall,
+        status=stats["return_status"], method="ipopt on the exact expected cost" if ec.exact else
+        "ipopt on the small-angle expected cost (surrogate for this config)", alpha=float(config.alpha),
+        config=config.to_dict(), details={"evaluations": ev, "ipopt_solve_s": solve_s, "bounds": {n: box[n] for n in params},
+                                          "x0": start, "reweighting": reweighting, "exact_model": ec.exact})
+
+
+def grid_search(config: SteeringConfig, grids: dict, alpha: float | None = None, n_runs: int = 10,
+                seed: int = 0, progress: bool = True, fixed: dict | None = None) -> GridResult:
+    """Exhaustive search: mean J_tot over ``n_runs`` runs at every point of the product of ``grids``.
+
+    grids: {per-run parameter name: values}; every point uses the same seeds (common random numbers,
+    runs ``run_seeds(seed, n_runs)``); fixed: other per-run parameters held at a value.
+    """
+    from tqdm import tqdm
+
+    if not grids:
+        raise ValueError("grids must name at least one parameter")
+    if alpha is not None:
+        config = config.replace(alpha=float(alpha))
+    names = tuple(grids)
+    axes = {n: [float(v) for v in grids[n]] for n in names}
+    for n in names:
+        if not axes[n]:
+            raise ValueError(f"grid for {n} is empty")
+    points = list(itertools.product(*(axes[n] for n in names)))
+    seeds = run_seeds(seed, n_runs)
+    prep = prepare(config)
+    shape = tuple(len(axes[n]) for n in names)
+    Jt = np.empty(len(points))
+    Jp = np.empty(len(points))
+    Js = np.empty(len(points))
+    chunk = max(1, 2000 // n_runs)
+    t0 = time.perf_counter()
+    bar = tqdm(total=len(points), desc=f"grid {','.join(names)} α={config.alpha:g}", disable=not progress,
+               leave=False)
+    for start in range(0, len(points), chunk):
+        block = points[start:start + chunk]
+        over = dict(fixed or {})
+        for j, n in enumerate(names):
+            over[n] = np.repeat([pt[j] for pt in block], n_runs)
+        vals = per_run_values(config, len(block) * n_runs, over)
+        res = run_prepared(prep, seeds * len(block), vals)
+        Jt[start:start + len(block)] = res.J_tot.reshape(len(block), n_runs).mean(axis=1)
+        Jp[start:start + len(block)] = res.J_path.reshape(len(block), n_runs).mean(axis=1)
+        Js[start:start + len(block)] = res.J_steer.reshape(len(block), n_runs).mean(axis=1)
+        bar.update(len(block))
+    bar.close()
+    wall = time.perf_counter() - t0
+    best = int(np.argmin(Jt))
+    return GridResult(names=names, axes=axes, J_tot=Jt.reshape(shape), J_path=Jp.reshape(shape),
+                      J_steer=Js.reshape(shape), optimum={n: points[best][j] for j, n in enumerate(names)},
+                      J_opt=float(Jt[best]), n_points=len(points), n_runs_per_point=n_runs,
+                      n_simulated_runs=len(points) * n_runs, wall_s=wall, alpha=float(config.alpha),
+                      seed=int(seed), config=config.to_dict())
+
+
+def default_grid(name: str) -> tuple:
+    """The reproduction's grid for a parameter (spec §9)."""
+    grids = {"K_s": GRID_K, "W_vis": GRID_W, "k": GRID_k}
+    if name not in grids:
+        raise ValueError(f"no default grid for {name!r}; expected one of {sorted(grids)}")
+    return grids[name]
