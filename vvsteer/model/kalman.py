@@ -449,7 +449,7 @@ def simulate_R_adapted(config: SteeringConfig, n_runs: int = 10, seed=0, n_conve
     list of the (σ̂_vis, σ̂_ves) used in each of them). ``simulate_fn(config, seeds=...)`` defaults to
     ``vvsteer.model.simulate``.
     """
-    from .simulate import run_seeds, simulate
+    from .simulator import run_seeds, simulate
 
     simulate_fn = simulate_fn or (lambda c, seeds: simulate(c, seeds=seeds, **per_run))
     n_conv = config.n_convergence_runs if n_convergence_runs is None else int(n_convergence_runs)
