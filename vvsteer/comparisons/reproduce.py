@@ -1,0 +1,895 @@
+"""Reproduction of the paper's whole simulation study (spec model.md §10) and its claims C1–C16 (§11).
+
+``reproduce(config, settings, n_jobs)`` runs the protocol and returns a ``Reproduction`` holding every
+number (``.results``), the claims (``.claims``, each with a rule computed in ``evaluate_claims``),
+``.plot(name)`` for figures 3–10 (plus two supplementary figures) and ``.save(dir)`` writing the
+figures, ``results.json``, ``claims.json`` and ``report.md``.
+
+Protocol: (1) grid over (k, K) at α = 1, W from r = σ⁻², ``n_grid_runs`` runs per point; (2) for each
+mechanism none, A–F and α ∈ {0, 0.2, …, 1}: ``n_runs`` reported runs (``run_mechanism``); (3) the
+sensitivity studies: cone spacing (none, A), σ_ves with σ_vis = 0.5 °/s (none, A), σ_vis = σ_ves
+scaled together (none, A; for C12) and the continuous driver (none, A, B, C, E) with its own α = 1
+optimum of K. Seeds: one root ``SeedSequence``; each study is a child; with common random numbers
+(default) every (mechanism, α) task of a study gets the study's seed, so all conditions see the same
+noise in run i; otherwise each task gets its own child.
+"""
+from __future__ import annotations
+
+import math
+import os
+import platform
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from numpy.random import SeedSequence
+from scipy import stats
+
+from ..model import DEG, SteeringConfig
+from ..model.adaptation import GRID_K, GRID_W, GRID_k, MECHANISMS, initial_W_vis, run_mechanism
+from ..model.sweep import grid_sweep, run_tasks
+
+ALPHAS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+FIG_CONDITIONS = (("none", 1.0), ("none", 0.4), ("A", 0.4), ("B", 0.4))
+FIGURES = ("fig03_yaw_rate_estimation", "fig04_time_series", "fig05_adaptation_costs", "fig06_adapted_gains",
+           "fig07_adapted_visual_weights", "fig08_cone_spacing", "fig09_vestibular_noise",
+           "fig10_continuous_model", "figS1_equal_noise_scaling", "figS2_path_phase")
+#: Claim thresholds (see ``evaluate_claims`` and docs/reproduction.md).
+CLOSE_TO_ZERO_REL_RANGE = 0.2  # "close to zero effect": (max − min)/mean over α ≤ 0.2
+SIMILAR_MAGNITUDE_FACTOR = math.sqrt(10.0)  # "similar magnitudes": within half an order of magnitude
+W_CLOSE = 0.15  # C9 "relatively close": |W_A − W_F| ≤ 0.15 at every α
+
+
+@dataclass(frozen=True)
+class ReproduceSettings:
+    """Sizes and grids of the protocol. ``full()`` is the spec's protocol; ``quick()`` a reduced one."""
+
+    name: str = "full"
+    n_runs: int = 10
+    n_grid_runs: int = 10
+    n_convergence_runs: int = 2
+    alphas: tuple = ALPHAS
+    grid_k: tuple = GRID_k
+    grid_K: tuple = GRID_K
+    grid_W: tuple = GRID_W
+    cone_spacings_m: tuple = (42.5, 52.5, 62.5)
+    sigma_ves_deg_s: tuple = (0.5, 1.0, 1.5)
+    sigma_both_deg_s: tuple = (0.25, 0.5, 1.0)
+    mechanisms: tuple = MECHANISMS
+    continuous_mechanisms: tuple = ("none", "A", "B", "C", "E")
+    seed: int = 2018
+    common_random_numbers: bool = True
+    optimiser: str = "grid"
+
+    @classmethod
+    def full(cls, **kw) -> "ReproduceSettings":
+        return cls(**kw)
+
+    @classmethod
+    def quick(cls, **kw) -> "ReproduceSettings":
+        base = dict(name="quick", n_runs=5, n_grid_runs=5,
+                    grid_k=tuple(float(x) for x in (100, 200, 300, 400, 500, 600, 800, 1000, 1600)),
+                    grid_K=tuple(float(x) for x in np.round(np.arange(1.0, 3.0 + 1e-9, 0.08), 2)),
+                    grid_W=tuple(float(x) for x in np.round(np.arange(0.0, 1.0 + 1e-9, 0.1), 2)))
+        base.update(kw)
+        return cls(**base)
+
+    def __post_init__(self):
+        for name in ("n_runs", "n_grid_runs"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or v < 2:
+                raise ValueError(f"{name} must be a whole number >= 2, got {v!r}")
+        if self.optimiser not in ("grid", "casadi"):
+            raise ValueError(f"optimiser={self.optimiser!r}; expected 'grid' or 'casadi'")
+        if 1.0 not in self.alphas:
+            raise ValueError("alphas must include 1.0 (the reference condition)")
+        bad = [m for m in self.mechanisms if m not in MECHANISMS]
+        if bad:
+            raise ValueError(f"unknown mechanism(s) {bad}; expected some of {MECHANISMS}")
+
+    def grids(self) -> dict:
+        return {"k": self.grid_k, "K_s": self.grid_K, "W_vis": self.grid_W}
+
+    def to_dict(self) -> dict:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+
+# ------------------------------------------------------------------------------------- analysis
+def path_phase(ts: dict, cone_spacing_m: float, speed_m_s: float) -> dict:
+    """Phase of the vehicle's lateral path relative to the slalom y*(x) = A sin(πx/D).
+
+    Least-squares fit y(x) ≈ a sin(πx/D) + b cos(πx/D) + c over x ≥ D (after the first cone);
+    phase φ = atan2(b, a) rad (> 0: the vehicle's apexes come early), lead = φ D/(π v) s,
+    amplitude ratio √(a² + b²)/A is returned relative to the path's amplitude by the caller.
+    """
+    x, y = np.asarray(ts["x_m"]), np.asarray(ts["y_m"])
+    m = x >= cone_spacing_m
+    if m.sum() < 10:
+        return {"phase_rad": float("nan"), "lead_s": float("nan"), "amplitude_m": float("nan")}
+    th = math.pi * x[m] / cone_spacing_m
+    X = np.column_stack([np.sin(th), np.cos(th), np.ones_like(th)])
+    (a, b, _c), *_ = np.linalg.lstsq(X, y[m], rcond=None)
+    phi = math.atan2(b, a)
+    return {"phase_rad": phi, "lead_s": phi * cone_spacing_m / (math.pi * speed_m_s),
+            "amplitude_m": math.hypot(a, b)}
+
+
+def yaw_estimation_stats(ts: dict, t_max_s: float = 10.0) -> dict:
+    """Bias gain Σω̂ω/Σω² of the integrated estimate and noise std of ω̂_vis − ω, ω̂_ves − ω (°/s)."""
+    t = np.asarray(ts["t_s"])
+    m = t <= t_max_s
+    r = np.asarray(ts["yaw_rate_rad_s"])[m]
+    oh = np.asarray(ts["omega_hat_rad_s"])[m]
+    return {"gain": float(np.sum(oh * r) / np.sum(r * r)),
+            "vis_noise_deg_s": float(np.degrees(np.std(np.asarray(ts["omega_vis_rad_s"])[m] - r))),
+            "ves_dev_deg_s": float(np.degrees(np.std(np.asarray(ts["omega_ves_rad_s"])[m] - r))),
+            "ves_noise_deg_s": float(np.degrees(np.std(np.asarray(ts["omega_ves_rad_s"])[m]
+                                                      - np.polyval(np.polyfit(r, np.asarray(
+                                                          ts["omega_ves_rad_s"])[m], 1), r))))}
+
+
+_TS_KEEP = ("t_s", "x_m", "y_m", "y_target_m", "yaw_rate_rad_s", "omega_vis_rad_s", "omega_ves_rad_s",
+            "omega_hat_rad_s", "omega_star_rad_s", "steering_wheel_angle_rad")
+
+
+def _mechanism_task(config, mechanism, alpha, n_runs, seed, k0, K0, grids, n_conv, keep_timeseries, study):
+    """One (study, mechanism, α) condition: summary, path phase of every reported run, first run's signals."""
+    if mechanism == "B" and alpha == 0.0 and config.B_alpha0 == "skip":
+        res = run_mechanism(config, mechanism, alpha, n_runs, seed, k0=k0, K0=K0, grids=grids,
+                            n_convergence_runs=n_conv)
+        return {"study": study, "summary": res.summary()}
+    res = run_mechanism(config, mechanism, alpha, n_runs, seed, k0=k0, K0=K0, grids=grids,
+                        n_convergence_runs=n_conv, record=n_runs)
+    out = {"study": study, "summary": res.summary()}
+    phases = [path_phase(ts, config.cone_spacing_m, config.speed_m_s) for ts in res.runs.timeseries]
+    out["summary"]["phase_rad_runs"] = [p["phase_rad"] for p in phases]
+    out["summary"]["lead_s_runs"] = [p["lead_s"] for p in phases]
+    out["summary"]["phase_rad"] = float(np.nanmean([p["phase_rad"] for p in phases]))
+    out["summary"]["lead_s"] = float(np.nanmean([p["lead_s"] for p in phases]))
+    out["summary"]["amplitude_ratio"] = float(np.nanmean([p["amplitude_m"] for p in phases])
+                                              / config.path_amplitude_m)
+    ts0 = res.runs.timeseries[0]
+    out["summary"]["yaw_estimation"] = yaw_estimation_stats(ts0)
+    if keep_timeseries:
+        out["timeseries"] = {k: np.asarray(ts0[k]).tolist() for k in _TS_KEEP}
+    return out
+
+
+def _casadi_task(config, alpha, params, reweighting):
+    try:
+        from ..ocp.optimise import optimise_continuous
+    except ImportError as exc:  # pragma: no cover - depends on the ocp package
+        raise ValueError(f"--optimiser casadi needs vvsteer.ocp.optimise.optimise_continuous ({exc})") from exc
+    return optimise_continuous(config, params=params, alpha=alpha, reweighting=reweighting).to_dict()
+
+
+def _study_seed(root: SeedSequence, study: int, index: int, crn: bool) -> SeedSequence:
+    key = tuple(root.spawn_key) + ((study,) if crn else (study, index))
+    return SeedSequence(root.entropy, spawn_key=key)
+
+
+STUDIES = {"initial_grid": 0, "continuous_grid": 1, "main": 2, "cone_spacing": 3, "sigma_ves": 4,
+           "sigma_both": 5, "continuous": 6}
+
+
+def _grid_optimum(sweep: dict) -> tuple[float, float]:
+    best = sweep["argmin_J_tot"]
+    return float(best["k"]), float(best["K_s"])
+
+
+def reproduce(config: SteeringConfig | None = None, settings: ReproduceSettings | None = None,
+              n_jobs: int | None = 1, progress: bool = True) -> "Reproduction":
+    """Run the whole protocol. config: the model options (default ``default_config()``)."""
+    config = config or default_config()
+    settings = settings or ReproduceSettings.full()
+    if config.driver != "intermittent":
+        raise ValueError("reproduce needs the intermittent driver in config (the continuous study is derived)")
+    t0 = time.perf_counter()
+    root = SeedSequence(settings.seed)
+    crn = settings.common_random_numbers
+    grids = settings.grids()
+    W0 = initial_W_vis(config)
+    base = config.replace(alpha=1.0, W_vis=W0, n_convergence_runs=settings.n_convergence_runs)
+    cont = base.replace(driver="continuous", k_steer=None)
+    timings = {}
+
+    # ---- stage 1: α = 1 optima (intermittent (k, K); continuous K) ---------------------------
+    t = time.perf_counter()
+    init = grid_sweep(base, {"k": grids["k"], "K_s": grids["K_s"]}, settings.n_grid_runs,
+                      _study_seed(root, STUDIES["initial_grid"], 0, True), n_jobs=n_jobs, progress=progress,
+                      desc="α=1 (k, K) grid").to_dict()
+    k0, K0 = _grid_optimum(init)
+    casadi_info = {}
+    if config.K_continuous == "reuse_2.04":
+        K0c = K0
+        cgrid = None
+    elif settings.optimiser == "casadi":
+        opt = _casadi_task(cont, 1.0, ("K_s",), False)
+        K0c = float(opt["optimum"]["K_s"])
+        casadi_info["alpha1_K"] = opt
+        cgrid = None
+    else:
+        cgrid = grid_sweep(cont, {"K_s": grids["K_s"]}, settings.n_grid_runs,
+                           _study_seed(root, STUDIES["continuous_grid"], 0, True), n_jobs=n_jobs,
+                           progress=progress, desc="continuous α=1 K grid").to_dict()
+        K0c = float(cgrid["argmin_J_tot"]["K_s"])
+    timings["stage1_s"] = time.perf_counter() - t
+
+    # ---- stage 2: every (study, mechanism, α) condition -----------------------------------
+    tasks = []
+
+    def add(study, cfg, mech, alpha, k_, K_, keep=False, idx=[0]):
+        idx[0] += 1
+        tasks.append(dict(config=cfg, mechanism=mech, alpha=float(alpha), n_runs=settings.n_runs,
+                          seed=_study_seed(root, STUDIES[study], idx[0], crn), k0=k_, K0=K_, grids=grids,
+                          n_conv=settings.n_convergence_runs, keep_timeseries=keep, study=study))
+
+    for m in settings.mechanisms:
+        for a in settings.alphas:
+            add("main", base, m, a, k0, K0, keep=(m, a) in FIG_CONDITIONS)
+    for D in settings.cone_spacings_m:
+        for m in ("none", "A"):
+            for a in settings.alphas:
+                add("cone_spacing", base.replace(cone_spacing_m=float(D)), m, a, k0, K0)
+    for s in settings.sigma_ves_deg_s:
+        for m in ("none", "A"):
+            for a in settings.alphas:
+                add("sigma_ves", base.replace(sigma_ves_rad_s=float(s) * DEG, W_vis=float(initial_W_vis(
+                    base.replace(sigma_ves_rad_s=float(s) * DEG)))), m, a, k0, K0)
+    for s in settings.sigma_both_deg_s:
+        for m in ("none", "A"):
+            for a in settings.alphas:
+                add("sigma_both", base.replace(sigma_vis_rad_s=float(s) * DEG, sigma_ves_rad_s=float(s) * DEG),
+                    m, a, k0, K0)
+    cont_casadi = settings.optimiser == "casadi"
+    for m in settings.continuous_mechanisms:
+        if cont_casadi and m in ("C", "E"):
+            continue
+        for a in settings.alphas:
+            add("continuous", cont, m, a, k0, K0c)
+    # heavy tasks (E grids) first for load balance; results are keyed, so order does not matter
+    order = sorted(range(len(tasks)), key=lambda i: 0 if tasks[i]["mechanism"] == "E" else 1)
+    t = time.perf_counter()
+    outs_sorted = run_tasks(_mechanism_task, [tasks[i] for i in order], n_jobs=n_jobs, progress=progress,
+                            desc="conditions")
+    outs = [None] * len(tasks)
+    for i, o in zip(order, outs_sorted):
+        outs[i] = o
+    timings["stage2_s"] = time.perf_counter() - t
+
+    studies: dict = {}
+    timeseries: dict = {}
+    for task, o in zip(tasks, outs):
+        st = task["study"]
+        cfg = task["config"]
+        if st == "cone_spacing":
+            key = f"{cfg.cone_spacing_m:g}"
+        elif st == "sigma_ves":
+            key = f"{cfg.sigma_ves_rad_s / DEG:g}"
+        elif st == "sigma_both":
+            key = f"{cfg.sigma_vis_rad_s / DEG:g}"
+        else:
+            key = "-"
+        studies.setdefault(st, {}).setdefault(key, {}).setdefault(task["mechanism"], []).append(o["summary"])
+        if "timeseries" in o:
+            timeseries[f"{task['mechanism']}@{task['alpha']:g}"] = o["timeseries"]
+
+    if cont_casadi:  # continuous C and E by ipopt on the exact expected cost, then simulated runs
+        t = time.perf_counter()
+        for m, rew in (("C", False), ("E", True)):
+            if m not in settings.continuous_mechanisms:
+                continue
+            rows = []
+            for a in settings.alphas:
+                opt = _casadi_task(cont, a, ("K_s",), rew)
+                casadi_info[f"{m}@{a:g}"] = opt
+                K_opt = float(opt["optimum"]["K_s"])
+                res = run_mechanism(cont, "A" if rew else "none", a, settings.n_runs,
+                                    _study_seed(root, STUDIES["continuous"], 0, crn), k0=k0, K0=K_opt,
+                                    n_convergence_runs=settings.n_convergence_runs)
+                s = res.summary()
+                s["mechanism"] = m
+                rows.append(s)
+            studies["continuous"]["-"][m] = rows
+        timings["casadi_s"] = time.perf_counter() - t
+
+    timings["total_s"] = time.perf_counter() - t0
+    results = {
+        "paper": "Markkula et al. (2018), DSC: visual-vestibular integration and behavioural adaptation",
+        "settings": settings.to_dict(), "config": base.to_dict(), "config_continuous": cont.to_dict(),
+        "seed": {"entropy": int(root.entropy), "spawn_key": list(root.spawn_key), "studies": STUDIES,
+                 "common_random_numbers": crn},
+        "initial": {"k": k0, "K_s": K0, "W_vis": W0, "grid": init},
+        "continuous_initial": {"K_s": K0c, "grid": cgrid, "K_continuous": config.K_continuous},
+        "studies": studies, "casadi": casadi_info, "timings_s": timings,
+        "environment": {"n_jobs": n_jobs, "cpu_count": os.cpu_count(), "platform": platform.platform(),
+                        "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None},
+    }
+    return Reproduction(results, evaluate_claims(results), timeseries)
+
+
+def default_config() -> SteeringConfig:
+    """The option combination ``vvsteer reproduce`` uses (chosen by the calibration study,
+    docs/reproduction.md). Starts from ``SteeringConfig()`` and states every deviation here."""
+    return SteeringConfig(**DEFAULT_OPTIONS)
+
+
+#: Deviations of the reproduction's default from ``SteeringConfig()`` (see docs/reproduction.md).
+DEFAULT_OPTIONS: dict = {}
+
+
+# ------------------------------------------------------------------------------------- claims
+def _curve(results, study, mech, metric, key="-"):
+    rows = results["studies"][study][key].get(mech, [])
+    al = np.array([r["alpha"] for r in rows])
+    vals = np.array([r.get(metric, np.nan) if r.get("skipped") is None else np.nan for r in rows], float)
+    order = np.argsort(al)
+    return al[order], vals[order], [rows[i] for i in order]
+
+
+def _row(results, study, mech, alpha, key="-"):
+    for r in results["studies"][study][key].get(mech, []):
+        if abs(r["alpha"] - alpha) < 1e-9:
+            return r
+    raise KeyError(f"{study}/{key}/{mech}@{alpha}")
+
+
+def significant_dip(rows_by_alpha: dict, candidates=(0.6, 0.8), neighbours=(0.4, 1.0), metric="J_path") -> dict:
+    """Local minimum test: the best of ``candidates`` lies below every neighbour by > 2 paired SE.
+
+    Runs are paired by index (common random numbers); SE = sd(J_cand,i − J_nb,i)/√n.
+    """
+    best = min(candidates, key=lambda a: rows_by_alpha[a][metric])
+    jb = np.array(rows_by_alpha[best][f"{metric}_runs"])
+    margins = {}
+    ok = True
+    for nb in neighbours:
+        jn = np.array(rows_by_alpha[nb][f"{metric}_runs"])
+        d = jn - jb
+        se = float(np.std(d, ddof=1) / math.sqrt(d.size)) if d.size > 1 else float("inf")
+        margins[f"{nb:g}"] = {"diff": float(d.mean()), "se": se}
+        ok &= bool(d.mean() > 2 * se)
+    return {"alpha_best": best, "holds": ok, "margins": margins}
+
+
+def interpolated_argmin(alphas, values) -> float:
+    """α of the minimum of a curve on a grid, refined by the parabola through the best point and its neighbours."""
+    a, v = np.asarray(alphas, float), np.asarray(values, float)
+    i = int(np.nanargmin(v))
+    if i == 0 or i == a.size - 1:
+        return float(a[i])
+    x, y = a[i - 1:i + 2], v[i - 1:i + 2]
+    c = np.polyfit(x, y, 2)
+    if c[0] <= 0:
+        return float(a[i])
+    return float(np.clip(-c[1] / (2 * c[0]), x[0], x[-1]))
+
+
+def _by_alpha(results, study, mech, key="-"):
+    return {r["alpha"]: r for r in results["studies"][study][key].get(mech, [])}
+
+
+def _rel_range(v) -> float:
+    v = np.asarray(v, float)
+    v = v[np.isfinite(v)]
+    return float((v.max() - v.min()) / v.mean())
+
+
+def evaluate_claims(results: dict) -> list[dict]:
+    """Claims C1–C16 (spec §11), each {"id", "statement", "rule", "measured", "holds"}.
+
+    Each rule below is the one documented in docs/reproduction.md; ``holds`` is computed from the
+    measured numbers only. Conditions not run (e.g. a reduced mechanism list) give holds = False.
+    """
+    claims = []
+
+    def claim(cid, statement, rule, fn):
+        try:
+            measured, holds = fn()
+        except (KeyError, ValueError, IndexError) as exc:
+            measured, holds = {"error": f"not evaluable: {exc}"}, False
+        claims.append({"id": cid, "statement": statement, "rule": rule, "measured": measured,
+                       "holds": bool(holds)})
+
+    S = results["studies"]
+    k0, K0 = results["initial"]["k"], results["initial"]["K_s"]
+    main = lambda m: _by_alpha(results, "main", m)  # noqa: E731
+    below1 = [a for a in results["settings"]["alphas"] if a < 1.0]
+
+    def c1():
+        return {"k": k0, "K_s": K0, "paper": {"k": 300, "K_s": 2.04}}, abs(k0 - 300) <= 50 and abs(K0 - 2.04) <= 0.08
+
+    claim("C1", "The alpha = 1 grid optimum is k = 300, K = 2.04 s.",
+          "|k0 - 300| <= 50 (one grid step) and |K0 - 2.04 s| <= 0.08 s", c1)
+
+    def c2():
+        r = main("none")[1.0]
+        rc = _by_alpha(results, "continuous", "none")[1.0]
+        ks_i, ks_c = 10.0, 0.1
+        cfg = results["config"]
+        ks_i = cfg["k_steer"] if cfg["k_steer"] is not None else 10.0
+        ratio_i = ks_i * r["J_steer"] / r["J_path"]
+        ratio_c = ks_c * rc["J_steer"] / rc["J_path"]
+        f = SIMILAR_MAGNITUDE_FACTOR
+        return ({"intermittent": {"J_path": r["J_path"], "k_steer_J_steer": ks_i * r["J_steer"], "ratio": ratio_i},
+                 "continuous": {"J_path": rc["J_path"], "k_steer_J_steer": ks_c * rc["J_steer"], "ratio": ratio_c}},
+                1 / f <= ratio_i <= f and 1 / f <= ratio_c <= f)
+
+    claim("C2", "k_path = 1 and k_steer = 10 (0.1 continuous) give J_path and k_steer*J_steer of similar magnitude.",
+          "at alpha = 1, no adaptation: 1/sqrt(10) <= k_steer*J_steer/J_path <= sqrt(10), for both drivers", c2)
+
+    def c3():
+        g = {f"{m}@{a:g}": main(m)[a]["yaw_estimation"] for m, a in FIG_CONDITIONS}
+        ves1 = g["none@1"]["ves_noise_deg_s"]
+        vesB = g["B@0.4"]["ves_noise_deg_s"]
+        ok = (abs(g["none@1"]["gain"] - 1) <= 0.05 and g["none@0.4"]["gain"] <= 0.8 and g["A@0.4"]["gain"] >= 0.9
+              and abs(g["B@0.4"]["gain"] - 1) <= 0.05 and vesB >= 2.0 * ves1)
+        return {"gain_omega_hat_over_omega": {k: v["gain"] for k, v in g.items()},
+                "expected_gain_none@0.4": main("none")[0.4]["W_vis"] + 0.4 * (1 - main("none")[0.4]["W_vis"]),
+                "ves_noise_deg_s": {"none@1": ves1, "B@0.4": vesB}}, ok
+
+    claim("C3", "Fig. 3: unbiased at alpha=1; strongly biased towards zero at 0.4 without adaptation; bias all but "
+          "gone with (A); unbiased but noisier with (B).",
+          "first 10 s, gain = sum(omega_hat*omega)/sum(omega^2): |gain(none,1)-1| <= 0.05, gain(none,0.4) <= 0.8, "
+          "gain(A,0.4) >= 0.9, |gain(B,0.4)-1| <= 0.05, and vestibular noise std under B at 0.4 >= 2x that at alpha=1",
+          c3)
+
+    def c4():
+        n1, n4, a4, b4 = main("none")[1.0], main("none")[0.4], main("A")[0.4], main("B")[0.4]
+        parts = {
+            "none: J_path and J_steer higher at 0.4 than at 1": n4["J_path"] > n1["J_path"] and n4["J_steer"] > n1["J_steer"],
+            "A and B lower J_path and J_steer than none at 0.4": a4["J_path"] < n4["J_path"] and b4["J_path"] < n4["J_path"]
+            and a4["J_steer"] < n4["J_steer"] and b4["J_steer"] < n4["J_steer"],
+            "A and B J_steer at 0.4 stay above none at 1": a4["J_steer"] > n1["J_steer"] and b4["J_steer"] > n1["J_steer"],
+            "lowest J_path of the four is A at 0.4": a4["J_path"] < n1["J_path"] and a4["J_path"] < b4["J_path"],
+            "apex late at alpha=1, better aligned with A at 0.4": n1["phase_rad"] < 0 and abs(a4["phase_rad"]) < abs(n1["phase_rad"]),
+        }
+        meas = {"J_path": {"none@1": n1["J_path"], "none@0.4": n4["J_path"], "A@0.4": a4["J_path"], "B@0.4": b4["J_path"]},
+                "J_steer": {"none@1": n1["J_steer"], "none@0.4": n4["J_steer"], "A@0.4": a4["J_steer"], "B@0.4": b4["J_steer"]},
+                "phase_deg": {"none@1": math.degrees(n1["phase_rad"]), "A@0.4": math.degrees(a4["phase_rad"])},
+                "parts": parts}
+        return meas, all(parts.values())
+
+    claim("C4", "Fig. 4: without adaptation costs rise at alpha=0.4; (A) and (B) counteract it but steering stays above "
+          "alpha=1; lowest J_path with (A) at 0.4; apex late at alpha=1, aligned with (A) at 0.4.",
+          "all five parts listed in 'measured.parts' hold (comparisons of 10-run means; phase from a sinusoid fit, "
+          "positive = early)", c4)
+
+    def c5():
+        none = main("none")
+        js1 = none[1.0]["J_steer"]
+        rise = {m: main(m)[0.0]["J_steer"] - main(m)[1.0]["J_steer"] for m in ("none", "A", "B", "C", "D", "E")}
+        a_none, js_none = _curve(results, "main", "none", "J_steer")[:2]
+        rho = stats.spearmanr(a_none, js_none).statistic
+        lower = {}
+        for m in ("A", "B", "C", "D", "E"):
+            mm = main(m)
+            lower[m] = bool(np.mean([mm[a]["J_steer"] for a in below1]) < np.mean([none[a]["J_steer"] for a in below1])
+                            and np.mean([mm[a]["J_tot"] for a in below1]) < np.mean([none[a]["J_tot"] for a in below1]))
+        parts = {"none: J_steer(alpha) > J_steer(1) for every alpha < 1": all(none[a]["J_steer"] > js1 for a in below1),
+                 "none: Spearman(alpha, J_steer) <= -0.7": bool(rho <= -0.7),
+                 "the rise J_steer(0) - J_steer(1) is largest without adaptation": all(rise["none"] >= v for v in rise.values()),
+                 "each of A-E lowers mean J_steer and mean J_tot over alpha < 1 vs none": all(lower.values())}
+        return {"spearman_none": float(rho), "J_steer_rise_0_to_1": rise, "lowers_costs": lower, "parts": parts}, all(parts.values())
+
+    claim("C5", "J_steer increases as alpha decreases, especially without adaptation; every mechanism (A)-(E) "
+          "lowers the costs relative to non-adapted.", "all parts in 'measured.parts' hold", c5)
+
+    def c6():
+        d = {m: significant_dip(main(m)) for m in ("none", "A", "C", "D", "E")}
+        return d, all(v["holds"] for v in d.values())
+
+    claim("C6", "J_path has a local minimum at alpha in [0.6, 0.8] for none, A, C, D and E.",
+          "for each: min(J_path(0.6), J_path(0.8)) lies below J_path(0.4) and J_path(1) by more than 2 paired "
+          "standard errors", c6)
+
+    def c7():
+        al, jp, _ = _curve(results, "main", "B", "J_path")
+        rr = _rel_range(jp)
+        return {"J_path_B": dict(zip([f"{a:g}" for a in al], jp.tolist())), "relative_range": rr}, rr <= CLOSE_TO_ZERO_REL_RANGE
+
+    claim("C7", "With (B) there is close to zero effect of motion scaling on J_path.",
+          f"(max - min)/mean of J_path(B, alpha) over alpha <= {CLOSE_TO_ZERO_REL_RANGE}", c7)
+
+    def c8():
+        kD = {a: r["k"] for a, r in main("D").items()}
+        KC = {a: r["K_s"] for a, r in main("C").items()}
+        ok = (all(kD[a] >= k0 for a in below1) and any(kD[a] > k0 for a in below1)
+              and all(KC[a] >= K0 for a in below1) and any(KC[a] > K0 for a in below1))
+        return {"k_D": {f"{a:g}": v for a, v in kD.items()}, "K_C": {f"{a:g}": v for a, v in KC.items()},
+                "k_E": {f"{a:g}": r["k"] for a, r in main("E").items()},
+                "K_E": {f"{a:g}": r["K_s"] for a, r in main("E").items()}, "k0": k0, "K0": K0}, ok
+
+    claim("C8", "Adapted optimal gains increase for alpha < 1: k_opt >= 300 and K_opt >= 2.04 s.",
+          "for every alpha < 1: k(D) >= k0 and K(C) >= K0, each strictly greater at some alpha", c8)
+
+    def c9():
+        WA = {a: r["W_vis"] for a, r in main("A").items()}
+        WF = {a: r["W_vis"] for a, r in main("F").items()}
+        al = sorted(WA)
+        close = all(abs(WA[a] - WF[a]) <= W_CLOSE for a in al)
+        mono = all(WA[al[i]] >= WA[al[i + 1]] - 0.01 for i in range(len(al) - 1))
+        ok = close and 0.45 <= WA[1.0] <= 0.55 and mono and WA[al[0]] > WA[1.0]
+        return {"W_vis_A": {f"{a:g}": WA[a] for a in al}, "W_vis_F": {f"{a:g}": WF[a] for a in al},
+                "max_abs_diff": max(abs(WA[a] - WF[a]) for a in al), "A_monotone": mono}, ok
+
+    claim("C9", "W_vis from (A) is relatively close to the J_tot-optimal W_vis of (F) at every alpha; "
+          "W_vis(1) ~ 0.5 and W_vis rises as alpha falls.",
+          f"|W_A - W_F| <= {W_CLOSE} at every alpha; 0.45 <= W_A(1) <= 0.55; W_A non-increasing in alpha "
+          "(tolerance 0.01) and W_A(min alpha) > W_A(1)", c9)
+
+    def c10():
+        out, ok = {}, True
+        n_conv = results["settings"]["n_convergence_runs"]
+        for a, r in main("A").items():
+            h = np.array(r["W_vis_history"])
+            rep = h[n_conv:n_conv + results["settings"]["n_runs"]]
+            dev = abs(h[n_conv] - rep.mean())
+            tol = max(2 * rep.std(ddof=1), 0.01)
+            out[f"{a:g}"] = {"W_after_conv": float(h[n_conv]), "W_report_mean": float(rep.mean()),
+                             "deviation": float(dev), "tolerance": float(tol)}
+            ok &= bool(dev <= tol)
+        return out, ok
+
+    claim("C10", "Two reweighting runs are enough for convergence.",
+          "for (A) at every alpha: |W_vis after the 2 convergence runs - mean W_vis of the reported runs| <= "
+          "max(2 sd of the reported W_vis, 0.01)", c10)
+
+    def pattern_and_shift(study, keys, decreasing_keys):
+        meas, ok = {}, True
+        for m in ("none", "A"):
+            astar = {}
+            for key in keys:
+                al, jp, _ = _curve(results, study, m, "J_path", key)
+                astar[key] = interpolated_argmin(al, jp)
+                nb = _by_alpha(results, study, m, key)
+                js_rise = nb[0.0]["J_steer"] > nb[1.0]["J_steer"] if m == "none" else True
+                pat = astar[key] < 1.0 and jp[-1] > np.nanmin(jp) and js_rise
+                meas[f"{m}/{key}"] = {"alpha_star": astar[key], "pattern": bool(pat)}
+                ok &= bool(pat)
+            seq = [astar[k] for k in decreasing_keys]
+            shift = all(seq[i] <= seq[i + 1] for i in range(len(seq) - 1)) and seq[0] < seq[-1]
+            meas[f"{m}/shift"] = bool(shift)
+            ok &= bool(shift)
+        return meas, ok
+
+    def c11():
+        keys = [f"{D:g}" for D in results["settings"]["cone_spacings_m"]]
+        return pattern_and_shift("cone_spacing", keys, keys)  # shorter spacing -> lower alpha*
+
+    claim("C11", "Cone spacing: same qualitative pattern for 42.5/52.5/62.5 m, and the J_path optimum in alpha moves "
+          "lower for shorter spacing (none and A).",
+          "for none and A and every spacing: interpolated argmin alpha* of J_path < 1 (and, none, J_steer(0) > "
+          "J_steer(1)); alpha* non-decreasing with spacing and alpha*(42.5) < alpha*(62.5)", c11)
+
+    def c12():
+        keys = [f"{s:g}" for s in results["settings"]["sigma_both_deg_s"]]
+        meas, ok = {}, True
+        for m in ("none", "A"):
+            curves = {k: (_curve(results, "sigma_both", m, "J_path", k)[1], _curve(results, "sigma_both", m, "J_steer", k)[1])
+                      for k in keys}
+            ref = curves["0.5"] if "0.5" in curves else curves[keys[len(keys) // 2]]
+            corr = {k: (float(np.corrcoef(c[0], ref[0])[0, 1]), float(np.corrcoef(c[1], ref[1])[0, 1]))
+                    for k, c in curves.items()}
+            mp = [float(np.mean(curves[k][0])) for k in keys]
+            ms = [float(np.mean(curves[k][1])) for k in keys]
+            up = all(mp[i] < mp[i + 1] for i in range(len(mp) - 1)) and all(ms[i] < ms[i + 1] for i in range(len(ms) - 1))
+            same = all(min(c) >= 0.9 for c in corr.values())
+            meas[m] = {"correlation_with_0.5": corr, "mean_J_path": mp, "mean_J_steer": ms, "shape_same": same,
+                       "moves_with_noise": up}
+            ok &= bool(same and up)
+        return meas, ok
+
+    claim("C12", "With sigma_vis = sigma_ves, scaling both leaves the shape of J_path(alpha) and J_steer(alpha) "
+          "unchanged; the curves move up or down with the noise.",
+          "for none and A, sigma in {0.25, 0.5, 1} deg/s: Pearson correlation of each curve with the 0.5 deg/s curve "
+          ">= 0.9 (J_path and J_steer), and the alpha-mean of both costs increases with sigma", c12)
+
+    def c13():
+        keys = [f"{s:g}" for s in results["settings"]["sigma_ves_deg_s"]]
+        meas, ok = {}, True
+        for m in ("none", "A"):
+            rng, astar = [], []
+            for key in keys:
+                al, jp, _ = _curve(results, "sigma_ves", m, "J_path", key)
+                rng.append(float(np.nanmax(jp) - np.nanmin(jp)))
+                astar.append(interpolated_argmin(al, jp))
+            reduced = all(rng[i] > rng[i + 1] for i in range(len(rng) - 1))
+            shift = all(astar[i] >= astar[i + 1] for i in range(len(astar) - 1)) and astar[0] > astar[-1]
+            kept = all(a < 1.0 for a in astar)
+            meas[m] = {"J_path_range": rng, "alpha_star": astar, "impact_reduced": reduced, "optimum_shifts_lower": shift,
+                       "subunity_optimum_kept": kept}
+            ok &= bool(reduced and shift and kept)
+        return meas, ok
+
+    claim("C13", "sigma_ves in {0.5, 1, 1.5} deg/s (sigma_vis = 0.5): qualitative effects kept, impact of alpha "
+          "reduced, J_path optimum shifts to lower alpha as sigma_ves rises (none and A).",
+          "for none and A: alpha* < 1 at every sigma_ves; range of J_path over alpha strictly decreasing in sigma_ves; "
+          "alpha* non-increasing with alpha*(0.5) > alpha*(1.5)", c13)
+
+    def c14():
+        none = _by_alpha(results, "continuous", "none")
+        js1 = none[1.0]["J_steer"]
+        al, jp, _ = _curve(results, "continuous", "none", "J_path")
+        sub = bool(np.nanargmin(jp) not in (0, len(jp) - 1))
+        rr = {m: _rel_range(_curve(results, "continuous", m, "J_steer")[1]) for m in ("A", "B", "C", "E")
+              if m in S["continuous"]["-"]}
+        parts = {"none: J_steer(alpha) > J_steer(1) for all alpha < 1": all(none[a]["J_steer"] > js1 for a in below1),
+                 "none: J_path minimum at an interior alpha (0 < alpha* < 1)": sub,
+                 f"A, B, C, E: relative range of J_steer over alpha <= {CLOSE_TO_ZERO_REL_RANGE}":
+                 len(rr) == 4 and all(v <= CLOSE_TO_ZERO_REL_RANGE for v in rr.values())}
+        return {"J_steer_rel_range": rr, "alpha_star_none": float(al[int(np.nanargmin(jp))]), "parts": parts}, all(parts.values())
+
+    claim("C14", "Continuous model: non-adapted J_steer rises for alpha < 1 and the sub-unity J_path optimum persists; "
+          "after any adaptation (A, B, C, E) alpha has close to zero effect on steering costs.",
+          "all parts in 'measured.parts' hold", c14)
+
+    def c15():
+        dips = {m: significant_dip(main(m)) for m in ("A", "B", "C", "D")}
+        none = main("none")
+        promising = {m: bool(np.mean([main(m)[a]["J_tot"] for a in below1]) < np.mean([none[a]["J_tot"] for a in below1]))
+                     for m in ("A", "C", "D")}
+        ok = (not dips["B"]["holds"]) and all(dips[m]["holds"] for m in ("A", "C", "D")) and all(promising.values())
+        return {"dip": dips, "lowers_mean_J_tot": promising}, ok
+
+    claim("C15", "(B) alone does not reproduce the sub-unity optimum; (A), (C) and (D) are promising individually.",
+          "no significant J_path dip at 0.6/0.8 for B (C6 test), a significant dip for A, C and D, and each of A, C, D "
+          "lowers mean J_tot over alpha < 1 vs none", c15)
+
+    def c16():
+        al, lead, _ = _curve(results, "main", "none", "lead_s")
+        rho = stats.spearmanr(al, lead).statistic
+        return {"lead_s": dict(zip([f"{a:g}" for a in al], lead.tolist())), "spearman": float(rho)}, rho <= -0.9
+
+    claim("C16", "The vehicle's path phase shifts earlier as alpha decreases (none).",
+          "Spearman correlation between alpha and the path lead (s, sinusoid fit, positive = early) <= -0.9", c16)
+    return claims
+
+
+# ------------------------------------------------------------------------------------- figures
+_MCOL = {"none": "k", "A": "tab:blue", "B": "tab:orange", "C": "tab:green", "D": "tab:red", "E": "tab:purple",
+         "F": "tab:brown"}
+
+
+def _cost_axes(ax_p, ax_s, results, study, mechs, key="-", style="-", label_fmt="{m}", colors=None, steer_unit="rad²/s"):
+    for m in mechs:
+        if m not in results["studies"][study][key]:
+            continue
+        al, jp, rows = _curve(results, study, m, "J_path", key)
+        _, js, _ = _curve(results, study, m, "J_steer", key)
+        se_p = [np.std(r["J_path_runs"], ddof=1) / math.sqrt(len(r["J_path_runs"])) if "J_path_runs" in r else 0 for r in rows]
+        se_s = [np.std(r["J_steer_runs"], ddof=1) / math.sqrt(len(r["J_steer_runs"])) if "J_steer_runs" in r else 0 for r in rows]
+        c = (colors or _MCOL).get(m, None)
+        lab = label_fmt.format(m=m if m != "none" else "no adaptation", key=key)
+        ax_p.errorbar(al, jp, yerr=se_p, fmt=style, marker="o", ms=3, color=c, label=lab, capsize=2)
+        ax_s.errorbar(al, js, yerr=se_s, fmt=style, marker="o", ms=3, color=c, label=lab, capsize=2)
+    ax_p.set_xlabel("motion scaling α (-)")
+    ax_s.set_xlabel("motion scaling α (-)")
+    ax_p.set_ylabel("path cost J_path (m²)")
+    ax_s.set_ylabel(f"steering cost J_steer ({steer_unit})")
+
+
+class Reproduction:
+    """Results of ``reproduce``: ``results`` (JSON-ready), ``claims``, and figure time series."""
+
+    def __init__(self, results: dict, claims: list, timeseries: dict):
+        self.results = results
+        self.claims = claims
+        self.timeseries = timeseries
+
+    @property
+    def n_holding(self) -> int:
+        return sum(c["holds"] for c in self.claims)
+
+    def plot(self, name: str):
+        """One figure by name (``FIGURES``); returns the matplotlib figure."""
+        import matplotlib.pyplot as plt
+
+        R = self.results
+        if name == "fig03_yaw_rate_estimation":
+            fig, axes = plt.subplots(4, 1, figsize=(7, 9), sharex=True)
+            for ax, (m, a) in zip(axes, FIG_CONDITIONS):
+                ts = self.timeseries.get(f"{m}@{a:g}")
+                if ts is None:
+                    continue
+                t = np.asarray(ts["t_s"])
+                sel = t <= 10.0
+                ax.plot(t[sel], np.degrees(ts["omega_vis_rad_s"])[sel], color="tab:blue", lw=0.5, alpha=0.6,
+                        label="visual estimate ω̂_vis")
+                ax.plot(t[sel], np.degrees(ts["omega_ves_rad_s"])[sel], color="tab:red", lw=0.5, alpha=0.6,
+                        label="vestibular estimate ω̂_ves")
+                ax.plot(t[sel], np.degrees(ts["yaw_rate_rad_s"])[sel], color="0.75", lw=3, label="true yaw rate ω")
+                ax.plot(t[sel], np.degrees(ts["omega_hat_rad_s"])[sel], color="k", lw=1, label="integrated estimate ω̂")
+                lab = {"none": "no adaptation", "A": "(A) reweighting", "B": "(B) rescaling + reweighting"}[m]
+                ax.set_title(f"α = {a:g}, {lab}", fontsize=9)
+                ax.set_ylabel("yaw rate (°/s)")
+            axes[0].legend(fontsize=7, ncol=2, loc="upper right")
+            axes[-1].set_xlabel("time (s)")
+            fig.suptitle("Fig. 3: yaw-rate estimation, first 10 s")
+            fig.tight_layout()
+            return fig
+        if name == "fig04_time_series":
+            fig, axes = plt.subplots(2, 4, figsize=(14, 5), sharex=True, sharey="row")
+            for j, (m, a) in enumerate(FIG_CONDITIONS):
+                ts = self.timeseries.get(f"{m}@{a:g}")
+                if ts is None:
+                    continue
+                row = _row(R, "main", m, a)
+                x = np.asarray(ts["x_m"])
+                axes[0, j].plot(x, ts["y_target_m"], color="0.6", lw=2, label="desired path y*")
+                axes[0, j].plot(x, ts["y_m"], color="k", lw=1, label="vehicle y")
+                axes[1, j].plot(x, np.degrees(ts["steering_wheel_angle_rad"]), color="k", lw=1)
+                lab = {"none": "no adaptation", "A": "(A)", "B": "(B)"}[m]
+                axes[0, j].set_title(f"α = {a:g}, {lab}\nJ_path = {row['J_path']:.3f} m², "
+                                     f"J_steer = {row['J_steer']:.4f} rad²/s", fontsize=8)
+                axes[1, j].set_xlabel("longitudinal position x (m)")
+            axes[0, 0].set_ylabel("lateral position y (m)")
+            axes[1, 0].set_ylabel("steering wheel angle (°)")
+            axes[0, 0].legend(fontsize=7)
+            fig.suptitle("Fig. 4: example time series (first reported run)")
+            fig.tight_layout()
+            return fig
+        if name == "fig05_adaptation_costs":
+            fig, (ap, as_) = plt.subplots(1, 2, figsize=(11, 4))
+            _cost_axes(ap, as_, R, "main", ("none", "A", "B", "C", "D", "E"))
+            ap.legend(fontsize=7)
+            fig.suptitle("Fig. 5: costs vs motion scaling, mean ± SE of the reported runs")
+            fig.tight_layout()
+            return fig
+        if name == "fig06_adapted_gains":
+            fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+            for m, mk in (("D", "o-"), ("E", "s--")):
+                if m in R["studies"]["main"]["-"]:
+                    al, kv, _ = _curve(R, "main", m, "k")
+                    a1.plot(al, kv, mk, color=_MCOL[m], label=f"({m})")
+            for m, mk in (("C", "o-"), ("E", "s--")):
+                if m in R["studies"]["main"]["-"]:
+                    al, Kv, _ = _curve(R, "main", m, "K_s")
+                    a2.plot(al, Kv, mk, color=_MCOL[m], label=f"({m})")
+            a1.axhline(R["initial"]["k"], ls=":", color="k", label="α = 1 optimum")
+            a2.axhline(R["initial"]["K_s"], ls=":", color="k", label="α = 1 optimum")
+            a1.set_ylabel("accumulator gain k (a.u.)")
+            a2.set_ylabel("steering response gain K (s)")
+            for ax in (a1, a2):
+                ax.set_xlabel("motion scaling α (-)")
+                ax.legend(fontsize=7)
+            fig.suptitle("Fig. 6: adapted optimal gains")
+            fig.tight_layout()
+            return fig
+        if name == "fig07_adapted_visual_weights":
+            fig, ax = plt.subplots(figsize=(6, 4))
+            al, w, rows = _curve(R, "main", "A", "W_vis")
+            lo = [r["W_vis_min"] for r in rows]
+            hi = [r["W_vis_max"] for r in rows]
+            ax.fill_between(al, lo, hi, color=_MCOL["A"], alpha=0.25, label="(A) spread over reported runs")
+            ax.plot(al, w, "o-", color=_MCOL["A"], label="(A) prediction-based reliabilities, mean")
+            if "F" in R["studies"]["main"]["-"]:
+                alf, wf, _ = _curve(R, "main", "F", "W_vis")
+                ax.plot(alf, wf, "s--", color=_MCOL["F"], label="(F) J_tot-optimal")
+            ax.set_xlabel("motion scaling α (-)")
+            ax.set_ylabel("visual cue weight W_vis (-)")
+            ax.set_ylim(0, 1.05)
+            ax.legend(fontsize=7)
+            ax.set_title("Fig. 7: adapted visual weights (W_ves = 1 − W_vis)")
+            fig.tight_layout()
+            return fig
+        if name in ("fig08_cone_spacing", "fig09_vestibular_noise", "figS1_equal_noise_scaling"):
+            study, keys, unit, title = {
+                "fig08_cone_spacing": ("cone_spacing", R["settings"]["cone_spacings_m"], "m", "Fig. 8: cone spacing"),
+                "fig09_vestibular_noise": ("sigma_ves", R["settings"]["sigma_ves_deg_s"], "°/s",
+                                           "Fig. 9: vestibular noise σ_ves (σ_vis = 0.5 °/s)"),
+                "figS1_equal_noise_scaling": ("sigma_both", R["settings"]["sigma_both_deg_s"], "°/s",
+                                              "Supplement: σ_vis = σ_ves scaled together (claim C12)")}[name]
+            fig, (ap, as_) = plt.subplots(1, 2, figsize=(11, 4))
+            cols = dict(zip([f"{k:g}" for k in keys], ["tab:blue", "tab:orange", "tab:green", "tab:red"]))
+            for key in cols:
+                for m, st in (("none", "-"), ("A", "--")):
+                    _cost_axes(ap, as_, R, study, (m,), key=key, style=st, colors={m: cols[key]},
+                               label_fmt=f"{key} {unit}, " + "{m}")
+            ap.legend(fontsize=6)
+            fig.suptitle(title + " — solid: no adaptation, dashed: (A)")
+            fig.tight_layout()
+            return fig
+        if name == "fig10_continuous_model":
+            fig, (ap, as_) = plt.subplots(1, 2, figsize=(11, 4))
+            _cost_axes(ap, as_, R, "continuous", R["settings"]["continuous_mechanisms"], steer_unit="rad²/s³")
+            ylim_main = max(r["J_path"] for rows in R["studies"]["main"]["-"].values() for r in rows
+                            if r.get("skipped") is None)
+            ap.set_ylim(0, 1.05 * max(ylim_main, ap.get_ylim()[1]))
+            ap.legend(fontsize=7)
+            fig.suptitle(f"Fig. 10: continuous model (K at α = 1: {R['continuous_initial']['K_s']:.2f} s; "
+                         "left panel on the scale of Fig. 5)")
+            fig.tight_layout()
+            return fig
+        if name == "figS2_path_phase":
+            fig, ax = plt.subplots(figsize=(6, 4))
+            for m in R["studies"]["main"]["-"]:
+                al, lead, _ = _curve(R, "main", m, "lead_s")
+                ax.plot(al, lead, "o-", color=_MCOL[m], label=m if m != "none" else "no adaptation")
+            ax.axhline(0, color="0.5", lw=0.5)
+            ax.set_xlabel("motion scaling α (-)")
+            ax.set_ylabel("path lead over desired path (s)")
+            ax.set_title("Supplement: path phase (claim C16), positive = early")
+            ax.legend(fontsize=7)
+            fig.tight_layout()
+            return fig
+        raise ValueError(f"unknown figure {name!r}; expected one of {FIGURES}")
+
+    def save(self, out_dir) -> dict:
+        """Write every figure, results.json, claims.json and report.md into ``out_dir`` (atomically)."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from ..io import atomic_savefig, atomic_write_json, atomic_write_text
+
+        out = Path(out_dir)
+        paths = {}
+        for name in FIGURES:
+            fig = self.plot(name)
+            paths[name] = str(atomic_savefig(fig, out / f"{name}.png"))
+            plt.close(fig)
+        results = dict(self.results, figure_timeseries=self.timeseries)
+        paths["results"] = str(atomic_write_json(out / "results.json", _finite(results)))
+        paths["claims"] = str(atomic_write_json(out / "claims.json", _finite(
+            [{k: c[k] for k in ("id", "statement", "measured", "holds", "rule")} for c in self.claims])))
+        paths["report"] = str(atomic_write_text(out / "report.md", self.report()))
+        return paths
+
+    def report(self) -> str:
+        """Markdown report: options, α = 1 optimum, claims table with rules, timings."""
+        R = self.results
+        cfg = R["config"]
+        dflt = SteeringConfig().to_dict()
+        lines = ["# vvsteer reproduction of Markkula et al. (2018)", "",
+                 f"Protocol: **{R['settings']['name']}** ({R['settings']['n_runs']} reported runs per condition, "
+                 f"{R['settings']['n_grid_runs']} runs per grid point, {R['settings']['n_convergence_runs']} "
+                 f"convergence runs); optimiser: {R['settings']['optimiser']}; seed {R['seed']['entropy']} "
+                 f"(common random numbers: {R['seed']['common_random_numbers']}).", "",
+                 f"**Claims holding: {self.n_holding} / {len(self.claims)}.**", "",
+                 "## Model options", "",
+                 "Options that differ from `SteeringConfig()` defaults: " +
+                 (", ".join(f"`{k}={cfg[k]!r}`" for k in cfg if k not in ("alpha", "W_vis", "n_convergence_runs")
+                            and cfg[k] != dflt[k]) or "none") + ".", "",
+                 "| option | value |", "|---|---|"]
+        for k in ("dt_s", "path_amplitude_m", "vehicle_model", "sideslip", "kinematics", "omega_star_mode",
+                  "noise_mode", "k_acts_on", "H_scaling", "sigma_m", "steer_cost_amplitude", "steer_cost_units",
+                  "steer_cost_cont_sum", "reliability_inputs", "reweight_during_report", "B_alpha0", "K_continuous",
+                  "E_search", "mechanism_labels"):
+            lines.append(f"| `{k}` | `{cfg[k]!r}` |")
+        ini = R["initial"]
+        lines += ["", "## α = 1 optimum", "",
+                  f"Intermittent: k = {ini['k']:g}, K = {ini['K_s']:.2f} s (paper: k = 300, K = 2.04 s); W_vis = "
+                  f"{ini['W_vis']:.2f}. Continuous: K = {R['continuous_initial']['K_s']:.2f} s "
+                  f"(`K_continuous={R['continuous_initial']['K_continuous']}`).", "",
+                  f"Simulated peak yaw rate at α = 1 (no adaptation): "
+                  f"{_row(R, 'main', 'none', 1.0)['peak_yaw_rate_deg_s']:.2f} °/s (paper: about 5 °/s; path peak "
+                  f"{math.degrees(cfg['speed_m_s'] * cfg['path_amplitude_m'] * (math.pi / cfg['cone_spacing_m']) ** 2):.2f} °/s).",
+                  "", "## Claims", "", "| id | holds | rule | statement |", "|---|---|---|---|"]
+        for c in self.claims:
+            lines.append(f"| {c['id']} | {'yes' if c['holds'] else '**no**'} | {c['rule']} | {c['statement']} |")
+        lines += ["", "The measured numbers behind each claim are in `claims.json`; every number behind each figure "
+                  "is in `results.json`.", "", "## Figures", ""]
+        lines += [f"- `{n}.png`" for n in FIGURES]
+        t = R["timings_s"]
+        env = R["environment"]
+        lines += ["", "## Run time", "",
+                  f"Total {t['total_s']:.1f} s (stage 1 grids {t['stage1_s']:.1f} s, conditions {t['stage2_s']:.1f} s) "
+                  f"with n_jobs = {env['n_jobs']} on {env['cpu_count']} CPUs (load average at the end: "
+                  f"{', '.join(f'{x:.2f}' for x in env['load_average'] or [])}).", ""]
+        return "\n".join(lines)
+
+
+def _finite(obj):
+    """Replace NaN/inf by None recursively so the JSON is strict."""
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.ndarray):
+        return _finite(obj.tolist())
+    return obj
