@@ -10,6 +10,7 @@ COMMANDS = [
     "simulate",
     "bench",
     "srr",
+    "fit",
 ]
 
 

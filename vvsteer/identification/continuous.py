@@ -1,0 +1,362 @@
+"""Continuous-driver fit (paper §2.2, Eq. 1; spec §4, §7) by prediction error with casadi.
+
+The continuous driver steers at the rate
+
+    δ̇(t) = g · Δδ(t − τ),    Δδ = −K (c·r − ω*(T_P)),    c = W_vis + W_ves·α
+
+with rate gain g = 1/ΔT [1/s] and delay τ = ΔT/2 [s] in the paper (2.5 1/s, 0.2 s), steering response gain K [s],
+preview time T_P [s] and perceived-yaw-rate gain c [-] (ω̂ = c·r plus noise). ω* is the arc (or small-angle arc)
+yaw rate through the path point v·T_P ahead (spec §4). Given a log of the vehicle states (X, Y, ψ, r) and the
+steering-wheel angle δ, the measured rate is the forward difference (δ_{i+1} − δ_i)/Δt — exactly the model's
+δ̇_i under its Euler update — and the residual is the one-step prediction error of δ. The free parameters are
+chosen explicitly; the rest stay at the values of the ``SteeringConfig``. Estimates minimise the residual sum of
+squares (casadi + IPOPT); standard errors are Gauss–Newton: cov = s²(JᵀJ)⁻¹ with s² = RSS/(n − p).
+
+K and g enter only as the product g·K, so they cannot both be free.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .logs import LabLog
+
+#: free-parameter short names -> reported names
+PARAMETERS = {"K": "K_s", "T_P": "T_P_s", "c": "c", "delay": "delay_s", "rate_gain": "rate_gain_per_s"}
+DEFAULT_BOUNDS = {"K": (0.05, 20.0), "T_P": (0.2, 5.0), "c": (0.0, 3.0), "delay": (0.0, 1.0),
+                  "rate_gain": (0.05, 50.0)}
+
+
+def parse_free(spec, allowed=tuple(PARAMETERS)) -> tuple[str, ...]:
+    """``"K,T_P,c"`` (or a sequence) -> validated tuple of free-parameter names."""
+    if spec is None:
+        return ()
+    items = [s.strip() for s in (spec.split(",") if isinstance(spec, str) else spec)]
+    items = [s for s in items if s]
+    aliases = {v: k for k, v in PARAMETERS.items()}
+    out = []
+    for s in items:
+        s = aliases.get(s, s)
+        if s not in allowed:
+            raise ValueError(f"free parameter {s!r} is not known; expected some of {list(allowed)}")
+        if s in out:
+            raise ValueError(f"free parameter {s!r} given twice")
+        out.append(s)
+    if not out:
+        raise ValueError(f"no free parameters given; choose some of {list(allowed)}")
+    return tuple(out)
+
+
+@dataclass
+class FitResult:
+    """Estimates (``values``, with NaN ``stderr`` for fixed parameters), fit quality and the data behind it."""
+
+    model: str
+    values: dict
+    stderr: dict
+    free: tuple
+    vaf: float
+    n_samples: int
+    config: dict
+    t_s: np.ndarray = field(repr=False, default=None)
+    measured: np.ndarray = field(repr=False, default=None)
+    predicted: np.ndarray = field(repr=False, default=None)
+    derived: dict = field(default_factory=dict)
+    quality: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
+
+    @property
+    def residuals(self) -> np.ndarray:
+        return self.measured - self.predicted
+
+    def to_json_dict(self) -> dict:
+        def num(x):
+            x = float(x)
+            return x if math.isfinite(x) else None
+
+        params = {n: {"value": num(self.values[n]), "stderr": num(self.stderr.get(n, float("nan"))),
+                      "free": n in self.free_names} for n in self.values}
+        for n, (v, s) in self.derived.items():
+            params[n] = {"value": num(v), "stderr": num(s), "free": False, "derived": True}
+        return {"model": self.model, "parameters": params, "vaf": num(self.vaf), "n_samples": int(self.n_samples),
+                "quality": {k: num(v) if isinstance(v, (int, float, np.floating)) else v
+                            for k, v in self.quality.items()},
+                "notes": list(self.notes), "config": self.config}
+
+    @property
+    def free_names(self) -> tuple:
+        return tuple(PARAMETERS.get(f, f) for f in self.free)
+
+    def plot(self, path=None, title=None):
+        """Measured and predicted signal, residuals over time, residual histogram; saved atomically if ``path``."""
+        return plot_fit(self, path, title)
+
+
+def plot_fit(fit: FitResult, path=None, title=None):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8))
+    unit = "deg/s" if fit.model == "continuous" else "deg"
+    ax = axes[0]
+    ax.plot(fit.t_s, np.degrees(fit.measured), color="0.5", lw=1, label="measured")
+    ax.plot(fit.t_s, np.degrees(fit.predicted), "C0", lw=1, label="model")
+    ax.set_ylabel(f"{'steering rate' if fit.model == 'continuous' else 'adjustment amplitude'} ({unit})")
+    ax.legend(fontsize=8)
+    ax.set_title(title or f"{fit.model} fit: VAF = {fit.vaf:.3f}, n = {fit.n_samples}")
+    ax = axes[1]
+    ax.plot(fit.t_s, np.degrees(fit.residuals), "C3", lw=0.8)
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_ylabel(f"residual ({unit})")
+    ax.set_xlabel("time (s)")
+    ax = axes[2]
+    ax.hist(np.degrees(fit.residuals), bins=60, color="C3", alpha=0.7)
+    ax.set_xlabel(f"residual ({unit})")
+    ax.set_ylabel("count")
+    fig.tight_layout()
+    if path is not None:
+        import io
+
+        from ..io import atomic_write_bytes
+
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=100)
+        atomic_write_bytes(path, buf.getvalue())
+        plt.close(fig)
+    return fig
+
+
+# ------------------------------------------------------------------------------------------- helpers
+
+def default_config():
+    from vvsteer.model import SteeringConfig
+
+    return SteeringConfig(driver="continuous")
+
+
+def log_speed(log: LabLog, config) -> float:
+    """Constant forward speed v [m/s]: the log's speed_m_s (must be near constant) or the config's."""
+    if log.has("speed_m_s"):
+        v = log["speed_m_s"]
+        vm = float(np.mean(v))
+        if vm <= 0:
+            raise ValueError("column 'speed_m_s': mean speed must be positive")
+        dev = np.abs(v - vm) / vm
+        if np.any(dev > 0.05):
+            i = int(np.flatnonzero(dev > 0.05)[0])
+            raise ValueError(f"column 'speed_m_s', row {i}: speed {v[i]:.3f} m/s differs from the mean "
+                             f"{vm:.3f} m/s by more than 5 %; the model assumes a constant speed")
+        return vm
+    return float(config.speed_m_s)
+
+
+def perceived_gain_alpha(log: LabLog, config) -> float:
+    """Motion scaling α of the log (constant alpha column) or of the config."""
+    if log.has("alpha"):
+        a = log["alpha"]
+        if np.ptp(a) > 1e-9:
+            i = int(np.flatnonzero(np.abs(a - a[0]) > 1e-9)[0])
+            raise ValueError(f"column 'alpha', row {i}: α changes within the log ({a[0]} -> {a[i]}); fit "
+                             "constant-α segments separately")
+        return float(a[0])
+    return float(config.alpha)
+
+
+class PathModel:
+    """y*(x) for the fit: the log's own desired path (y_target_m against x_m) or the config's slalom."""
+
+    def __init__(self, log: LabLog, config, source: str = "auto"):
+        if source not in ("auto", "log", "slalom"):
+            raise ValueError(f"path source must be 'auto', 'log' or 'slalom', got {source!r}")
+        if source == "auto":
+            source = "log" if log.has("y_target_m") else "slalom"
+        self.source = source
+        if source == "log":
+            if not log.has("y_target_m"):
+                raise ValueError("path source 'log' needs a y_target_m column (desired path at the vehicle's x)")
+            x = log["x_m"]
+            dx = np.diff(x)
+            if np.any(dx <= 0):
+                i = int(np.flatnonzero(dx <= 0)[0]) + 1
+                raise ValueError(f"column 'x_m', row {i}: x must increase strictly to use y_target_m as the "
+                                 "desired path y*(x); give a slalom spec instead (path source 'slalom')")
+            self.x = np.asarray(x, float)
+            self.y = np.asarray(log["y_target_m"], float)
+            self.x_max = float(self.x[-1])
+        else:
+            if config.manoeuvre != "slalom":
+                raise ValueError(f"path source 'slalom' needs config.manoeuvre='slalom', got {config.manoeuvre!r}")
+            self.A = float(config.path_amplitude_m)
+            self.D = float(config.cone_spacing_m)
+            self.x_max = math.inf
+
+    def numpy(self, x):
+        if self.source == "log":
+            return np.interp(x, self.x, self.y)
+        return self.A * np.sin(np.pi * np.asarray(x) / self.D)
+
+    def casadi(self, x):
+        import casadi as ca
+
+        if self.source == "log":
+            f = ca.interpolant("y_star", "linear", [self.x], self.y)
+            n = x.shape[0]
+            return f.map(n)(x.T).T
+        return self.A * ca.sin(math.pi * x / self.D)
+
+
+def omega_star_expr(lib, X, Y, psi, y_t, v, T_P, mode: str):
+    """ω* (rad/s) for arrays (numpy) or casadi expressions; spec §4 ``arc`` / ``arc_small_angle``."""
+    dxw = v * T_P
+    dyw = y_t - Y
+    if mode == "arc":
+        c, s = lib.cos(psi), lib.sin(psi)
+        dx = c * dxw + s * dyw
+        dy = -s * dxw + c * dyw
+        return 2.0 * v * dy / (dx * dx + dy * dy)
+    if mode == "arc_small_angle":
+        return 2.0 * (dyw - dxw * psi) / (v * T_P * T_P)
+    raise ValueError(f"omega_star_mode {mode!r} is not supported by the fit; use 'arc' or 'arc_small_angle'")
+
+
+def gauss_newton_stderr(J: np.ndarray, residuals: np.ndarray) -> tuple[np.ndarray, float]:
+    """Standard errors sqrt(diag(s²(JᵀJ)⁻¹)), s² = RSS/(n − p); NaN where JᵀJ is singular."""
+    n, p = J.shape
+    s2 = float(residuals @ residuals) / max(n - p, 1)
+    JTJ = J.T @ J
+    try:
+        if np.linalg.cond(JTJ) > 1e14:
+            raise np.linalg.LinAlgError
+        cov = s2 * np.linalg.inv(JTJ)
+        return np.sqrt(np.maximum(np.diag(cov), 0.0)), s2
+    except np.linalg.LinAlgError:
+        return np.full(p, np.nan), s2
+
+
+def vaf(measured, predicted) -> float:
+    """Variance accounted for: 1 − var(measured − predicted)/var(measured)."""
+    measured = np.asarray(measured)
+    v = float(np.var(measured))
+    return float("nan") if v == 0 else 1.0 - float(np.var(measured - np.asarray(predicted))) / v
+
+
+# ----------------------------------------------------------------------------------------------- fit
+
+def fit_continuous(log: LabLog, free=("K", "T_P", "c"), config=None, initial: dict | None = None,
+                   bounds: dict | None = None, path: str = "auto", omega_star_mode: str | None = None,
+                   t_range_s: tuple[float, float] | None = None) -> FitResult:
+    """Fit the continuous driver to a log. ``free``: any of K, T_P, c, delay, rate_gain (not K with rate_gain).
+
+    ``config``: a ``SteeringConfig`` giving the fixed values (default the paper's: K = 2.04 s, T_P = 1.8 s,
+    c = W_vis + W_ves·α, τ = ΔT/2, g = 1/ΔT); ``initial``/``bounds``: per free parameter; ``path``: desired
+    path from the log's y_target_m ("log"), the config's slalom ("slalom") or "auto".
+    """
+    import casadi as ca
+
+    free = parse_free(free)
+    if "K" in free and "rate_gain" in free:
+        raise ValueError("free parameters K and rate_gain: only their product g·K is identifiable; fix one")
+    config = config or default_config()
+    mode = omega_star_mode or config.omega_star_mode
+    if mode not in ("arc", "arc_small_angle"):
+        raise ValueError(f"omega_star_mode {mode!r}: the fit supports 'arc' and 'arc_small_angle'")
+    dt = log.dt_s
+    if log.resampled is False and log.warnings:
+        raise ValueError("the log's sampling is irregular; read it with resample=True for the fit")
+    alpha = perceived_gain_alpha(log, config)
+    v = log_speed(log, config)
+    fixed = {"K": float(config.K_s), "T_P": float(config.T_P_s), "c": config.W_vis + (1 - config.W_vis) * alpha,
+             "delay": config.delta_T_s / 2, "rate_gain": 1.0 / config.delta_T_s}
+    start = dict(fixed)
+    start.update(initial or {})
+    bnds = dict(DEFAULT_BOUNDS)
+    bnds.update(bounds or {})
+    for f in free:
+        lo, hi = bnds[f]
+        if not lo < hi:
+            raise ValueError(f"bounds for {f}: lower {lo} must be below upper {hi}")
+        start[f] = min(max(start[f], lo), hi)
+    pm = PathModel(log, config, path)
+
+    t = log["t_s"]
+    delta = log["steering_wheel_angle_rad"]
+    n = t.size
+    rate = np.diff(delta) / np.diff(t)  # forward difference at samples 0..n-2
+    tau_max = bnds["delay"][1] if "delay" in free else fixed["delay"]
+    T_P_max = bnds["T_P"][1] if "T_P" in free else start["T_P"]
+    use = np.arange(n - 1)
+    use = use[t[use] - t[0] >= tau_max - 1e-9]
+    if pm.x_max < math.inf:
+        use = use[log["x_m"][use] + v * T_P_max <= pm.x_max]
+    if t_range_s is not None:
+        use = use[(t[use] >= t_range_s[0]) & (t[use] <= t_range_s[1])]
+    n_p = len(free)
+    if use.size < max(20, 5 * n_p):
+        raise ValueError(f"log too short for the continuous fit: {use.size} usable samples after the delay "
+                         f"({tau_max:g} s) and preview ({T_P_max:g} s at {v:.2f} m/s) margins; need at least "
+                         f"{max(20, 5 * n_p)}")
+
+    p = ca.MX.sym("p", n_p)
+    sym = {f: p[i] for i, f in enumerate(free)}
+    val = {k: sym.get(k, start[k] if k in free else fixed[k]) for k in PARAMETERS}
+    tq = t[use]
+    if "delay" in free:
+        def delayed(name):
+            f = ca.interpolant(name, "linear", [t], log[name])
+            return f.map(use.size)((ca.DM(tq).T - val["delay"])).T
+        X, Y, psi, r = (delayed(c) for c in ("x_m", "y_m", "psi_rad", "yaw_rate_rad_s"))
+    else:
+        tau = fixed["delay"]
+        X, Y, psi, r = (ca.DM(np.interp(tq - tau, t, log[c])) for c in ("x_m", "y_m", "psi_rad",
+                                                                           "yaw_rate_rad_s"))
+    y_t = pm.casadi(X + v * val["T_P"])
+    om_star = omega_star_expr(ca, X, Y, psi, y_t, v, val["T_P"], mode)
+    pred = val["rate_gain"] * (-val["K"] * (val["c"] * r - om_star))
+    meas = ca.DM(rate[use])
+    e = pred - meas
+    nlp = {"x": p, "f": 0.5 * ca.sumsqr(e)}
+    solver = ca.nlpsol("fit", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                                             "ipopt.tol": 1e-12, "ipopt.max_iter": 500})
+    x0 = [start[f] for f in free]
+    sol = solver(x0=x0, lbx=[bnds[f][0] for f in free], ubx=[bnds[f][1] for f in free])
+    stats = solver.stats()
+    phat = np.asarray(sol["x"]).reshape(-1)
+    fe = ca.Function("fe", [p], [pred, ca.jacobian(e, p)])
+    pr, J = fe(phat)
+    pr = np.asarray(pr).reshape(-1)
+    J = np.asarray(J)
+    res = rate[use] - pr
+    se, s2 = gauss_newton_stderr(J, res)
+    notes = []
+    if not stats.get("success", False):
+        notes.append(f"IPOPT: {stats.get('return_status')}")
+    for i, f in enumerate(free):
+        lo, hi = bnds[f]
+        if min(phat[i] - lo, hi - phat[i]) < 1e-6 * max(1.0, abs(hi)):
+            notes.append(f"{f} at its bound [{lo}, {hi}]: standard error not meaningful")
+    values, stderr = {}, {}
+    for k, name in PARAMETERS.items():
+        if k in free:
+            i = free.index(k)
+            values[name], stderr[name] = float(phat[i]), float(se[i])
+        else:
+            values[name], stderr[name] = float(fixed[k]), float("nan")
+    derived = {}
+    if "c" in free and abs(1 - alpha) > 1e-9:
+        i = free.index("c")
+        derived["W_vis"] = ((phat[i] - alpha) / (1 - alpha), se[i] / abs(1 - alpha))
+    elif "c" in free:
+        notes.append("alpha = 1: c = W_vis + W_ves = 1 for any W_vis, so W_vis is not identifiable")
+    # open-loop angle reconstruction from the first used sample, for a second quality figure
+    ang = delta[use[0]] + np.concatenate(([0.0], np.cumsum(pr[:-1] * np.diff(t[use]))))
+    quality = {"vaf_rate": vaf(rate[use], pr), "vaf_angle_open_loop": vaf(delta[use], ang),
+               "residual_std_rad_s": math.sqrt(s2), "ipopt_status": str(stats.get("return_status")),
+               "alpha": alpha, "speed_m_s": v, "path_source": pm.source, "omega_star_mode": mode}
+    cfg = config.to_dict() if hasattr(config, "to_dict") else dict(config)
+    return FitResult(model="continuous", values=values, stderr=stderr, free=free, vaf=quality["vaf_rate"],
+                     n_samples=int(use.size), config=cfg, t_s=t[use], measured=rate[use], predicted=pr,
+                     derived=derived, quality=quality, notes=notes)

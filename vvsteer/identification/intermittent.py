@@ -1,0 +1,260 @@
+"""Intermittent-driver fit (paper §2.1.2; spec §6): adjustments, then K and c from amplitudes, k from timing.
+
+1. **Decomposition.** The steering rate is a sum of bell-shaped motor primitives, δ̇(t) = Σ_j g_j Ġ(t − t_j)
+   (Ġ: truncated Gaussian of duration ΔT, unit area; spec §6.2). Onsets t_j and amplitudes g_j [rad] are found
+   by a forward scan of the forward-difference rate: where the unexplained rate departs from zero, a primitive
+   is placed at the best-fitting recent onset and subtracted; all amplitudes are then refitted jointly
+   (sparse least squares). Overlapping primitives are separated because each one starts from Ġ(0) = 0.
+2. **Amplitudes.** At an adjustment the model sets g_j = ε̃_j, the (motor-noisy) prediction error
+   ε_j = Δδ_j − P_p,j with Δδ = −K(c·r − ω*(T_P)) and P_p,j = Σ_{l<j} g_l H(t_j − t_l) (H: prediction primitive,
+   spec §6.3). So g_j + P_p,j = −K(c·r_j − ω*_j) + motor noise, a nonlinear least-squares problem for K, c (and
+   optionally T_P), solved with ``scipy.optimize.least_squares``; Gauss–Newton standard errors.
+3. **Timing.** Between adjustments the accumulator integrates A_i = A_{i−1} + k ε_i Δt from 0 to |A| = 1, so the
+   reconstructed evidence S_j = Σ ε_i Δt over the interval before adjustment j satisfies k·|S_j| ≈ 1.
+   ε(t) = Δδ(t) − P_p(t) is a small difference of large terms, so the timing also pins down K: amplitudes
+   and timing are fitted jointly (``scipy.optimize.least_squares``, each block of residuals scaled to unit
+   variance by a two-pass reweighting), with Gauss–Newton standard errors for K, c (T_P) and log k.
+
+Known biases (measured on vvsteer simulations, see ``docs/lab_logs.md``): adjustments are triggered when the
+sensory noise pushes the accumulator over the threshold, so the noise at onsets is not zero-mean; this biases
+K up by a few percent and k down by 10–20 %.
+
+Supports ``k_acts_on="delta_error"`` and ``H_scaling="normalised"`` (the spec defaults); accumulator noise
+σ_n is not estimated (it is absorbed into the spread of |S_j|).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import optimize
+
+from .continuous import (FitResult, PathModel, gauss_newton_stderr, log_speed, omega_star_expr, parse_free,
+                         perceived_gain_alpha, vaf)
+from .logs import LabLog
+
+INTERMITTENT_FREE = ("K", "c", "T_P")
+
+
+def default_config():
+    from vvsteer.model import SteeringConfig
+
+    return SteeringConfig(driver="intermittent")
+
+
+def decompose_adjustments(rate_rad_s, dt_s: float, Gdot, min_amplitude_rad: float = 1e-5,
+                          tol_rad_s: float | None = None, window: int = 4, lookback: int | None = None,
+                          refit: bool = True):
+    """Onset indices and amplitudes [rad] of bell-shaped adjustments explaining a steering-rate signal.
+
+    ``Gdot`` [1/s] is the primitive sampled at ``dt_s`` (unit area, Ġ[0] = 0). The signal is scanned forwards;
+    where the residual (signal minus the primitives found so far) first exceeds ``tol_rad_s``, a primitive is
+    placed at the onset among the last ``lookback`` samples that best fits the next ``window`` samples (least
+    squares) and subtracted. Primitives smaller than ``min_amplitude_rad`` are then dropped and all amplitudes
+    refitted jointly (sparse least squares). ``tol_rad_s`` defaults to 1e-7 × max|δ̇|, right for noise-free
+    (simulated) steering; for measured steering set it to about 3× the rate noise std, and ``window`` larger. Returns (onsets, amplitudes, reconstructed rate).
+    """
+    from scipy.sparse import csc_matrix
+    from scipy.sparse.linalg import lsqr
+
+    x = np.asarray(rate_rad_s, float)
+    G = np.asarray(Gdot, float)
+    L = G.size
+    n = x.size
+    if n < 2 * L:
+        raise ValueError(f"steering signal has {n} samples; the decomposition needs at least {2 * L}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"steering rate, row {int(np.flatnonzero(~np.isfinite(x))[0])}: not finite")
+    if tol_rad_s is None:
+        tol_rad_s = 1e-7 * max(float(np.max(np.abs(x))), 1e-12)
+    W = int(window)
+    lookback = int(lookback or L // 2)
+    resid = np.concatenate((x, np.zeros(L + W)))
+    onsets: list[int] = []
+    amps: list[float] = []
+    m = 0
+    while m < n:
+        if abs(resid[m]) <= tol_rad_s:
+            m += 1
+            continue
+        best = None
+        lo_w = max(0, m - lookback)
+        seg = resid[lo_w:m + W]
+        for i in range(max(0, m - lookback), m):
+            atom = np.zeros(seg.size)
+            s0 = i - lo_w
+            atom[s0:s0 + L] = G[: max(0, min(L, seg.size - s0))]
+            aa = float(atom @ seg) / float(atom @ atom)
+            sse = float(np.sum((seg - aa * atom) ** 2))
+            if best is None or sse < best[0]:
+                best = (sse, i, aa)
+        if best is not None:  # always subtract, so a small primitive cannot leave a residual behind
+            _, i, aa = best
+            resid[i:i + L] -= aa * G
+            onsets.append(i)
+            amps.append(aa)
+            # joint refit of the recent primitives on the data seen so far (up to m + W): errors of earlier
+            # amplitudes are corrected instead of propagating into later picks
+            near = [j for j in range(len(onsets)) if onsets[j] >= m - 2 * L]
+            lo = min(onsets[j] for j in near)
+            hi = m + W
+            seg = resid[lo:hi].copy()
+            M = np.zeros((hi - lo, len(near)))
+            for col, j in enumerate(near):
+                s0 = onsets[j] - lo
+                seg_len = min(L, hi - onsets[j])
+                M[s0:s0 + seg_len, col] = G[:seg_len]
+                seg[s0:s0 + seg_len] += amps[j] * G[:seg_len]
+            sol, *_ = np.linalg.lstsq(M, seg, rcond=None)
+            for col, j in enumerate(near):
+                resid[onsets[j]:onsets[j] + L] -= (sol[col] - amps[j]) * G
+                amps[j] = float(sol[col])
+        m += 1
+    keep = np.abs(np.asarray(amps)) >= min_amplitude_rad
+    order = np.argsort(np.asarray(onsets, int)[keep], kind="stable")
+    on = np.asarray(onsets, int)[keep][order]
+    amps = list(np.asarray(amps)[keep][order])
+    if on.size and not refit:
+        am = np.asarray(amps)
+        recon = x - resid[:n]
+    elif on.size:
+        rows = (on[:, None] + np.arange(L)[None, :]).ravel()
+        cols = np.repeat(np.arange(on.size), L)
+        M = csc_matrix((np.tile(G, on.size), (rows, cols)), shape=(n + L, on.size))
+        am = lsqr(M, np.concatenate((x, np.zeros(L))), x0=np.asarray(amps), atol=1e-14, btol=1e-14)[0]
+        recon = (M @ am)[:n]
+    else:
+        am = np.zeros(0)
+        recon = np.zeros(n)
+    return on, am, recon
+
+
+def _primitives(config):
+    from vvsteer.model.primitives import motor_primitive_rate, prediction_primitive
+    from vvsteer.model.vehicle import discretise, vehicle_from_config
+
+    if config.k_acts_on != "delta_error":
+        raise ValueError("intermittent fit: only k_acts_on='delta_error' is supported")
+    if config.H_scaling != "normalised":
+        raise ValueError("intermittent fit: only H_scaling='normalised' is supported")
+    F, g = discretise(vehicle_from_config(config), config.dt_s, "euler")
+    Gdot = motor_primitive_rate(config.delta_T_s, config.dt_s)
+    H = prediction_primitive(F, g, config.delta_T_s, config.dt_s, config.H_duration_s)
+    return Gdot, H
+
+
+def predicted_adjustment(onsets, amps, H, n: int) -> np.ndarray:
+    """P_p,i = Σ_{l: i_l < i} g_l H(i − i_l) at every sample (before the adjustment at i is added)."""
+    Pp = np.zeros(n + H.size)
+    for i, a in zip(onsets, amps):
+        Pp[i + 1:i + H.size] += a * H[1:]  # H[0] = 0
+    return Pp[:n]
+
+
+def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | None = None,
+                     path: str = "auto", omega_star_mode: str | None = None,
+                     min_amplitude_rad: float = 1e-5, tol_rad_s: float | None = None,
+                     window: int = 4) -> FitResult:
+    """Fit K, c (and optionally T_P) from adjustment amplitudes and k from their timing."""
+    free = parse_free(free, INTERMITTENT_FREE)
+    config = config or default_config()
+    mode = omega_star_mode or config.omega_star_mode
+    if abs(log.dt_s - config.dt_s) > 1e-9 * config.dt_s:
+        raise ValueError(f"the log's sample interval {log.dt_s:g} s differs from config.dt_s = {config.dt_s:g} s; "
+                         "resample the log or set dt_s so that the primitives match the samples")
+    if log.warnings and not log.resampled:
+        raise ValueError("the log's sampling is irregular; read it with resample=True for the fit")
+    Gdot, H = _primitives(config)
+    alpha = perceived_gain_alpha(log, config)
+    v = log_speed(log, config)
+    pm = PathModel(log, config, path)
+    t = log["t_s"]
+    dt = log.dt_s
+    delta = log["steering_wheel_angle_rad"]
+    n = t.size
+    rate = np.concatenate((np.diff(delta) / dt, [0.0]))
+    onsets, amps, recon = decompose_adjustments(rate[:-1], dt, Gdot, min_amplitude_rad, tol_rad_s, window)
+    if onsets.size < 5:
+        raise ValueError(f"only {onsets.size} steering adjustments found; need at least 5 to fit")
+    Pp = predicted_adjustment(onsets, amps, H, n)
+    X, Y, psi, r = (log[c] for c in ("x_m", "y_m", "psi_rad", "yaw_rate_rad_s"))
+    fixed = {"K": float(config.K_s), "c": config.W_vis + (1 - config.W_vis) * alpha, "T_P": float(config.T_P_s)}
+    start = dict(fixed)
+    start.update(initial or {})
+    T_P_max = 5.0 if "T_P" in free else start["T_P"]
+    use = np.flatnonzero(X[onsets] + v * T_P_max <= pm.x_max) if pm.x_max < math.inf else np.arange(onsets.size)
+    if use.size < max(5, 3 * len(free)):
+        raise ValueError(f"only {use.size} adjustments have the preview point inside the logged path")
+    idx = onsets[use]
+    target = amps[use] + Pp[idx]
+
+    all_i = np.arange(n)
+    bnd = np.concatenate(([0], onsets))
+
+    def unpack(p):
+        d = dict(fixed)
+        d.update(dict(zip(free, p[:-1])))
+        d["k"] = math.exp(p[-1])
+        return d
+
+    def model_dd(d, i):
+        y_t = pm.numpy(X[i] + v * d["T_P"])
+        om = omega_star_expr(np, X[i], Y[i], psi[i], y_t, v, d["T_P"], mode)
+        return -d["K"] * (d["c"] * r[i] - om)
+
+    def evidence(d):
+        eps = model_dd(d, all_i) - Pp
+        S = np.concatenate(([0.0], np.cumsum(eps[1:] * dt)))  # no accumulation at i = 0 (spec §6.6)
+        return np.abs(S[bnd[1:]] - S[bnd[:-1]])[use]  # intervals ending at adjustments with valid preview
+
+    def resid(p, w_amp, w_time):
+        d = unpack(p)
+        r_amp = (model_dd(d, idx) - target) / w_amp
+        r_time = (d["k"] * evidence(d) - 1.0) / w_time  # accumulator reaches the threshold 1 at each onset
+        return np.concatenate((r_amp, r_time))
+
+    lb = {"K": 0.05, "c": 0.0, "T_P": 0.2}
+    ub = {"K": 20.0, "c": 3.0, "T_P": 5.0}
+    d0 = dict(fixed)
+    d0.update({f: min(max(start[f], lb[f]), ub[f]) for f in free})
+    k0 = 1.0 / max(float(np.mean(evidence(d0))), 1e-12)
+    x0 = [d0[f] for f in free] + [math.log(start.get("k", k0))]
+    lo_b = [lb[f] for f in free] + [math.log(1e-2)]
+    hi_b = [ub[f] for f in free] + [math.log(1e6)]
+    w_amp, w_time = max(float(np.std(target)) * 0.3, 1e-6), 0.3
+    for _ in range(2):  # second pass: weights = residual scales of the first (each block ~ unit variance)
+        sol = optimize.least_squares(resid, x0, args=(w_amp, w_time), bounds=(lo_b, hi_b), x_scale="jac",
+                                     xtol=1e-12, ftol=1e-12)
+        na = idx.size
+        w_amp = max(float(np.std(sol.fun[:na] * w_amp)), 1e-9)
+        w_time = max(float(np.std(sol.fun[na:] * w_time)), 1e-9)
+        x0 = sol.x
+    se, s2 = gauss_newton_stderr(sol.jac, sol.fun)
+    d = unpack(sol.x)
+    evid = evidence(d)
+    values = {"K_s": d["K"], "c": d["c"], "T_P_s": d["T_P"], "k": d["k"]}
+    names = {"K": "K_s", "c": "c", "T_P": "T_P_s"}
+    stderr = {"K_s": float("nan"), "c": float("nan"), "T_P_s": float("nan"), "k": d["k"] * float(se[-1])}
+    for i, f in enumerate(free):
+        stderr[names[f]] = float(se[i])
+    m = float(np.mean(evid))
+    derived = {}
+    notes = []
+    if "c" in free and abs(1 - alpha) > 1e-9:
+        i = free.index("c")
+        derived["W_vis"] = ((sol.x[i] - alpha) / (1 - alpha), se[i] / abs(1 - alpha))
+    elif "c" in free:
+        notes.append("alpha = 1: c = 1 for any W_vis, so W_vis is not identifiable")
+    pred = model_dd(d, idx)
+    duration = float(t[-1] - t[0])
+    quality = {"vaf_amplitudes": vaf(target, pred), "vaf_decomposition": vaf(rate[:-1], recon),
+               "n_adjustments": int(onsets.size), "adjustment_rate_per_min": onsets.size / (duration / 60),
+               "evidence_cv": float(np.std(evid) / m), "alpha": alpha, "speed_m_s": v, "path_source": pm.source,
+               "omega_star_mode": mode, "optimizer_status": str(sol.message)}
+    cfg = config.to_dict() if hasattr(config, "to_dict") else dict(config)
+    res = FitResult(model="intermittent", values=values, stderr=stderr, free=tuple(free) + ("k",),
+                    vaf=quality["vaf_amplitudes"], n_samples=int(n), config=cfg, t_s=t[idx], measured=target,
+                    predicted=pred, derived=derived, quality=quality, notes=notes)
+    res.onsets_s = t[onsets]
+    res.amplitudes_rad = amps
+    return res
