@@ -124,7 +124,7 @@ def cueing_options_from_cli(kind: str, gain: float | None = None, break_hz: floa
         cue["washout_order"] = 2 if order is None else order
     elif break_hz is not None or order is not None:
         raise ValueError("--washout-break-hz/--washout-order need --cueing washout")
-    cue = {k: v for k, v in cueing_options(cue).items() if k in _YAW_KEYS}
+    cueing_options(cue)  # validate
     changes = {"cueing": cue}
     if gain is not None:
         changes["alpha"] = _nonneg(gain, "washout gain (--washout-gain)")
