@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from .model import SteeringConfig, prepare, run_prepared, run_seeds, per_run_values
-from .model.simulator import run_generators
+from .model.simulator import draw_noise, noise_block_sizes
 from .model.primitives import motor_primitive_rate, prediction_primitive
 from .model.vehicle import discretise, vehicle_from_config
 
@@ -23,7 +23,9 @@ from .model.vehicle import discretise, vehicle_from_config
 def plain_run(config: SteeringConfig, seed_sequence) -> dict:
     """One run of the model as a plain Python loop; same noise streams as the engine."""
     c = config
-    rng_sense, rng_motor = run_generators(seed_sequence)
+    n_sense, n_motor = noise_block_sizes(prepare(config))
+    sense, motor = draw_noise(seed_sequence, n_sense, n_motor)
+    sense, motor = iter(sense), iter(motor)
     veh = vehicle_from_config(c)
     A_veh, b_veh = np.asarray(veh.A), np.asarray(veh.B)[:, 0]
     F, g = discretise(veh, c.dt_s)
@@ -57,8 +59,8 @@ def plain_run(config: SteeringConfig, seed_sequence) -> dict:
         dy = -math.sin(psi) * (xt - X) + math.cos(psi) * (yt - Y)
         om_star = 2 * v * dy / (dx ** 2 + dy ** 2)
         r = q[1]
-        om_vis = r + c.sigma_vis_rad_s * rng_sense.standard_normal()
-        om_ves = c.alpha * r + c.sigma_ves_rad_s * rng_sense.standard_normal()
+        om_vis = r + c.sigma_vis_rad_s * next(sense)
+        om_ves = c.alpha * r + c.sigma_ves_rad_s * next(sense)
         om_hat = c.W_vis * om_vis + (1 - c.W_vis) * om_ves
         P.append(-c.K_s * (om_hat - om_star))
         if intermittent:
@@ -67,7 +69,7 @@ def plain_run(config: SteeringConfig, seed_sequence) -> dict:
                 acc += c.k * eps * dt
                 if abs(acc) >= c.threshold:
                     acc = 0.0
-                    eps_t = (1 + c.sigma_m * rng_motor.standard_normal()) * eps
+                    eps_t = (1 + c.sigma_m * next(motor)) * eps
                     adjustments.append((i * dt, eps_t))
                     steer += eps_t ** 2
                     ddot[i:i + Gdot.size] += eps_t * Gdot

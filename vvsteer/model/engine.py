@@ -1,10 +1,13 @@
-"""The compiled per-run loop: task → vehicle → perception → controller → costs (spec §6.6).
+"""The compiled loop: task → vehicle → perception → controller → costs (spec §6.6).
 
 ``run_kernel`` only composes the small compiled functions of the model modules; each equation
-lives in its own module. Scalars travel packed in ``prm`` (float) and ``iprm`` (int) arrays whose
-slots are named below, so the call stays cheap. Random numbers are drawn inside the loop from two
-numpy ``Generator`` objects per run (sensory and motor streams) in a fixed order:
-per step ν_vis, ν_ves, [ν_star], [n_acc]; per adjustment one motor draw.
+lives in its own module. One call simulates a chunk of up to ``LANES`` runs, one after the other (so the
+per-call overhead is shared); every run has its own parameters (rows of ``prm``/``iprm``, slots
+named below), its own buffers and its own standard-normal numbers, drawn beforehand from the run's numpy ``Generator``
+(see ``simulator.draw_noise``): a sensory block consumed in a fixed order (per step ν_vis, ν_ves,
+[ν_star], [n_acc]) and a motor block (one number per adjustment). A run's numbers are therefore the
+same whichever lane or batch it is simulated in. A run that would need more numbers than its blocks
+hold stops with ``O_EXHAUSTED`` set, and the caller repeats it with larger blocks.
 """
 from __future__ import annotations
 
@@ -36,8 +39,8 @@ N_SIG = len(SIGNALS)
 
 # kernel outputs (float array `out`)
 (O_N, O_SUM_E2, O_STEER, O_NADJ, O_DIVERGED, O_SSQ_VIS, O_SSQ_VES, O_SUM_R2, O_PEAK_R,
- O_DIVERGED_AT) = range(10)
-N_OUT = 10
+ O_DIVERGED_AT, O_EXHAUSTED) = range(11)
+N_OUT = 11
 
 
 @njit(cache=True)
@@ -61,17 +64,42 @@ def _rotate(c, s, h):
     """
     if abs(h) < 0.05:
         h2 = h * h
-        sh = h * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0 * (1.0 - h2 / 42.0)))
-        ch = 1.0 - h2 / 2.0 * (1.0 - h2 / 12.0 * (1.0 - h2 / 30.0 * (1.0 - h2 / 56.0)))
+        sh = h * (1.0 - h2 * (1.0 / 6.0) * (1.0 - h2 * (1.0 / 20.0) * (1.0 - h2 * (1.0 / 42.0))))
+        ch = 1.0 - h2 * 0.5 * (1.0 - h2 * (1.0 / 12.0) * (1.0 - h2 * (1.0 / 30.0) * (1.0 - h2 * (1.0 / 56.0))))
     else:
         sh, ch = math.sin(h), math.cos(h)
     return c * ch - s * sh, s * ch + c * sh
 
 
+LANES = 32  # runs per kernel call
+
+
 @njit(cache=True)
-def run_kernel(prm, iprm, rng_sense, rng_motor, Gdot, H, table, vesA, vesB, vesC, vesD,
+def fill_standard_normal(rng, out_a, out_b):
+    """Fill ``out_a`` then ``out_b`` with ``rng.standard_normal()`` draws, in order.
+
+    numba's Generator reproduces numpy's numbers exactly (checked in the tests) and fills about
+    twice as fast as ``Generator.standard_normal(out=…)`` here.
+    """
+    for i in range(out_a.size):
+        out_a[i] = rng.standard_normal()
+    for i in range(out_b.size):
+        out_b[i] = rng.standard_normal()
+
+
+@njit(cache=True, error_model="numpy")
+def run_kernel(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, vesC, vesD,
                estF, estG, estH, estK, est_x0, record, adj_t, adj_amp, out):
-    """Simulate one run; fills ``out`` (see O_* slots), ``record`` and the adjustment arrays."""
+    """Simulate runs 0 … n_active−1 of a chunk; row j of every array belongs to run j."""
+    for j in range(n_active):
+        _run_one(prm[j], iprm[j], noise_sense[j], noise_motor[j], Gdot, H[j], table, vesA, vesB, vesC,
+                 vesD, estF[j], estG[j], estH[j], estK[j], est_x0[j], record[j], adj_t[j], adj_amp[j], out[j])
+
+
+@njit(cache=True, error_model="numpy")
+def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, vesC, vesD,
+             estF, estG, estH, estK, est_x0, record, adj_t, adj_amp, out):
+    """One run; fills ``out`` (O_* slots), ``record`` (when ``iprm[I_RECORD]``) and the adjustments."""
     dt = prm[P_DT]
     v = prm[P_V]
     T_P = prm[P_TP]
@@ -81,32 +109,45 @@ def run_kernel(prm, iprm, rng_sense, rng_motor, Gdot, H, table, vesA, vesB, vesC
     K = prm[P_K]  # the K in P = Δδ = −K(ω̂ − ω̂*): K, or 1 under k_acts_on="yaw_rate_error"
     k = prm[P_KACC]
     K_code = prm[P_KCODE]
+    sig_vis, sig_ves, sig_star = prm[P_SIGVIS], prm[P_SIGVES], prm[P_SIGSTAR]
+    sig_m, sig_n_step = prm[P_SIGM], prm[P_SIGN] * math.sqrt(dt)
+    leak, gating, thresh, delta_T = prm[P_LEAK], prm[P_GATE], prm[P_THRESH], prm[P_DELTAT]
     intermittent = iprm[I_DRIVER] == 0
+    star_noise = iprm[I_STARNOISE] != 0
+    acc_noise = prm[P_SIGN] > 0.0
+    sideslip = iprm[I_SIDESLIP] != 0
+    small_angle = iprm[I_SMALLANGLE] != 0
+    rescale = iprm[I_RESCALE] != 0
+    omode = iprm[I_OMODE]
+    estimator = iprm[I_ESTIMATOR] != 0
+    planned = iprm[I_PLANNED] != 0
+    a11, a12, a21, a22, b1, b2 = prm[P_A11], prm[P_A12], prm[P_A21], prm[P_A22], prm[P_B1], prm[P_B2]
     n_max = iprm[I_NMAX]
     n_s = iprm[I_NS]
     n_m = iprm[I_NM]
     d = iprm[I_NDELAY]
     nG = Gdot.size
     nH = H.size
+    nv = vesA.shape[0]
     path_kind = iprm[I_PATHKIND]
+    sine_path = path_kind == PATH_SINE
     pA, pD, pdx = prm[P_PATHA], prm[P_PATHD], prm[P_PATHDX]
     length = prm[P_LENGTH]
     e_max = prm[P_EMAX]
     refractory_steps = int(round(prm[P_REFR] / dt))
-    sqrt_dt = math.sqrt(dt)
     cap = adj_t.size
     do_record = iprm[I_RECORD] != 0
+    n_sense, n_motor = noise_sense.size, noise_motor.size
 
-    P = np.zeros(n_max)  # Δδ (after the sensory delay, as seen by the controller)
+    P = np.zeros(n_max)  # Δδ as seen by the controller (after the sensory delay)
     ddot = np.zeros(n_max + nG + n_m + 1)
     Pp = np.zeros(n_max + nH + n_s + n_m + 1)
-    ves_state = np.zeros(vesA.shape[0])
-    est_x = est_x0.copy()
     P_raw = np.zeros(n_s + 1)  # ring buffer for the sensory delay
+    ves_state = np.zeros(nv)
+    est_x = est_x0.copy()
 
     X, Y, psi = prm[P_X0], prm[P_Y0], prm[P_PSI0]
     cps, sps = math.cos(psi), math.sin(psi)
-    sine_path = path_kind == PATH_SINE
     kp = math.pi / pD
     cX, sX = math.cos(kp * X), math.sin(kp * X)  # phase of the slalom at X
     cP, sP = math.cos(kp * v * T_P), math.sin(kp * v * T_P)  # phase advance of the preview point
@@ -117,6 +158,8 @@ def run_kernel(prm, iprm, rng_sense, rng_motor, Gdot, H, table, vesA, vesB, vesC
     A = 0.0
     last_adj = -(10 ** 9)
     n_adj = 0
+    ks = 0  # next unused sensory / motor number
+    km = 0
     sum_e2 = 0.0
     steer = 0.0
     ssq_vis = 0.0
@@ -125,24 +168,24 @@ def run_kernel(prm, iprm, rng_sense, rng_motor, Gdot, H, table, vesA, vesB, vesC
     peak_r = 0.0
     diverged = 0
     diverged_at = -1
+    exhausted = 0
     n = n_max
     for i in range(n_max):
+        # --- vehicle: explicit Euler, inputs from step i-1 -----------------------------------------
         if i > 0:
-            X_new, Y, psi_new = kinematics_step(X, Y, psi, cps, sps, v, vy, r, dt, iprm[I_SIDESLIP] != 0,
-                                                iprm[I_SMALLANGLE] != 0)
+            X_new, Y, psi_new = kinematics_step(X, Y, psi, cps, sps, v, vy, r, dt, sideslip, small_angle)
             if sine_path:
                 cX, sX = _rotate(cX, sX, kp * (X_new - X))
             cps, sps = _rotate(cps, sps, psi_new - psi)
-            if (i & 255) == 0:  # remove rounding drift of the recurrences
+            if (i & 255) == 0:  # remove the rounding drift of the recurrences
                 nrm = math.sqrt(cps * cps + sps * sps)
                 cps, sps = cps / nrm, sps / nrm
                 nrm = math.sqrt(cX * cX + sX * sX)
                 cX, sX = cX / nrm, sX / nrm
             X, psi = X_new, psi_new
-            vy, r = vehicle_step(vy, r, delta, prm[P_A11], prm[P_A12], prm[P_A21], prm[P_A22],
-                                 prm[P_B1], prm[P_B2], dt)
             delta_prev = delta
-            delta = delta + ddot[i - 1] * dt
+            vy, r = vehicle_step(vy, r, delta_prev, a11, a12, a21, a22, b1, b2, dt)
+            delta = delta_prev + ddot[i - 1] * dt
         if X >= length:
             n = i
             break
@@ -158,17 +201,23 @@ def run_kernel(prm, iprm, rng_sense, rng_motor, Gdot, H, table, vesA, vesB, vesC
             diverged_at = i
             n = i
             break
-        # --- task: desired yaw rate (noise-free unless omega_star_noise) ---------------------
-        om_star = desired_yaw_rate(X, Y, cps, sps, y_t, v, T_P, iprm[I_OMODE])
-        # --- perception ---------------------------------------------------------------------
-        nu_vis = prm[P_SIGVIS] * rng_sense.standard_normal()
-        nu_ves = prm[P_SIGVES] * rng_sense.standard_normal()
-        if iprm[I_STARNOISE]:
-            om_star += prm[P_SIGSTAR] * rng_sense.standard_normal()
-        om_body = _linear_filter_step(ves_state, r, vesA, vesB, vesC, vesD[0])
+        if ks + 4 > n_sense or km >= n_motor:  # noise blocks used up: the caller repeats the run
+            exhausted = 1
+            n = i
+            break
+        # --- task: desired yaw rate ----------------------------------------------------------------
+        om_star = desired_yaw_rate(X, Y, cps, sps, y_t, v, T_P, omode)
+        # --- perception ----------------------------------------------------------------------------
+        nu_vis = sig_vis * noise_sense[ks]
+        nu_ves = sig_ves * noise_sense[ks + 1]
+        ks += 2
+        if star_noise:
+            om_star += sig_star * noise_sense[ks]
+            ks += 1
+        om_body = r if nv == 0 else _linear_filter_step(ves_state, r, vesA, vesB, vesC, vesD[0])
         om_vis = r + nu_vis
-        om_ves = vestibular_cue(om_body, alpha, nu_ves, iprm[I_RESCALE] != 0)
-        if iprm[I_ESTIMATOR] == 0:
+        om_ves = vestibular_cue(om_body, alpha, nu_ves, rescale)
+        if not estimator:
             om_hat = integrate_cues(om_vis, om_ves, W_vis, W_ves)
         else:  # linear (steady-state Kalman) estimator driven by the efference copy δ_{i-1}
             if i > 0:
@@ -177,38 +226,43 @@ def run_kernel(prm, iprm, rng_sense, rng_motor, Gdot, H, table, vesA, vesB, vesC
             z1 = om_ves - (estH[1] @ est_x)
             est_x[:] = est_x + estK[:, 0] * z0 + estK[:, 1] * z1
             om_hat = est_x[1]
-        # --- controller -----------------------------------------------------------------------
+        # --- controller ----------------------------------------------------------------------------
         dd_now = needed_adjustment(om_hat, om_star, K)
-        P_raw[i % (n_s + 1)] = dd_now
-        Pi = P_raw[(i - n_s) % (n_s + 1)] if i >= n_s else 0.0
+        if n_s == 0:
+            Pi = dd_now
+        else:  # sensory delay: the controller sees Δδ of n_s steps ago
+            P_raw[i % (n_s + 1)] = dd_now
+            Pi = P_raw[(i - n_s) % (n_s + 1)] if i >= n_s else 0.0
         P[i] = Pi
         if intermittent:
             if i > 0:
                 eps = Pi - Pp[i]
                 noise = 0.0
-                if prm[P_SIGN] > 0.0:
-                    noise = prm[P_SIGN] * sqrt_dt * rng_sense.standard_normal()
-                A = accumulator_step(A, eps, k, prm[P_LEAK], prm[P_GATE], noise, dt)
-                if abs(A) >= prm[P_THRESH] and i - last_adj >= refractory_steps:
+                if acc_noise:
+                    noise = sig_n_step * noise_sense[ks]
+                    ks += 1
+                A = accumulator_step(A, eps, k, leak, gating, noise, dt)
+                if abs(A) >= thresh and i - last_adj >= refractory_steps:
                     A = 0.0
                     last_adj = i
-                    eps_t = (1.0 + prm[P_SIGM] * rng_motor.standard_normal()) * eps
+                    eps_t = (1.0 + sig_m * noise_motor[km]) * eps
+                    km += 1
                     g = K_code * eps_t
                     if n_adj < cap:
                         adj_t[n_adj] = i * dt
                         adj_amp[n_adj] = g
                     n_adj += 1
-                    amp = g if iprm[I_PLANNED] == 0 else K_code * eps
+                    amp = K_code * eps if planned else g
                     steer += amp * amp
-                    for j in range(nG):
-                        ddot[i + n_m + j] += g * Gdot[j]
-                    for j in range(nH):
-                        Pp[i + n_s + n_m + j] += eps_t * H[j]
+                    for q in range(nG):
+                        ddot[i + n_m + q] += g * Gdot[q]
+                    for q in range(nH):
+                        Pp[i + n_s + n_m + q] += eps_t * H[q]
         else:
             idx = i - d - n_m
-            ddot[i] = continuous_rate(P[idx], prm[P_DELTAT]) if idx >= 0 else 0.0
+            ddot[i] = continuous_rate(P[idx], delta_T) if idx >= 0 else 0.0
             steer += ddot[i] * ddot[i]
-        # --- bookkeeping for costs and reweighting ------------------------------------------
+        # --- bookkeeping for costs and reweighting -------------------------------------------------
         sum_e2 += e * e
         ssq_vis += (om_vis - r) * (om_vis - r)
         ssq_ves += (om_ves - r) * (om_ves - r)
@@ -232,7 +286,7 @@ def run_kernel(prm, iprm, rng_sense, rng_motor, Gdot, H, table, vesA, vesB, vesC
             rec[12] = Pi
             rec[13] = A
             rec[14] = vy
-    if not diverged and n == n_max:
+    if not diverged and not exhausted and n == n_max:
         diverged = 1  # never reached the end of the track
         diverged_at = n_max
     out[O_N] = n
@@ -245,3 +299,4 @@ def run_kernel(prm, iprm, rng_sense, rng_motor, Gdot, H, table, vesA, vesB, vesC
     out[O_SUM_R2] = sum_r2
     out[O_PEAK_R] = peak_r
     out[O_DIVERGED_AT] = diverged_at
+    out[O_EXHAUSTED] = exhausted

@@ -7,6 +7,7 @@ gives the same numbers alone or in a batch of any size or order. Parameters that
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,11 +37,30 @@ def run_seeds(seed: int | SeedSequence, n_runs: int, offset: int = 0) -> list[Se
             for i in range(n_runs)]
 
 
-def run_generators(ss: SeedSequence) -> tuple[Generator, Generator]:
-    """(sensory, motor) generators of one run."""
-    keys = tuple(ss.spawn_key)
-    return (Generator(PCG64(SeedSequence(ss.entropy, spawn_key=keys + (0,)))),
-            Generator(PCG64(SeedSequence(ss.entropy, spawn_key=keys + (1,)))))
+def run_generator(ss: SeedSequence) -> Generator:
+    """The run's numpy Generator (PCG64 seeded by the run's SeedSequence)."""
+    return Generator(PCG64(ss))
+
+
+def run_generators(ss: SeedSequence):
+    """(generator, None): for stand-alone loops (e.g. the LQG driver) that draw from the run's stream."""
+    return run_generator(ss), None
+
+
+def noise_block_sizes(prep, extra: bool = False) -> tuple[int, int]:
+    """(sensory, motor) numbers drawn per run: enough for a nominal run, or (``extra``) for the longest."""
+    c = prep.config
+    per_step = 2 + int(c.omega_star_noise) + int(c.sigma_n > 0)
+    n_steps = int(prep.iprm[E.I_NMAX]) if extra else prep.n_nominal + 64
+    return per_step * n_steps, (n_steps if extra else 512)
+
+
+def draw_noise(ss: SeedSequence, n_sense: int, n_motor: int, out_sense=None, out_motor=None):
+    """The run's standard-normal numbers: first the sensory block, then the motor block, from one stream."""
+    out_sense = np.empty(n_sense) if out_sense is None else out_sense
+    out_motor = np.empty(n_motor) if out_motor is None else out_motor
+    E.fill_standard_normal(run_generator(ss), out_sense, out_motor)
+    return out_sense, out_motor
 
 
 def seed_record(ss: SeedSequence) -> dict:
@@ -64,6 +84,7 @@ class Prepared:
     path: object
     F: np.ndarray
     g: np.ndarray
+    estimators: dict = field(default_factory=dict)  # perception matrices per alpha (Kalman)
 
 
 def prepare(config: SteeringConfig, path=None) -> Prepared:
@@ -235,72 +256,121 @@ def simulate(config: SteeringConfig | None = None, n_runs: int | None = None, se
 def _estimator_for(prep: Prepared, alpha: float):
     if prep.config.perception == "cue_integration":
         return _NO_ESTIMATOR
-    from .kalman import estimator_matrices
+    if alpha not in prep.estimators:
+        from .kalman import estimator_matrices
 
-    return estimator_matrices(prep.config, alpha, prep)
+        prep.estimators[alpha] = estimator_matrices(prep.config, alpha, prep)
+    return prep.estimators[alpha]
 
 
 _NO_ESTIMATOR = (np.zeros((0, 0)), np.zeros(0), np.zeros((2, 0)), np.zeros((0, 2)), np.zeros(0))
 
 
+def _run_params(prep: Prepared, values: dict, i: int):
+    """Kernel parameter rows (prm, iprm) of run i."""
+    c = prep.config
+    prm = prep.prm.copy()
+    iprm = prep.iprm.copy()
+    alpha = float(values["alpha"][i])
+    W_vis = float(values["W_vis"][i])
+    rescale = bool(values["vestibular_rescaling"][i])
+    if rescale and alpha == 0.0:
+        if c.B_alpha0 == "skip":
+            raise ValueError("vestibular_rescaling at alpha=0 is undefined (B_alpha0='skip')")
+        W_vis = 1.0  # B_alpha0 = "vis_only": W_ves = 0
+    K = float(values["K_s"][i])
+    delta_error = c.k_acts_on == "delta_error" or c.driver == "continuous"
+    prm[E.P_ALPHA], prm[E.P_WVIS], prm[E.P_WVES] = alpha, W_vis, 1.0 - W_vis
+    prm[E.P_K] = K if delta_error else 1.0  # P = Δδ = −K(ω̂ − ω̂*), or −(ω̂ − ω̂*) for yaw_rate_error
+    prm[E.P_KCODE] = 1.0 if delta_error else K
+    prm[E.P_KACC] = values["k"][i]
+    prm[E.P_TP] = values["T_P_s"][i]
+    prm[E.P_SIGVIS] = per_sample_std(values["sigma_vis_rad_s"][i], c.dt_s, c.noise_mode)
+    prm[E.P_SIGVES] = per_sample_std(values["sigma_ves_rad_s"][i], c.dt_s, c.noise_mode)
+    iprm[E.I_RESCALE] = int(rescale)
+    return prm, iprm, W_vis
+
+
+def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, blocks):
+    """Run up to LANES runs in one kernel call; returns per-lane outputs, adjustments, time series."""
+    c = prep.config
+    L = E.LANES
+    m = len(idx)
+    n_max = int(prep.iprm[E.I_NMAX])
+    prm = np.tile(prep.prm, (L, 1))
+    iprm = np.tile(prep.iprm, (L, 1))
+    H = np.zeros((L, prep.H_normalised.size))
+    noise_s = np.zeros((L, blocks[0]))
+    noise_m = np.zeros((L, blocks[1]))
+    ests, W_used = [], []
+    for j, i in enumerate(idx):
+        prm[j], iprm[j], W = _run_params(prep, values, i)
+        W_used.append(W)
+        iprm[j, E.I_RECORD] = int(i < n_rec)
+        K = float(values["K_s"][i])
+        H[j] = prep.H_normalised if c.H_scaling == "normalised" else _scaled_H(prep, K)
+        ests.append(_estimator_for(prep, float(values["alpha"][i])))
+        draw_noise(seeds[i], blocks[0], blocks[1], noise_s[j], noise_m[j])
+    ests += [ests[0]] * (L - m)  # idle lanes
+    est = [np.ascontiguousarray(np.stack([e[q] for e in ests])) for q in range(5)]
+    recording = any(i < n_rec for i in idx)
+    rec = np.zeros((L, n_max if recording else 1, E.N_SIG))
+    cap = n_max
+    adj_t = np.zeros((L, cap))
+    adj_amp = np.zeros((L, cap))
+    out = np.zeros((L, E.N_OUT))
+    vesA, vesB, vesC, vesD = prep.ves_filter
+    E.run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, vesA, vesB, vesC, vesD,
+                 est[0], est[1], est[2], est[3], est[4], rec, adj_t, adj_amp, out)
+    adj, ts = [], []
+    for j, i in enumerate(idx):
+        n_adj = min(int(out[j, E.O_NADJ]), cap)
+        adj.append((adj_t[j, :n_adj].copy(), adj_amp[j, :n_adj].copy()))
+        n = int(out[j, E.O_N])
+        ts.append({name: rec[j, :n, q].copy() for q, name in enumerate(E.SIGNALS)} if i < n_rec else None)
+    return out[:m], adj, ts, W_used
+
+
+@lru_cache(maxsize=None)
+def _scaled_H_cached(F_bytes, g_bytes, shape, delta_T_s, dt_s, H_duration_s, scale):
+    F = np.frombuffer(F_bytes).reshape(shape)
+    g = np.frombuffer(g_bytes)
+    return prediction_primitive(F, g, delta_T_s, dt_s, H_duration_s, scale=scale)
+
+
+def _scaled_H(prep: Prepared, K: float):
+    """H under H_scaling="scaled_K_Gss": H = 1 − K·G_ss·r_G/r_G(T_H)."""
+    c = prep.config
+    return _scaled_H_cached(prep.F.tobytes(), prep.g.tobytes(), prep.F.shape, c.delta_T_s, c.dt_s,
+                            c.H_duration_s, K * prep.G_ss)
+
+
 def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False) -> SimulationResult:
+    """Simulate the runs ``seeds`` with per-run ``values`` (see ``per_run_values``), LANES at a time."""
     c = prep.config
     n_runs = len(seeds)
     n_rec = n_runs if record is True else int(record)
-    n_max = int(prep.iprm[E.I_NMAX])
     outs = np.zeros((n_runs, E.N_OUT))
-    adjustments, timeseries = [], []
-    est_cache: dict = {}
-    vesA, vesB, vesC, vesD = prep.ves_filter
-    dummy_rec = np.zeros((1, E.N_SIG))
-    adj_t = np.zeros(n_max)
-    adj_amp = np.zeros(n_max)
-    delta_error = c.k_acts_on == "delta_error"
-    alpha_v, Wvis_v, K_v, k_v = values["alpha"], values["W_vis"], values["K_s"], values["k"]
-    TP_v, resc_v = values["T_P_s"], values["vestibular_rescaling"]
-    sv = np.array([per_sample_std(s, c.dt_s, c.noise_mode) for s in values["sigma_vis_rad_s"]])
-    sb = np.array([per_sample_std(s, c.dt_s, c.noise_mode) for s in values["sigma_ves_rad_s"]])
-    W_vis_used = np.array(Wvis_v, float)
-    H_cache: dict = {}
-    for i, ss in enumerate(seeds):
-        prm = prep.prm.copy()
-        iprm = prep.iprm.copy()
-        alpha = float(alpha_v[i])
-        W_vis = float(Wvis_v[i])
-        rescale = bool(resc_v[i])
-        if rescale and alpha == 0.0:
-            if c.B_alpha0 == "skip":
-                raise ValueError("vestibular_rescaling at alpha=0 is undefined (B_alpha0='skip')")
-            W_vis = 1.0  # B_alpha0 = "vis_only"
-        W_vis_used[i] = W_vis
-        K = float(K_v[i])
-        prm[E.P_ALPHA], prm[E.P_WVIS], prm[E.P_WVES] = alpha, W_vis, 1.0 - W_vis
-        prm[E.P_K] = K if (delta_error or c.driver == "continuous") else 1.0
-        prm[E.P_KCODE] = 1.0 if delta_error else K
-        prm[E.P_KACC] = k_v[i]
-        prm[E.P_TP] = TP_v[i]
-        prm[E.P_SIGVIS], prm[E.P_SIGVES] = sv[i], sb[i]
-        iprm[E.I_RESCALE] = int(rescale)
-        iprm[E.I_RECORD] = int(i < n_rec)
-        if c.H_scaling == "normalised":
-            H = prep.H_normalised
-        else:
-            H = H_cache.get(K)
-            if H is None:
-                H = H_cache[K] = prediction_primitive(prep.F, prep.g, c.delta_T_s, c.dt_s, c.H_duration_s,
-                                                      scale=K * prep.G_ss)
-        est = est_cache.get(alpha)
-        if est is None:
-            est = est_cache[alpha] = _estimator_for(prep, alpha)
-        rec = np.zeros((n_max, E.N_SIG)) if i < n_rec else dummy_rec
-        rs, rm = run_generators(ss)
-        E.run_kernel(prm, iprm, rs, rm, prep.Gdot, H, prep.table, vesA, vesB, vesC, vesD,
-                     est[0], est[1], est[2], est[3], est[4], rec, adj_t, adj_amp, outs[i])
-        n_adj = int(outs[i, E.O_NADJ])
-        adjustments.append((adj_t[:n_adj].copy(), adj_amp[:n_adj].copy()))
-        if i < n_rec:
-            n = int(outs[i, E.O_N])
-            timeseries.append({name: rec[:n, j].copy() for j, name in enumerate(E.SIGNALS)})
+    adjustments: list = [None] * n_runs
+    timeseries: list = [None] * n_rec
+    W_vis_used = np.array(values["W_vis"], float)
+    chunks = [list(range(s, min(s + E.LANES, n_runs))) for s in range(0, n_runs, E.LANES)]
+    blocks = noise_block_sizes(prep)
+    while chunks:
+        retry = []
+        for idx in chunks:
+            out, adj, ts, W_used = _run_chunk(prep, seeds, values, idx, n_rec, blocks)
+            for j, i in enumerate(idx):
+                if out[j, E.O_EXHAUSTED]:
+                    retry.append([i])
+                    continue
+                outs[i], adjustments[i], W_vis_used[i] = out[j], adj[j], W_used[j]
+                if i < n_rec:
+                    timeseries[i] = ts[j]
+        if retry and blocks == noise_block_sizes(prep, extra=True):
+            raise RuntimeError("noise blocks exhausted with the largest size; please report this")
+        chunks, blocks = retry, noise_block_sizes(prep, extra=True)
+    timeseries = [t for t in timeseries if t is not None]
     n = outs[:, E.O_N]
     div = outs[:, E.O_DIVERGED] > 0
     n_cost = np.where(div, np.maximum(n, prep.n_nominal), n)
