@@ -11,6 +11,7 @@ COMMANDS = [
     "bench",
     "srr",
     "fit",
+    "freq",
 ]
 
 
