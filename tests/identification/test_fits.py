@@ -1,0 +1,154 @@
+"""Parameter recovery on logs simulated by vvsteer, the simulator round trip, and the fit CLI."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+import numpy as np
+import pytest
+
+from vvsteer.cli import fit as fit_cli
+from vvsteer.identification.continuous import fit_continuous, parse_free
+from vvsteer.identification.intermittent import decompose_adjustments, fit_intermittent
+from vvsteer.identification.logs import read_log, validate
+from vvsteer.io import TIMESERIES_COLUMNS, atomic_write_csv
+from vvsteer.model import SteeringConfig, simulate
+from vvsteer.model.primitives import motor_primitive_rate
+
+ALPHA = 0.6
+CONT = dict(driver="continuous", K_s=2.3, T_P_s=1.6, W_vis=0.5, alpha=ALPHA)
+INTER = dict(driver="intermittent", K_s=2.3, k=250.0, W_vis=0.5, alpha=ALPHA)
+
+
+def _simulated_log(tmp_path_factory, params, seed):
+    cfg = SteeringConfig(**params)
+    res = simulate(cfg, n_runs=1, seed=seed, record=True)
+    assert not res.diverged[0]
+    out = tmp_path_factory.mktemp(params["driver"])
+    # what `vvsteer simulate` writes (vvsteer.io.save_simulation): timeseries.csv is the lab log
+    ts = res.timeseries[0]
+    atomic_write_csv(out / "timeseries.csv", {c: ts[c] for c in TIMESERIES_COLUMNS})
+    return cfg, res, out / "timeseries.csv"
+
+
+@pytest.fixture(scope="module")
+def continuous_log(tmp_path_factory):
+    return _simulated_log(tmp_path_factory, CONT, seed=11)
+
+
+@pytest.fixture(scope="module")
+def intermittent_log(tmp_path_factory):
+    return _simulated_log(tmp_path_factory, INTER, seed=12)
+
+
+def test_simulator_timeseries_round_trip(continuous_log):
+    cfg, res, path = continuous_log
+    log = read_log(path)
+    ts = res.timeseries[0]
+    for c in ("t_s", "x_m", "y_m", "y_target_m", "psi_rad", "yaw_rate_rad_s", "omega_hat_rad_s",
+              "steering_wheel_angle_rad"):
+        np.testing.assert_array_equal(log[c], ts[c])
+    assert log.warnings == () and log.dt_s == pytest.approx(cfg.dt_s)
+
+
+def test_continuous_recovers_K_TP_c(continuous_log):
+    _, _, path = continuous_log
+    log = read_log(path)
+    start = SteeringConfig(driver="continuous", alpha=ALPHA)  # fixed values: paper defaults, true alpha
+    fit = fit_continuous(log, "K,T_P,c", config=start, initial={"K": 1.5, "T_P": 2.2, "c": 1.0})
+    truth = {"K_s": CONT["K_s"], "T_P_s": CONT["T_P_s"], "c": 0.5 + 0.5 * ALPHA}
+    for name, value in truth.items():
+        assert abs(fit.values[name] / value - 1) < 0.10, (name, fit.values[name])
+        assert 0 < fit.stderr[name] < 0.05 * value
+    assert fit.vaf > 0.9
+    w, se = fit.derived["W_vis"]
+    assert abs(w - 0.5) < 0.1 and se > 0
+    doc = fit.to_json_dict()
+    assert doc["parameters"]["delay_s"]["stderr"] is None and doc["parameters"]["K_s"]["free"]
+
+
+@pytest.mark.slow  # the free delay goes through casadi interpolants: about a minute
+def test_continuous_free_delay_and_rate_gain(continuous_log):
+    _, _, path = continuous_log
+    log = read_log(path)
+    start = SteeringConfig(driver="continuous", alpha=ALPHA, K_s=CONT["K_s"])
+    fit = fit_continuous(log, "T_P,c,delay,rate_gain", config=start)
+    assert abs(fit.values["delay_s"] - 0.2) < 0.03
+    assert abs(fit.values["rate_gain_per_s"] / 2.5 - 1) < 0.1
+
+
+def test_continuous_bad_free_parameters(continuous_log):
+    log = read_log(continuous_log[2])
+    with pytest.raises(ValueError, match="product"):
+        fit_continuous(log, "K,rate_gain")
+    with pytest.raises(ValueError, match="'W' is not known"):
+        parse_free("K,W")
+    with pytest.raises(ValueError, match="too short"):
+        short = validate({c: log[c][:40] for c in log.columns})
+        fit_continuous(short, "K")
+
+
+def test_decomposition_recovers_known_adjustments():
+    G = motor_primitive_rate(0.4, 0.01)
+    rng = np.random.default_rng(5)
+    onsets = np.cumsum(rng.integers(8, 40, size=40))  # heavily overlapping primitives (41 samples long)
+    amps = rng.normal(0, 0.05, size=onsets.size)
+    x = np.zeros(onsets[-1] + 100)
+    for i, a in zip(onsets, amps):
+        x[i:i + G.size] += a * G
+    on, am, rec = decompose_adjustments(x, 0.01, G)
+    np.testing.assert_array_equal(on, onsets)
+    np.testing.assert_allclose(am, amps, atol=1e-9)
+    np.testing.assert_allclose(rec, x, atol=1e-9)
+
+
+def test_intermittent_recovers_K_and_k(intermittent_log):
+    _, res, path = intermittent_log
+    log = read_log(path)
+    start = SteeringConfig(driver="intermittent", alpha=ALPHA)
+    fit = fit_intermittent(log, "K,c", config=start)
+    assert abs(fit.values["K_s"] / INTER["K_s"] - 1) < 0.15
+    assert abs(fit.values["k"] / INTER["k"] - 1) < 0.25
+    assert abs(fit.values["c"] / (0.5 + 0.5 * ALPHA) - 1) < 0.1
+    assert fit.quality["n_adjustments"] == res.n_adjustments[0]
+    np.testing.assert_allclose(fit.onsets_s, res.adjustments[0][0], atol=1e-9)
+    assert np.isfinite(fit.stderr["K_s"]) and np.isfinite(fit.stderr["k"])
+
+
+def _run_cli(argv):
+    p = argparse.ArgumentParser()
+    fit_cli.register(p.add_subparsers())
+    a = p.parse_args(["fit", *argv])
+    return a.func(a)
+
+
+def test_fit_cli_writes_json_and_png(continuous_log, tmp_path, capsys):
+    path = continuous_log[2]
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(json.dumps({"alpha": ALPHA}))
+    out = tmp_path / "out"
+    assert _run_cli([str(path), "--model", "continuous", "--free", "K,T_P,c", "--config", str(cfg),
+                     "--out", str(out), "--json"]) == 0
+    doc = json.loads((out / "fit.json").read_text())
+    assert json.loads(capsys.readouterr().out) == doc
+    assert {"parameters", "vaf", "n_samples", "config"} <= set(doc)
+    assert set(doc["parameters"]["K_s"]) >= {"value", "stderr"}
+    assert abs(doc["parameters"]["T_P_s"]["value"] / CONT["T_P_s"] - 1) < 0.1
+    assert (out / "fit.png").stat().st_size > 1000
+    assert not list(out.glob(".*"))  # no temporary files left behind
+
+
+def test_fit_cli_column_map_and_errors(continuous_log, tmp_path):
+    import pandas as pd
+
+    frame = pd.read_csv(continuous_log[2])
+    frame["SWA_deg"] = np.degrees(frame.pop("steering_wheel_angle_rad"))
+    p = tmp_path / "deg.csv"
+    frame.to_csv(p, index=False)
+    with pytest.raises(ValueError, match="steering_wheel_angle_rad"):
+        _run_cli([str(p), "--out", str(tmp_path / "o1")])
+    assert _run_cli([str(p), "--columns", "steering_wheel_angle_rad=SWA_deg", "--free", "K",
+                     "--out", str(tmp_path / "o2")]) == 0
+    with pytest.raises(ValueError, match="not known"):
+        _run_cli([str(p), "--columns", "steering_wheel_angle_rad=SWA_deg", "--free", "bogus"])
