@@ -30,7 +30,7 @@ from .costs import J_tot as J_total
 from .engine import _linear_filter_step
 from .perception import per_sample_std, vestibular_cue
 from .simulator import SimulationResult, prepare, run_generators, run_seeds, seed_record
-from .task import path_y
+from .task import PATH_SINE, path_y
 from .vehicle import kinematics_step, vehicle_step
 
 #: Options of the LQG driver and their defaults.
@@ -149,8 +149,12 @@ def static_estimator(config: SteeringConfig, F: np.ndarray, g: np.ndarray):
 
 @njit(cache=True)
 def lqg_kernel(prm, iprm, rng_sense, table, vesA, vesB, vesC, vesD, estF, estG, estH, estK, est_x0,
-               Kx, Kb, Kp, record, out):
-    """One run of the LQG driver; ``out`` = [n, Σe², Σδ̇², diverged, Σ(z_vis−r)², Σ(z_ves−r)², Σr², peak |r|]."""
+               Kx, Kb, Kp, Kp_sine, record, out):
+    """One run of the LQG driver; ``out`` = [n, Σe², Σδ̇², diverged, Σ(z_vis−r)², Σ(z_ves−r)², Σr², peak |r|].
+
+    For the sine path the preview term Σ_j Kp_j A sin(k(X + j v Δt)) is A[sin(kX) C + cos(kX) S] with
+    ``Kp_sine`` = (C, S) = (Σ Kp_j cos(k j v Δt), Σ Kp_j sin(k j v Δt)); other paths sum the points.
+    """
     dt = prm[L_DT]
     v = prm[L_V]
     alpha = prm[L_ALPHA]
@@ -209,8 +213,12 @@ def lqg_kernel(prm, iprm, rng_sense, table, vesA, vesB, vesC, vesD, estF, estG, 
         u = -(Kx[0] * est_x[0] + Kx[1] * est_x[1] + Kx[2] * psi + Kx[3] * Y + Kx[4] * delta)
         for j in range(d):
             u -= Kb[j] * buf[j]
-        for j in range(Np1):
-            u -= Kp[j] * path_y(X + j * v * dt, kind, pA, pD, pdx, table)
+        if kind == PATH_SINE:
+            ph = math.pi * X / pD
+            u -= pA * (math.sin(ph) * Kp_sine[0] + math.cos(ph) * Kp_sine[1])
+        else:
+            for j in range(Np1):
+                u -= Kp[j] * path_y(X + j * v * dt, kind, pA, pD, pdx, table)
         if d > 0:
             rate = buf[d - 1]
             for j in range(d - 1, 0, -1):
@@ -325,6 +333,8 @@ class LQGDriver:
             int(c.sideslip), int(c.kinematics == "small_angle"), kind, n_max, o["n_delay"]]
         d = o["n_delay"]
         Kx, Kb, Kp = self.K[:5].copy(), self.K[5:5 + d].copy(), self.K[5 + d:].copy()
+        ph = math.pi / pD * c.speed_m_s * c.dt_s * np.arange(Kp.size)
+        Kp_sine = np.array([np.dot(Kp, np.cos(ph)), np.dot(Kp, np.sin(ph))])
         vesA, vesB, vesC, vesD = prep.ves_filter
         n_rec = n if record is True else int(record)
         outs = np.zeros((n, 8))
@@ -337,7 +347,7 @@ class LQGDriver:
             rec = np.zeros((n_max, len(LQG_SIGNALS))) if i < n_rec else np.zeros((1, len(LQG_SIGNALS)))
             est = self.estimator(float(alphas[i]))
             rs, _ = run_generators(ss)
-            lqg_kernel(p, ip, rs, table, vesA, vesB, vesC, vesD, *est, Kx, Kb, Kp, rec, outs[i])
+            lqg_kernel(p, ip, rs, table, vesA, vesB, vesC, vesD, *est, Kx, Kb, Kp, Kp_sine, rec, outs[i])
             if i < n_rec:
                 m = int(outs[i, 0])
                 timeseries.append({name: rec[:m, j].copy() for j, name in enumerate(LQG_SIGNALS)})
