@@ -12,6 +12,7 @@ COMMANDS = [
     "srr",
     "fit",
     "freq",
+    "reproduce",
 ]
 
 

@@ -370,6 +370,12 @@ def _by_alpha(results, study, mech, key="-"):
     return {r["alpha"]: r for r in results["studies"][study][key].get(mech, [])}
 
 
+def shape_deviation(curve, reference) -> float:
+    """max over α of |J/mean(J) − J_ref/mean(J_ref)|: 0 when two curves differ only by a factor."""
+    c, r = np.asarray(curve, float), np.asarray(reference, float)
+    return float(np.max(np.abs(c / np.mean(c) - r / np.mean(r))))
+
+
 def _rel_range(v) -> float:
     v = np.asarray(v, float)
     v = v[np.isfinite(v)]
@@ -398,7 +404,7 @@ def evaluate_claims(results: dict) -> list[dict]:
     below1 = [a for a in results["settings"]["alphas"] if a < 1.0]
 
     def c1():
-        return {"k": k0, "K_s": K0, "paper": {"k": 300, "K_s": 2.04}}, abs(k0 - 300) <= 50 and abs(K0 - 2.04) <= 0.08
+        return {"k": k0, "K_s": K0, "paper": {"k": 300, "K_s": 2.04}}, abs(k0 - 300) <= 50 + 1e-9 and abs(K0 - 2.04) <= 0.08 + 1e-9
 
     claim("C1", "The alpha = 1 grid optimum is k = 300, K = 2.04 s.",
           "|k0 - 300| <= 50 (one grid step) and |K0 - 2.04 s| <= 0.08 s", c1)
@@ -569,22 +575,23 @@ def evaluate_claims(results: dict) -> list[dict]:
         for m in ("none", "A"):
             curves = {k: (_curve(results, "sigma_both", m, "J_path", k)[1], _curve(results, "sigma_both", m, "J_steer", k)[1])
                       for k in keys}
-            ref = curves["0.5"] if "0.5" in curves else curves[keys[len(keys) // 2]]
-            corr = {k: (float(np.corrcoef(c[0], ref[0])[0, 1]), float(np.corrcoef(c[1], ref[1])[0, 1]))
-                    for k, c in curves.items()}
+            ref_key = "0.5" if "0.5" in curves else keys[len(keys) // 2]
+            ref = curves[ref_key]
+            dev = {k: (shape_deviation(c[0], ref[0]), shape_deviation(c[1], ref[1])) for k, c in curves.items()}
             mp = [float(np.mean(curves[k][0])) for k in keys]
             ms = [float(np.mean(curves[k][1])) for k in keys]
             up = all(mp[i] < mp[i + 1] for i in range(len(mp) - 1)) and all(ms[i] < ms[i + 1] for i in range(len(ms) - 1))
-            same = all(min(c) >= 0.9 for c in corr.values())
-            meas[m] = {"correlation_with_0.5": corr, "mean_J_path": mp, "mean_J_steer": ms, "shape_same": same,
-                       "moves_with_noise": up}
+            same = all(max(d) <= CLOSE_TO_ZERO_REL_RANGE for d in dev.values())
+            meas[m] = {f"shape_deviation_from_{ref_key}": dev, "mean_J_path": mp, "mean_J_steer": ms,
+                       "shape_same": same, "moves_with_noise": up}
             ok &= bool(same and up)
         return meas, ok
 
     claim("C12", "With sigma_vis = sigma_ves, scaling both leaves the shape of J_path(alpha) and J_steer(alpha) "
           "unchanged; the curves move up or down with the noise.",
-          "for none and A, sigma in {0.25, 0.5, 1} deg/s: Pearson correlation of each curve with the 0.5 deg/s curve "
-          ">= 0.9 (J_path and J_steer), and the alpha-mean of both costs increases with sigma", c12)
+          f"for none and A, sigma in {{0.25, 0.5, 1}} deg/s: shape deviation (max over alpha of |J/mean(J) - "
+          f"J_ref/mean(J_ref)|, reference 0.5 deg/s) <= {CLOSE_TO_ZERO_REL_RANGE} for J_path and J_steer, and the "
+          "alpha-mean of both costs strictly increases with sigma", c12)
 
     def c13():
         keys = [f"{s:g}" for s in results["settings"]["sigma_ves_deg_s"]]
@@ -893,3 +900,64 @@ def _finite(obj):
     if isinstance(obj, np.ndarray):
         return _finite(obj.tolist())
     return obj
+
+
+# ------------------------------------------------------------------------------------- calibration
+#: Option combinations of the calibration study (changes to ``SteeringConfig()``), docs/reproduction.md.
+CALIBRATION_COMBINATIONS: list = [
+    {}, {"sideslip": True},
+    {"omega_star_mode": "arc_small_angle"}, {"omega_star_mode": "bearing"},
+    {"noise_mode": "density"}, {"noise_mode": "evidence_step"},
+    {"k_acts_on": "yaw_rate_error"},
+    {"sigma_m": 0.0}, {"sigma_m": 0.3},
+    {"steer_cost_amplitude": "planned"},
+    {"dt_s": 0.005}, {"dt_s": 0.02},
+    {"vehicle_model": "single_track"},
+    {"H_scaling": "scaled_K_Gss"},
+    {"path_amplitude_m": 1.5},
+    {"sideslip": True, "omega_star_mode": "bearing"},
+    {"sideslip": True, "k_acts_on": "yaw_rate_error"},
+    {"sideslip": True, "sigma_m": 0.3},
+    {"sideslip": True, "H_scaling": "scaled_K_Gss"},
+    {"sideslip": True, "vehicle_model": "single_track"},
+    {"sideslip": True, "path_amplitude_m": 1.5},
+]
+
+
+def calibration_settings(**kw) -> ReproduceSettings:
+    """The calibration study's protocol: the full run counts with the quick (coarser) grids."""
+    q = ReproduceSettings.quick()
+    base = dict(name="calibration", n_runs=10, n_grid_runs=10, grid_k=q.grid_k, grid_K=q.grid_K, grid_W=q.grid_W)
+    base.update(kw)
+    return ReproduceSettings(**base)
+
+
+def calibration_study(combinations: list[dict], settings: ReproduceSettings | None = None, n_jobs: int | None = 1,
+                      out_path=None, progress: bool = True) -> list[dict]:
+    """Run the protocol for each option combination (changes to ``SteeringConfig()``) and tabulate
+    the α = 1 optimum and which claims hold. Rows are appended to ``out_path`` (JSON) as they finish."""
+    from tqdm.auto import tqdm
+
+    from ..io import atomic_write_json
+
+    settings = settings or calibration_settings()
+    rows = []
+    for combo in tqdm(combinations, desc="calibration", disable=not progress):
+        t = time.perf_counter()
+        try:
+            cfg = SteeringConfig(**combo)
+            rep = reproduce(cfg, settings, n_jobs=n_jobs, progress=False)
+        except ValueError as exc:
+            rows.append({"options": combo, "error": str(exc)})
+            continue
+        R = rep.results
+        n1 = _row(R, "main", "none", 1.0)
+        rows.append({"options": combo, "k0": R["initial"]["k"], "K0": R["initial"]["K_s"],
+                     "K0_continuous": R["continuous_initial"]["K_s"],
+                     "J_path_alpha1": n1["J_path"], "J_steer_alpha1": n1["J_steer"],
+                     "peak_yaw_rate_deg_s": n1["peak_yaw_rate_deg_s"],
+                     "holds": {c["id"]: c["holds"] for c in rep.claims}, "n_holding": rep.n_holding,
+                     "seconds": time.perf_counter() - t, "settings": settings.to_dict()})
+        if out_path is not None:
+            atomic_write_json(out_path, _finite(rows))
+    return rows

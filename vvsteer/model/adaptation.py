@@ -177,6 +177,25 @@ class MechanismResult:
     def W_vis(self) -> float:
         return float(np.mean(self.W_vis_runs)) if self.W_vis_runs.size else float("nan")
 
+    def plot(self, kind: str = "both", run: int = 0, **kw):
+        """Figure of reported run ``run`` (needs ``record``); see ``SimulationResult.plot``."""
+        if self.runs is None:
+            raise ValueError(f"mechanism {self.mechanism} at alpha={self.alpha} was skipped: {self.skipped}")
+        return self.runs.plot(kind=kind, run=run, **kw)
+
+    def save(self, out_dir) -> dict:
+        """Write mechanism.json (summary incl. grid, weights, config, seeds) and the runs' files."""
+        from pathlib import Path
+
+        from ..io import atomic_write_json
+
+        out = {"mechanism": atomic_write_json(Path(out_dir) / "mechanism.json",
+                                              dict(self.summary(), config=self.runs.config.to_dict()
+                                                   if self.runs is not None else None))}
+        if self.runs is not None:
+            out.update(self.runs.save(out_dir))
+        return out
+
     def summary(self, per_run: bool = True) -> dict:
         out = {"mechanism": self.mechanism, "alpha": self.alpha, "k": self.k, "K_s": self.K_s,
                "skipped": self.skipped}

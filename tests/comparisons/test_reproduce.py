@@ -1,0 +1,165 @@
+"""The reproduction protocol, its claim rules, outputs and CLI (spec §10, §11)."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from vvsteer.comparisons import reproduce as R
+from vvsteer.comparisons.reproduce import (FIGURES, ReproduceSettings, default_config, evaluate_claims,
+                                           interpolated_argmin, path_phase, reproduce, shape_deviation,
+                                           significant_dip, yaw_estimation_stats)
+
+TINY = ReproduceSettings(name="tiny", n_runs=3, n_grid_runs=3, grid_k=(200.0, 300.0, 600.0),
+                         grid_K=(1.2, 1.6, 2.04, 2.4), grid_W=(0.0, 0.5, 0.8, 1.0),
+                         sigma_both_deg_s=(0.25, 0.5, 1.0))
+IDS = [f"C{i}" for i in range(1, 17)]
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    return reproduce(default_config(), TINY, n_jobs=1, progress=False)
+
+
+def test_tiny_protocol_structure(tiny):
+    res = tiny.results
+    assert [c["id"] for c in tiny.claims] == IDS
+    for c in tiny.claims:
+        assert isinstance(c["holds"], bool) and c["statement"] and c["rule"] and c["measured"]
+        assert "error" not in c["measured"], c
+    main = res["studies"]["main"]["-"]
+    assert set(main) == set(R.MECHANISMS)
+    assert all(len(rows) == 6 for rows in main.values())
+    assert set(res["studies"]["continuous"]["-"]) == {"none", "A", "B", "C", "E"}
+    assert set(res["studies"]["cone_spacing"]) == {"42.5", "52.5", "62.5"}
+    assert set(res["studies"]["sigma_ves"]) == {"0.5", "1", "1.5"}
+    assert res["initial"]["k"] in TINY.grid_k and res["initial"]["K_s"] in TINY.grid_K
+    # σ_ves study starts from the r = σ⁻² weights
+    w = {k: v["none"][0]["W_vis"] for k, v in res["studies"]["sigma_ves"].items()}
+    assert w["0.5"] == pytest.approx(0.5) and w["1"] == pytest.approx(0.8) and w["1.5"] == pytest.approx(0.9)
+    # claims recomputed from the stored results give the same verdicts (rules depend on numbers only)
+    again = evaluate_claims(json.loads(json.dumps(R._finite(res))))
+    assert [c["holds"] for c in again] == [c["holds"] for c in tiny.claims]
+
+
+def test_save_writes_every_output(tiny, tmp_path):
+    paths = tiny.save(tmp_path)
+    for name in FIGURES:
+        assert (tmp_path / f"{name}.png").stat().st_size > 1000
+    claims = json.loads((tmp_path / "claims.json").read_text())
+    assert [c["id"] for c in claims] == IDS
+    assert all(set(c) >= {"id", "statement", "measured", "holds"} for c in claims)
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert results["config"]["noise_mode"] and results["seed"]["entropy"] == TINY.seed
+    assert "figure_timeseries" in results and "none@0.4" in results["figure_timeseries"]
+    report = (tmp_path / "report.md").read_text()
+    assert "Claims holding" in report and "| C16 |" in report
+    assert set(paths) >= {"results", "claims", "report"}
+
+
+def test_jobs_1_and_2_identical(tiny):
+    two = reproduce(default_config(), TINY, n_jobs=2, progress=False)
+    a, b = tiny.results, two.results
+    assert a["initial"] == b["initial"]
+    assert a["studies"] == b["studies"]
+    assert [c["holds"] for c in tiny.claims] == [c["holds"] for c in two.claims]
+
+
+def test_golden_numbers(tiny):
+    """Fixed-seed numbers of the tiny protocol with the reproduction default; change = model changed."""
+    res = tiny.results
+    got = (res["initial"]["k"], res["initial"]["K_s"], R._row(res, "main", "none", 1.0)["J_tot"],
+           R._row(res, "main", "A", 0.4)["W_vis"])
+    assert got[:2] == GOLDEN[:2]
+    np.testing.assert_allclose(got[2:], GOLDEN[2:], rtol=1e-6)
+
+
+GOLDEN = None  # set below
+
+
+# ------------------------------------------------------------------------------------- rule helpers
+def test_path_phase_recovers_known_lead():
+    D, v = 62.5, 70 / 3.6
+    x = np.linspace(0, 10 * D, 3000)
+    phi = 0.3
+    ts = {"x_m": x, "y_m": 2.0 * np.sin(np.pi * x / D + phi)}
+    p = path_phase(ts, D, v)
+    assert p["phase_rad"] == pytest.approx(phi, abs=1e-9)
+    assert p["lead_s"] == pytest.approx(phi * D / (np.pi * v))
+    assert p["amplitude_m"] == pytest.approx(2.0)
+
+
+def test_yaw_estimation_gain():
+    t = np.arange(0, 12, 0.01)
+    r = 0.1 * np.sin(t)
+    rng = np.random.default_rng(0)
+    ts = {"t_s": t, "yaw_rate_rad_s": r, "omega_hat_rad_s": 0.7 * r, "omega_vis_rad_s": r,
+          "omega_ves_rad_s": 0.4 * r + rng.normal(0, 0.01, t.size)}
+    s = yaw_estimation_stats(ts)
+    assert s["gain"] == pytest.approx(0.7)
+    assert s["ves_noise_deg_s"] == pytest.approx(math.degrees(0.01), rel=0.1)
+
+
+def test_significant_dip_and_argmin():
+    n = 10
+    rows = {a: {"J_path": j, "J_path_runs": list(j + 0.01 * np.arange(n))}
+            for a, j in {0.4: 0.5, 0.6: 0.2, 0.8: 0.3, 1.0: 0.4}.items()}
+    d = significant_dip(rows)
+    assert d["holds"] and d["alpha_best"] == 0.6
+    flat = {a: {"J_path": 0.2, "J_path_runs": list(0.2 + 0.01 * np.random.default_rng(1).normal(size=n))}
+            for a in (0.4, 0.6, 0.8, 1.0)}
+    assert not significant_dip(flat)["holds"]
+    al = np.array([0, 0.2, 0.4, 0.6, 0.8, 1.0])
+    assert interpolated_argmin(al, (al - 0.55) ** 2) == pytest.approx(0.55)
+    assert interpolated_argmin(al, -al) == 1.0
+    assert shape_deviation([1, 2, 3], [2, 4, 6]) == pytest.approx(0.0)
+
+
+def test_settings_validation():
+    with pytest.raises(ValueError, match="n_runs"):
+        ReproduceSettings(n_runs=1)
+    with pytest.raises(ValueError, match="optimiser"):
+        ReproduceSettings(optimiser="newton")
+    with pytest.raises(ValueError, match="alphas"):
+        ReproduceSettings(alphas=(0.0, 0.5))
+    with pytest.raises(ValueError, match="intermittent"):
+        reproduce(default_config().replace(driver="continuous"), TINY)
+
+
+def test_cli_registered_and_errors(tmp_path, capsys):
+    from vvsteer.cli import main
+
+    assert main(["reproduce", "--jobs", "0", "--out", str(tmp_path)]) == 2
+    assert "--jobs" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------------------- claims
+@pytest.fixture(scope="module")
+def quick():
+    return reproduce(default_config(), ReproduceSettings.quick(), n_jobs=1, progress=False)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cid", IDS)
+def test_claims_at_quick_size(quick, cid):
+    """Each claim at reduced size under the rule of claims.json. Claims the full protocol does not
+    reproduce (docs/reproduction.md) are expected failures; the others must hold."""
+    c = next(c for c in quick.claims if c["id"] == cid)
+    if cid in NOT_REPRODUCED:
+        pytest.xfail(f"{cid} does not reproduce with the default options: {c['measured']}")
+    assert c["holds"], c["measured"]
+
+
+NOT_REPRODUCED = set()  # set below from the full protocol
+
+
+@pytest.mark.slow
+def test_quick_cli_within_time_budget(tmp_path):
+    import time
+
+    from vvsteer.cli import main
+
+    t = time.perf_counter()
+    assert main(["reproduce", "--quick", "--jobs", "2", "--out", str(tmp_path), "--no-progress"]) == 0
+    assert (tmp_path / "fig10_continuous_model.png").exists()
+    assert time.perf_counter() - t < 120  # target 60 s on 2 idle cores; slack for a shared machine
