@@ -1,0 +1,46 @@
+"""``vvsteer simulate`` and ``vvsteer bench`` end to end (in-process)."""
+import csv
+import json
+
+import pytest
+
+from vvsteer.cli import main
+from vvsteer.io import TIMESERIES_COLUMNS
+
+
+def test_simulate_writes_results(tmp_path):
+    assert main(["simulate", "--model", "intermittent", "--alpha", "0.6", "--runs", "3", "--seed", "4",
+                 "--out", str(tmp_path)]) == 0
+    res = json.loads((tmp_path / "results.json").read_text())
+    for key in ("J_path", "J_steer", "J_tot", "n_adjustments", "diverged", "config", "seeds"):
+        assert key in res
+    assert len(res["J_tot_runs"]) == 3 and res["config"]["alpha"] == 0.6
+    assert res["J_tot"] == pytest.approx(sum(res["J_tot_runs"]) / 3)
+    with open(tmp_path / "timeseries.csv") as fh:
+        rows = list(csv.reader(fh))
+    assert tuple(rows[0]) == TIMESERIES_COLUMNS and len(rows) > 3000
+    assert (tmp_path / "simulation.png").stat().st_size > 10_000
+    assert not list(tmp_path.glob("*.part"))  # atomic writes leave no temporary files
+
+
+def test_simulate_continuous_options(tmp_path):
+    assert main(["simulate", "--model", "continuous", "--alpha", "0.4", "--w-vis", "0.7", "--K", "1.8",
+                 "--out", str(tmp_path)]) == 0
+    cfg = json.loads((tmp_path / "results.json").read_text())["config"]
+    assert cfg["driver"] == "continuous" and cfg["W_vis"] == 0.7 and cfg["K_s"] == 1.8
+
+
+@pytest.mark.parametrize("args,word", [(["--alpha", "-1"], "alpha"), (["--K", "0"], "K_s"),
+                                       (["--runs", "0"], "runs"), (["--w-vis", "2"], "W_vis")])
+def test_simulate_bad_input_is_a_clear_error(tmp_path, capsys, args, word):
+    assert main(["simulate", "--out", str(tmp_path)] + args) == 2
+    assert word in capsys.readouterr().err
+
+
+def test_bench_smoke(capsys):
+    """The benchmark runs and reports every key (a smoke test, not a timing test)."""
+    assert main(["bench", "--runs", "8", "--plain-runs", "1", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("intermittent_runs_per_s", "continuous_runs_per_s", "plain_intermittent_runs_per_s",
+                "plain_continuous_runs_per_s", "speedup_intermittent", "speedup_continuous"):
+        assert out[key] > 0

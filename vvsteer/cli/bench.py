@@ -1,0 +1,31 @@
+"""``vvsteer bench``: engine runs per second against the plain per-step Python loop."""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+
+def register(sub):
+    p = sub.add_parser("bench", help="benchmark the engine against a plain Python loop")
+    p.add_argument("--runs", type=int, default=1000, help="engine runs per measurement (default 1000)")
+    p.add_argument("--plain-runs", type=int, default=10, help="plain-loop runs per measurement (default 10)")
+    p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.add_argument("--out", type=Path, default=None, help="also write the JSON to this file")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> int:
+    from ..bench import benchmark, format_benchmark
+    from ..io import atomic_write_json
+
+    if args.runs < 1 or args.plain_runs < 1:
+        raise ValueError("--runs and --plain-runs must be >= 1")
+    b = benchmark(args.runs, args.plain_runs, progress=not args.json)
+    b["cpu_count"] = os.cpu_count()
+    b["load_average_1min"] = os.getloadavg()[0]
+    if args.out:
+        atomic_write_json(args.out, b)
+    print(json.dumps(b, indent=2) if args.json else format_benchmark(b))
+    return 0
