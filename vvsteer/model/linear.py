@@ -31,8 +31,10 @@ from .vehicle import FITTED_SPEED_M_S, fitted_2state, single_track, vehicle_from
 ALPHAS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 #: Slalom frequency for D = 62.5 m at 70 km/h (spec model.md §2), rad/s.
 SLALOM_OMEGA_RAD_S = math.pi * FITTED_SPEED_M_S / 62.5
-#: Default frequency grid (rad/s) for loop analysis.
+#: Default frequency grid (rad/s) for loop analysis (Nyquist winding, crossover-model fits).
 OMEGA_GRID_RAD_S = np.logspace(-2.5, 2.5, 4001)
+#: Grid of the margins' FRD (``ct.stability_margins`` interpolates it with splines).
+MARGIN_GRID_RAD_S = np.logspace(-2, 2, 1000)
 
 
 # ============================================================================ vehicle
@@ -48,12 +50,8 @@ def lateral_position_tf(vehicle: ct.StateSpace, speed_m_s: float, sideslip: bool
 
     Without sideslip G_Y = v·G_r/s²; with it G_Y = (G_vy + v·G_r/s)/s.
     """
-    s = ct.tf("s")
-    G_vy, G_r = ct.ss2tf(vehicle[0, 0]), ct.ss2tf(vehicle[1, 0])
-    G_Y = speed_m_s * G_r / s**2
-    if sideslip:
-        G_Y = G_Y + G_vy / s
-    return ct.minreal(G_Y, verbose=False)
+    A, b = _plant_with_kinematics(vehicle, speed_m_s, sideslip)
+    return ct.ss2tf(ct.ss(A, b.reshape(-1, 1), [[0.0, 0.0, 0.0, 1.0]], 0.0))
 
 
 def vehicle_transfer_functions(vehicle: ct.StateSpace, speed_m_s: float = FITTED_SPEED_M_S,
@@ -76,12 +74,19 @@ def bode_data(sys, omega_rad_s, delay_s: float = 0.0):
 def frequency_response(sys, omega_rad_s) -> np.ndarray:
     """Complex G(jω) of a SISO python-control system on a grid (rad/s).
 
-    Low-order state-space systems are evaluated through their transfer function (``ct.ss2tf``),
-    which is much faster than one linear solve per frequency.
+    Continuous state-space systems are evaluated as C (jωI − A)⁻¹ B + D with one batched linear
+    solve (numerically as safe as python-control's per-frequency solve, and much faster).
     """
     omega = np.asarray(omega_rad_s, float)
-    if isinstance(sys, ct.StateSpace) and sys.nstates <= 10 and sys.isctime():
-        sys = ct.ss2tf(sys)
+    if isinstance(sys, ct.StateSpace) and sys.isctime() and sys.ninputs == 1 and sys.noutputs == 1:
+        A, B, C, D = (np.asarray(m, float) for m in (sys.A, sys.B, sys.C, sys.D))
+        n = A.shape[0]
+        if n == 0:
+            return np.full(omega.shape, complex(D[0, 0]))
+        w = omega.reshape(-1)
+        M = 1j * w[:, None, None] * np.eye(n) - A
+        x = np.linalg.solve(M, np.broadcast_to(B.astype(complex), (w.size, n, 1)))
+        return ((C @ x)[:, 0, 0] + D[0, 0]).reshape(omega.shape)
     return np.asarray(ct.frequency_response(sys, omega).complex).reshape(omega.shape)
 
 
@@ -203,6 +208,19 @@ def _plant_with_kinematics(vehicle: ct.StateSpace, speed_m_s: float, sideslip: b
     return A, b
 
 
+def _with_driver_integrator(A, b, q, k) -> ct.StateSpace:
+    """ẋ = A x + b δ, ż = k·q x, output z: the plant's feedback q integrated by the driver (k = K/ΔT)."""
+    n = A.shape[0]
+    AL = np.zeros((n + 1, n + 1))
+    AL[:n, :n] = A
+    AL[n, :n] = k * np.asarray(q, float)
+    BL = np.zeros((n + 1, 1))
+    BL[:n, 0] = b
+    CL = np.zeros((1, n + 1))
+    CL[0, n] = 1.0
+    return ct.ss(AL, BL, CL, 0.0)
+
+
 def driver_loop(config: SteeringConfig | None = None, alpha: float | None = None,
                 W_vis: float | None = None, vestibular_rescaling: bool | None = None,
                 K_s: float | None = None, T_P_s: float | None = None) -> DriverLoop:
@@ -233,10 +251,8 @@ def driver_loop(config: SteeringConfig | None = None, alpha: float | None = None
     q = np.array([0.0, c, g / T_P, g / (v * T_P**2)])
     plant = ct.ss(A, b.reshape(-1, 1), q.reshape(1, -1), 0.0, name="plant_q")
     gain = 1.0 / c0.delta_T_s
-    integ = ct.tf([K * gain], [1.0, 0.0])
-    rational = ct.ss(ct.series(plant, integ))
-    yaw_plant = ct.ss(np.asarray(veh.A), np.asarray(veh.B), [[0.0, c]], 0.0)
-    yaw_only = ct.ss(ct.series(yaw_plant, integ))
+    rational = _with_driver_integrator(A, b, q, K * gain)
+    yaw_only = _with_driver_integrator(np.asarray(veh.A), np.asarray(veh.B)[:, 0], np.array([0.0, c]), K * gain)
     delay = c0.delta_T_s / 2.0 + c0.tau_s + c0.tau_m
     return DriverLoop(rational, delay, alpha, W_vis, c, K, T_P, gain, g, v, plant, yaw_only)
 
@@ -257,7 +273,7 @@ def pade_delay(delay_s: float, order: int = 6) -> ct.TransferFunction:
 
 def pade_loop(loop: DriverLoop, order: int = 6) -> ct.StateSpace:
     """The rational part in series with the Padé delay."""
-    return ct.ss(ct.series(pade_delay(loop.delay_s, order), loop.rational))
+    return ct.series(ct.ss(pade_delay(loop.delay_s, order)), loop.rational)
 
 
 def closed_loop_poles(loop: DriverLoop, order: int = 6) -> np.ndarray:
@@ -287,7 +303,7 @@ def nyquist_stable(loop: DriverLoop, omega_rad_s=OMEGA_GRID_RAD_S) -> bool:
     return bool(abs(n_cw) < 0.25)
 
 
-def loop_margins(loop: DriverLoop, omega_rad_s=OMEGA_GRID_RAD_S) -> dict:
+def loop_margins(loop: DriverLoop, omega_rad_s=MARGIN_GRID_RAD_S) -> dict:
     """Crossover frequency, phase and gain margins of L(jω) with the exact delay.
 
     All crossings come from ``ct.stability_margins(ct.frd(L(jω), ω), returnall=True)``. The loop
@@ -469,7 +485,7 @@ def analyse_loop(loop: DriverLoop, pade_order: int = 6, omega_rad_s=OMEGA_GRID_R
     ``fit_band`` is relative to the loop's own crossover (× ω_c).
     """
     omega = np.asarray(omega_rad_s, float)
-    m = loop_margins(loop, omega)
+    m = loop_margins(loop)
     poles = closed_loop_poles(loop, pade_order)
     w_c = m["crossover_rad_s"]
     if math.isfinite(w_c):
