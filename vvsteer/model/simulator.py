@@ -300,8 +300,8 @@ def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, block
     prm = np.tile(prep.prm, (L, 1))
     iprm = np.tile(prep.iprm, (L, 1))
     H = np.zeros((L, prep.H_normalised.size))
-    noise_s = np.zeros((L, blocks[0]))
-    noise_m = np.zeros((L, blocks[1]))
+    noise_s = np.empty((L, blocks[0]))
+    noise_m = np.empty((L, blocks[1]))
     ests, W_used = [], []
     for j, i in enumerate(idx):
         prm[j], iprm[j], W = _run_params(prep, values, i)
@@ -316,8 +316,8 @@ def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, block
     recording = any(i < n_rec for i in idx)
     rec = np.zeros((L, n_max if recording else 1, E.N_SIG))
     cap = n_max
-    adj_t = np.zeros((L, cap))
-    adj_amp = np.zeros((L, cap))
+    adj_t = np.empty((L, cap))
+    adj_amp = np.empty((L, cap))
     out = np.zeros((L, E.N_OUT))
     vesA, vesB, vesC, vesD = prep.ves_filter
     E.run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, vesA, vesB, vesC, vesD,
