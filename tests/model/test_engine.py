@@ -231,7 +231,7 @@ def test_options_run():
                 dict(steer_cost_units="deg"), dict(vehicle_model="single_track"), dict(kinematics="small_angle"),
                 dict(sigma_n=0.5, leak=0.5, gating=0.01, refractory_s=0.2), dict(tau_s=0.1, tau_m=0.05),
                 dict(driver="continuous", steer_cost_cont_sum="time_average"), dict(path_amplitude_m=1.5),
-                dict(k_acts_on="yaw_rate_error", k=600.0)]
+                dict(k_acts_on="yaw_rate_error", k=600.0), dict(path_start="lead_in", lead_in_m=40.0)]
     for v in variants:
         r = simulate(SteeringConfig(**v), n_runs=2, seed=1)
         assert np.all(np.isfinite(r.J_tot)), v

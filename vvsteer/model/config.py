@@ -15,7 +15,7 @@ DEG = math.pi / 180.0
 _CHOICES = {
     "driver": ("intermittent", "continuous"),
     "manoeuvre": ("slalom", "lane_change", "double_lane_change"),
-    "path_start": ("inflection_aligned",),
+    "path_start": ("inflection_aligned", "lead_in"),
     "vehicle_model": ("fitted_2state", "single_track"),
     "omega_star_mode": ("arc", "arc_small_angle", "bearing"),
     "noise_mode": ("per_sample", "density", "evidence_step"),
@@ -38,6 +38,7 @@ _BOUNDS = {
     "dt_s": (0.0, True),
     "speed_m_s": (0.0, True),
     "path_amplitude_m": (0.0, False),
+    "lead_in_m": (0.0, False),
     "cone_spacing_m": (0.0, True),
     "n_cones": (1, False),
     "T_P_s": (0.0, True),
@@ -84,6 +85,7 @@ class SteeringConfig:
     cone_spacing_m: float = 62.5  # D (half wavelength)
     n_cones: int = 10
     path_start: str = "inflection_aligned"
+    lead_in_m: float = 50.0  # straight lead-in before the first cone phase (path_start="lead_in")
     T_P_s: float = 1.8  # preview time T_P
     omega_star_mode: str = "arc"
     omega_star_noise: bool = False

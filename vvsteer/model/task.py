@@ -65,8 +65,25 @@ def table_path(x_m, y_m, length_m: float, name: str, dx_m: float = 0.05) -> Desi
     return DesiredPath(PATH_TABLE, dx_m=dx_m, table_y_m=np.interp(grid, x_m, y_m), length_m=length_m, name=name)
 
 
+def slalom_with_lead_in(amplitude_m: float, cone_spacing_m: float, n_cones: int, lead_in_m: float) -> DesiredPath:
+    """Straight lead-in of ``lead_in_m`` (y* = 0, heading 0), then the slalom starting at its inflection.
+
+    The path's heading jumps by atan(Aπ/D) at x = lead_in_m (the preview smooths it); the run covers
+    the lead-in plus the ``n_cones`` half-wavelengths.
+    """
+    D = cone_spacing_m
+    length = lead_in_m + n_cones * D
+    x = np.arange(0.0, length + 200.0, 0.05)
+    y = np.where(x < lead_in_m, 0.0, amplitude_m * np.sin(np.pi * (x - lead_in_m) / D))
+    path = table_path(x, y, length, "slalom_lead_in")
+    return path
+
+
 def path_from_config(config) -> DesiredPath:
     if config.manoeuvre == "slalom":
+        if config.path_start == "lead_in":
+            return slalom_with_lead_in(config.path_amplitude_m, config.cone_spacing_m, config.n_cones,
+                                       config.lead_in_m)
         return slalom_path(config.path_amplitude_m, config.cone_spacing_m, config.n_cones)
     from .manoeuvres import manoeuvre_path  # other manoeuvres (lane changes)
 
