@@ -101,24 +101,26 @@ def _check_params(params, allowed=PARAMS) -> tuple:
     return params
 
 
-def solve_ipopt(f, x, x0, lbx, ubx, g=None, lbg=None, ubg=None, verbose=False, ipopt_options=None):
-    """Minimise f(x) s.t. lbx ≤ x ≤ ubx (and lbg ≤ g(x) ≤ ubg) with ipopt; casadi exact derivatives.
-
-    Returns (x_opt, f_opt, stats, wall_s); raises OptimisationError when ipopt does not converge
-    or returns a non-finite point.
-    """
+def _ipopt_opts(verbose=False, extra=None) -> dict:
+    """casadi nlpsol options: quiet ipopt (print_level 0) unless ``verbose``; ``extra`` ipopt options."""
     opts = {"ipopt.print_level": 5 if verbose else 0, "print_time": bool(verbose),
             "ipopt.sb": "yes", "ipopt.tol": 1e-8, "ipopt.mu_strategy": "adaptive",
             "ipopt.max_iter": 100}
-    for key, val in (ipopt_options or {}).items():
+    for key, val in (extra or {}).items():
         opts[key if key.startswith("ipopt.") or key in ("print_time",) else f"ipopt.{key}"] = val
-    nlp = {"x": x, "f": f}
-    if g is not None:
-        nlp["g"] = g
-    solver = ca.nlpsol("solver", "ipopt", nlp, opts)
+    return opts
+
+
+def run_solver(solver, x0, lbx, ubx, lbg=None, ubg=None, p=None):
+    """Call a casadi ipopt solver; returns (x_opt, f_opt, stats, wall_s).
+
+    Raises OptimisationError when ipopt does not converge or returns a non-finite point.
+    """
     args = {"x0": x0, "lbx": lbx, "ubx": ubx}
-    if g is not None:
+    if lbg is not None:
         args.update(lbg=lbg, ubg=ubg)
+    if p is not None:
+        args["p"] = p
     t0 = time.perf_counter()
     sol = solver(**args)
     wall = time.perf_counter() - t0
@@ -132,6 +134,18 @@ def solve_ipopt(f, x, x0, lbx, ubx, g=None, lbg=None, ubg=None, verbose=False, i
     if not (np.all(np.isfinite(x_opt)) and math.isfinite(f_opt)):
         raise OptimisationError(f"ipopt returned a non-finite point x = {x_opt.tolist()}, f = {f_opt}")
     return x_opt, f_opt, stats, wall
+
+
+def solve_ipopt(f, x, x0, lbx, ubx, g=None, lbg=None, ubg=None, verbose=False, ipopt_options=None):
+    """Minimise f(x) s.t. lbx ≤ x ≤ ubx (and lbg ≤ g(x) ≤ ubg) with ipopt; casadi exact derivatives.
+
+    Returns (x_opt, f_opt, stats, wall_s); raises OptimisationError when ipopt does not converge.
+    """
+    nlp = {"x": x, "f": f}
+    if g is not None:
+        nlp["g"] = g
+    solver = ca.nlpsol("solver", "ipopt", nlp, _ipopt_opts(verbose, ipopt_options))
+    return run_solver(solver, x0, lbx, ubx, lbg if g is not None else None, ubg if g is not None else None)
 
 
 def n_evaluations(stats) -> dict:
@@ -158,6 +172,34 @@ def expected_reweighted_W_vis(ec: ExpectedCost, p, sum_r2):
     return inv_ves / (inv_vis + inv_ves)
 
 
+def _continuous_solver(ec: ExpectedCost, key):
+    """The ipopt solver of (free params, reweighting) on ``ec``, built once and cached on it.
+
+    The NLP parameter vector is the full p (``PARAMS``); the free entries are replaced by x, so one
+    solver serves every α and every fixed value. Returns (solver, build seconds of this call).
+    """
+    cache = ec.__dict__.setdefault("_solvers", {})
+    if key in cache:
+        return cache[key], 0.0
+    params, reweighting, verbose, extra = key
+    t0 = time.perf_counter()
+    x = ca.MX.sym("x", len(params) + (1 if reweighting else 0))  # calls the SX function (fast derivatives)
+    pp = ca.MX.sym("p", len(PARAMS))
+    pe = [pp[j] for j in range(len(PARAMS))]
+    for j, name in enumerate(params):
+        pe[PARAMS.index(name)] = x[j]
+    if reweighting:
+        pe[PARAMS.index("W_vis")] = x[len(params)]
+    pvec = ca.vertcat(*pe)
+    out = ec.sx_function(pvec)
+    nlp = {"x": x, "p": pp, "f": out[2]}
+    if reweighting:
+        nlp["g"] = x[len(params)] - expected_reweighted_W_vis(ec, pvec, out[3])
+    solver = ca.nlpsol("continuous_driver", "ipopt", nlp, _ipopt_opts(verbose, dict(extra)))
+    cache[key] = solver
+    return solver, time.perf_counter() - t0
+
+
 def optimise_continuous(config: SteeringConfig, params=("K_s",), alpha: float | None = None, x0=None,
                         bounds: dict | None = None, reweighting: bool = False, verbose: bool = False,
                         ipopt_options: dict | None = None, expected_cost: ExpectedCost | None = None
@@ -181,20 +223,9 @@ def optimise_continuous(config: SteeringConfig, params=("K_s",), alpha: float | 
         config = config.replace(alpha=float(alpha))
     ec = expected_cost or ExpectedCost(config)
     box = dict(BOUNDS, **(bounds or {}))
-    base = ec.p()
-    x = ca.SX.sym("x", len(params) + (1 if reweighting else 0))
-    pe = [base[j] for j in range(len(PARAMS))]
-    for j, name in enumerate(params):
-        pe[PARAMS.index(name)] = x[j]
-    if reweighting:
-        pe[PARAMS.index("W_vis")] = x[len(params)]
-    pvec = ca.vertcat(*pe)
-    out = ec.sx_function(pvec)
-    f = out[2]
-    g = lbg = ubg = None
-    if reweighting:
-        g = x[len(params)] - expected_reweighted_W_vis(ec, pvec, out[3])
-        lbg = ubg = 0.0
+    base = ec.p(**{n: getattr(config, n) for n in PARAMS})  # the config's values (incl. alpha)
+    key = (params, reweighting, bool(verbose), tuple(sorted((ipopt_options or {}).items())))
+    solver, build_s = _continuous_solver(ec, key)
     start = [float(getattr(config, n)) for n in params] if x0 is None else [float(v) for v in np.ravel(x0)]
     if len(start) != len(params):
         raise ValueError(f"x0 has {len(start)} values; expected {len(params)} for {params}")
@@ -205,19 +236,20 @@ def optimise_continuous(config: SteeringConfig, params=("K_s",), alpha: float | 
         lbx.append(0.0)
         ubx.append(1.0)
     start = [min(max(s, lo), hi) for s, lo, hi in zip(start, lbx, ubx)]
-    x_opt, f_opt, stats, solve_s = solve_ipopt(f, x, start, lbx, ubx, g, lbg, ubg, verbose, ipopt_options)
-    wall = time.perf_counter() - t_start  # model build + expansion + ipopt
+    lbg = ubg = 0.0 if reweighting else None
+    x_opt, f_opt, stats, solve_s = run_solver(solver, start, lbx, ubx, lbg, ubg, base)
+    wall = time.perf_counter() - t_start  # model build/expansion/NLP build (when not cached) + ipopt
     opt = {n: float(x_opt[j]) for j, n in enumerate(params)}
     if reweighting:
         opt["W_vis"] = float(x_opt[-1])
-    costs = ec(**opt)
+    costs = ec(**dict({n: getattr(config, n) for n in PARAMS}, **opt))
     ev = n_evaluations(stats)
     return OptimisationResult(
         optimum=opt, J_tot=costs["J_tot"], J_path=costs["J_path"], J_steer=costs["J_steer"],
         n_iterations=ev["n_iterations"], n_cost_evaluations=ev["total"], n_simulated_runs=0, wall_s=wall,
         status=stats["return_status"], method="ipopt on the exact expected cost" if ec.exact else
         "ipopt on the small-angle expected cost (surrogate for this config)", alpha=float(config.alpha),
-        config=config.to_dict(), details={"evaluations": ev, "ipopt_solve_s": solve_s, "bounds": {n: box[n] for n in params},
+        config=config.to_dict(), details={"evaluations": ev, "ipopt_solve_s": solve_s, "nlp_build_s": build_s, "bounds": {n: box[n] for n in params},
                                           "x0": start, "reweighting": reweighting, "exact_model": ec.exact})
 
 

@@ -1,0 +1,255 @@
+"""The optimisation study behind ``docs/optimisation.md``: expected cost vs Monte Carlo, ipopt vs the
+grid search (continuous driver), the intermittent surrogate vs a 3-D grid, and the lower-bound gaps.
+
+``python -m vvsteer.ocp.study --out docs/figures [--quick]`` writes ``optimisation_study.json`` and
+figures (atomic writes; config and seeds recorded). Every part is also a function.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from ..model import SteeringConfig, run_seeds, simulate
+from .expected_cost import ExpectedCost
+from .optimal_steering import optimal_steering
+from .optimise import GRID_K, GRID_W, GRID_k, grid_search, optimise_continuous
+from .surrogate import surrogate_optimise
+
+ALPHAS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+EXACT = dict(driver="continuous", kinematics="small_angle", omega_star_mode="arc_small_angle")
+MECHS = {"C": ("K_s",), "F": ("W_vis",), "K+W_vis": ("K_s", "W_vis")}
+
+
+def _se(x):
+    x = np.asarray(x, float)
+    return float(x.std(ddof=1) / np.sqrt(x.size))
+
+
+def expected_vs_montecarlo(config: SteeringConfig, alphas=ALPHAS, n_runs: int = 1000, seed: int = 2024) -> list:
+    """E[J] from ``ExpectedCost`` against the simulator's mean of ``n_runs`` runs at each α."""
+    ec = ExpectedCost(config)
+    rows = []
+    for a in alphas:
+        t0 = time.perf_counter()
+        e = ec(alpha=a)
+        t_model = time.perf_counter() - t0
+        r = simulate(config, n_runs, seed=seed, alpha=a)
+        row = {"alpha": a, "n_runs": n_runs, "seed": seed, "model_s": t_model,
+               "n_diverged": int(np.sum(r.diverged))}
+        for k in ("J_path", "J_steer", "J_tot"):
+            x = getattr(r, k)
+            row[k] = {"expected": e[k], "mc_mean": float(x.mean()), "mc_se": _se(x),
+                      "z": (float(x.mean()) - e[k]) / _se(x)}
+        rows.append(row)
+    return rows
+
+
+def continuous_comparison(config: SteeringConfig, alphas=ALPHAS, grid_runs: int = 10, grid_seed: int = 0,
+                          eval_runs: int = 1000, eval_seed: int = 777, progress: bool = True) -> list:
+    """ipopt (exact expected cost) against the reproduction's grids for C, F and K+W_vis at each α.
+
+    Both optima are evaluated with the exact model and with ``eval_runs`` fresh common-random-number
+    simulations (seeds disjoint from the grid's).
+    """
+    ec = ExpectedCost(config)
+    rows = []
+    grids = {"K_s": GRID_K, "W_vis": GRID_W}
+    for a in alphas:
+        for mech, params in MECHS.items():
+            res = optimise_continuous(config, params, alpha=a, expected_cost=ec)
+            grid = grid_search(config, {p: grids[p] for p in params}, alpha=a, n_runs=grid_runs,
+                               seed=grid_seed, progress=progress)
+            ev, sims = {}, {}
+            for label, opt in (("ipopt", res.optimum), ("grid", grid.optimum)):
+                s = sims[label] = simulate(config.replace(alpha=a), eval_runs, seed=eval_seed, **opt)
+                ev[label] = {"optimum": opt, "expected_J_tot": ec(alpha=a, **opt)["J_tot"],
+                             "mc_J_tot": float(s.J_tot.mean()), "mc_se": _se(s.J_tot),
+                             "n_diverged": int(np.sum(s.diverged))}
+            d = ev["ipopt"]
+            paired = sims["ipopt"].J_tot - sims["grid"].J_tot
+            rows.append({
+                "alpha": a, "mechanism": mech, "params": list(params), "exact_model": ec.exact,
+                "ipopt": {"optimum": res.optimum, "J_tot_model": res.J_tot, "iterations": res.n_iterations,
+                          "evaluations": res.details["evaluations"], "n_cost_evaluations": res.n_cost_evaluations,
+                          "wall_s": res.wall_s, "solve_s": res.details["ipopt_solve_s"]},
+                "grid": {"optimum": grid.optimum, "J_tot_in_sample": grid.J_opt, "n_points": grid.n_points,
+                         "n_simulated_runs": grid.n_simulated_runs, "wall_s": grid.wall_s,
+                         "resolution": {p: float(np.diff(grids[p])[0]) for p in params}},
+                "evaluation": ev, "paired_mc_difference": float(paired.mean()), "paired_mc_se": _se(paired),
+                "evaluation_ratio": grid.n_simulated_runs / max(res.n_cost_evaluations, 1),
+                "ipopt_J_le_grid_J_model": d["expected_J_tot"] <= ev["grid"]["expected_J_tot"] + 1e-12,
+            })
+    return rows
+
+
+def intermittent_comparison(config: SteeringConfig, alphas=(1.0, 0.4), eval_runs: int = 200,
+                            eval_seed: int = 4242, grid_seed: int = 0, search_seed: int = 12345,
+                            grids: dict | None = None, progress: bool = True) -> list:
+    """The (k, K, W_vis) surrogate optimum against the exhaustive 3-D grid, both judged on fresh runs."""
+    grids = grids or {"k": GRID_k, "K_s": GRID_K, "W_vis": GRID_W}
+    rows = []
+    for a in alphas:
+        res = surrogate_optimise(config, tuple(grids), alpha=a, seed=search_seed)
+        grid = grid_search(config, grids, alpha=a, n_runs=10, seed=grid_seed, progress=progress)
+        fresh = run_seeds(eval_seed, eval_runs)
+        c = config.replace(alpha=a)
+        s_sur = simulate(c, seeds=fresh, **res.optimum)
+        s_grid = simulate(c, seeds=fresh, **grid.optimum)
+        s_pre = simulate(c, seeds=fresh)
+        diff = s_sur.J_tot - s_grid.J_tot
+        rows.append({
+            "alpha": a,
+            "surrogate": {"optimum": res.optimum, "n_simulated_runs": res.n_simulated_runs,
+                          "iterations": res.n_iterations, "wall_s": res.wall_s, "status": res.status,
+                          "warm_start": res.details["warm_start"], "fresh_J_tot": float(s_sur.J_tot.mean()),
+                          "fresh_se": _se(s_sur.J_tot), "history": res.details["history"]},
+            "grid": {"optimum": grid.optimum, "J_tot_in_sample": grid.J_opt, "n_points": grid.n_points,
+                     "n_simulated_runs": grid.n_simulated_runs, "wall_s": grid.wall_s,
+                     "fresh_J_tot": float(s_grid.J_tot.mean()), "fresh_se": _se(s_grid.J_tot)},
+            "pre_exposure_fresh_J_tot": float(s_pre.J_tot.mean()),
+            "paired_difference": float(diff.mean()), "paired_se": _se(diff),
+            "relative_to_grid_fresh": float(s_sur.J_tot.mean() / s_grid.J_tot.mean() - 1),
+            "relative_to_grid_in_sample": float(s_sur.J_tot.mean() / grid.J_opt - 1),
+            "run_ratio": grid.n_simulated_runs / res.n_simulated_runs,
+            "eval_runs": eval_runs, "eval_seed": eval_seed,
+        })
+    return rows
+
+
+def continuous_rate_cost(result, k_path: float = 1.0, k_steer: float = 0.1) -> np.ndarray:
+    """Per-run k_path J_path + k_steer Σδ̇²/T of recorded runs (the lower bound's cost)."""
+    out = []
+    dt = result.config.dt_s
+    for j, ts in enumerate(result.timeseries):
+        n = ts["t_s"].size
+        rate = ts["steering_rate_rad_s"]
+        out.append(k_path * result.J_path[j] + k_steer * float(np.sum(rate ** 2)) / (n * dt))
+    return np.array(out)
+
+
+def lower_bound_gaps(config: SteeringConfig = None, spacings=(42.5, 52.5, 62.5), alphas=ALPHAS,
+                     n_runs: int = 100, seed: int = 99) -> list:
+    """Per cone spacing: the optimal-steering floor and each driver's mean cost (continuous-rate form)."""
+    base = config or SteeringConfig()
+    rows = []
+    for D in spacings:
+        cfg_i = base.replace(driver="intermittent", cone_spacing_m=D)
+        cfg_c = base.replace(driver="continuous", cone_spacing_m=D)
+        K0 = optimise_continuous(cfg_c, ("K_s",), alpha=1.0).optimum["K_s"]  # K_continuous = reoptimise
+        probe = simulate(cfg_c, 5, seed=seed, K_s=K0)
+        n_samples = int(np.median(probe.n_samples))
+        ocp = optimal_steering(cfg_c, n_samples=n_samples)
+        row = {"cone_spacing_m": D, "lower_bound": ocp.to_dict(), "K0_continuous": K0, "per_alpha": []}
+        for a in alphas:
+            sc = simulate(cfg_c, n_runs, seed=seed, alpha=a, K_s=K0, record=True)
+            opt = optimise_continuous(cfg_c, ("K_s", "W_vis"), alpha=a)
+            sca = simulate(cfg_c, n_runs, seed=seed, alpha=a, record=True, **opt.optimum)
+            si = simulate(cfg_i, n_runs, seed=seed, alpha=a, record=True)
+            entry = {"alpha": a}
+            for label, s in (("continuous", sc), ("continuous_adapted_K_Wvis", sca), ("intermittent", si)):
+                J = continuous_rate_cost(s, base.k_path, ocp.k_steer)
+                entry[label] = {"J_cont_rate": float(J.mean()), "se": _se(J),
+                                "gap": float(J.mean() - ocp.J_tot), "ratio": float(J.mean() / ocp.J_tot),
+                                "J_path": float(s.J_path.mean()), "n_diverged": int(np.sum(s.diverged))}
+            entry["continuous_adapted_K_Wvis"]["optimum"] = opt.optimum
+            row["per_alpha"].append(entry)
+        rows.append(row)
+    return rows
+
+
+def plot_continuous_C(config: SteeringConfig, alpha: float = 0.4, grid_runs: int = 10, seed: int = 0):
+    """E[J_tot](K) from the exact model, the grid's 10-run means, and the ipopt optimum."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ec = ExpectedCost(config)
+    Ks = np.linspace(1.0, 3.0, 201)
+    J = [ec(alpha=alpha, K_s=K)["J_tot"] for K in Ks]
+    grid = grid_search(config, {"K_s": GRID_K}, alpha=alpha, n_runs=grid_runs, seed=seed, progress=False)
+    res = optimise_continuous(config, ("K_s",), alpha=alpha, expected_cost=ec)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(Ks, J, label="exact E[J_tot] (casadi)")
+    ax.plot(grid.axes["K_s"], grid.J_tot, ".", label=f"grid: mean of {grid_runs} runs")
+    ax.axvline(res.optimum["K_s"], color="k", ls="--", label=f"ipopt K = {res.optimum['K_s']:.3f} s")
+    ax.axvline(grid.optimum["K_s"], color="C1", ls=":", label=f"grid K = {grid.optimum['K_s']:.2f} s")
+    ax.set_xlabel("steering gain K (s)")
+    ax.set_ylabel("J_tot (m² + 0.1·rad²/s³)")
+    ax.set_title(f"continuous driver, mechanism C, α = {alpha}")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def plot_lower_bound(config: SteeringConfig = None, alpha: float = 1.0, seed: int = 99):
+    """Lateral position of the optimal-steering floor and of both drivers, first 15 s."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    base = config or SteeringConfig()
+    cfg_c = base.replace(driver="continuous")
+    K0 = optimise_continuous(cfg_c, ("K_s",), alpha=1.0).optimum["K_s"]
+    sc = simulate(cfg_c, 1, seed=seed, alpha=alpha, K_s=K0, record=True)
+    si = simulate(base.replace(driver="intermittent"), 1, seed=seed, alpha=alpha, record=True)
+    ocp = optimal_steering(cfg_c, n_samples=int(sc.n_samples[0]))
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    ts = sc.timeseries[0]
+    axes[0].plot(ts["t_s"], ts["y_target_m"], "k:", label="desired path y*")
+    axes[0].plot(ocp.t_s, ocp.y_m, label="optimal steering (perfect knowledge)")
+    axes[0].plot(ts["t_s"], ts["y_m"], label=f"continuous driver, K = {K0:.2f} s")
+    axes[0].plot(si.timeseries[0]["t_s"], si.timeseries[0]["y_m"], label="intermittent driver")
+    axes[0].set_ylabel("lateral position y (m)")
+    axes[0].legend(fontsize=7)
+    axes[1].plot(ocp.t_s, np.degrees(ocp.steering_wheel_angle_rad), label="optimal")
+    axes[1].plot(ts["t_s"], np.degrees(ts["steering_wheel_angle_rad"]), label="continuous")
+    axes[1].plot(si.timeseries[0]["t_s"], np.degrees(si.timeseries[0]["steering_wheel_angle_rad"]),
+                 label="intermittent")
+    axes[1].set_ylabel("steering-wheel angle δ (deg)")
+    axes[1].set_xlabel("time t (s)")
+    axes[1].set_xlim(0, 15)
+    axes[0].set_title(f"slalom, α = {alpha}")
+    return fig
+
+
+def run_study(out_dir="docs/figures", quick: bool = False, progress: bool = True) -> dict:
+    from pathlib import Path
+
+    from ..io import atomic_savefig, atomic_write_json
+
+    out = Path(out_dir)
+    t0 = time.perf_counter()
+    alphas = (0.4, 1.0) if quick else ALPHAS
+    exact = SteeringConfig(**EXACT)
+    default_c = SteeringConfig(driver="continuous")
+    study = {"alphas": list(alphas), "configs": {"exact": exact.to_dict(), "default_continuous": default_c.to_dict(),
+                                                 "intermittent": SteeringConfig().to_dict()}}
+    study["expected_vs_mc"] = expected_vs_montecarlo(exact, alphas)
+    study["continuous_exact"] = continuous_comparison(exact, alphas, progress=progress)
+    study["continuous_default_config"] = continuous_comparison(default_c, alphas, progress=progress)
+    study["intermittent"] = intermittent_comparison(SteeringConfig(), (1.0,) if quick else (1.0, 0.4),
+                                                    progress=progress)
+    study["lower_bound"] = lower_bound_gaps(SteeringConfig(), spacings=(62.5,) if quick else (42.5, 52.5, 62.5),
+                                            alphas=alphas, n_runs=20 if quick else 100)
+    study["wall_s"] = time.perf_counter() - t0
+    atomic_write_json(out / "optimisation_study.json", study)
+    atomic_savefig(plot_continuous_C(exact, 0.4), out / "optimisation_continuous_C.png")
+    atomic_savefig(plot_lower_bound(), out / "optimisation_lower_bound.png")
+    return study
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--out", default="docs/figures")
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args(argv)
+    s = run_study(args.out, args.quick)
+    print(f"study written to {args.out}/optimisation_study.json in {s['wall_s']:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
