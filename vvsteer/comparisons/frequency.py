@@ -72,10 +72,10 @@ class Multisine:
         w0 = 2 * math.pi / (self.period_samples * dt_s)
         if self.omega_max_rad_s >= math.pi / dt_s:
             raise ValueError(f"omega_max_rad_s={self.omega_max_rad_s} is above the Nyquist frequency {math.pi / dt_s}")
-        if self.omega_min_rad_s < w0:
+        if self.omega_min_rad_s < 0.5 * w0:
             raise ValueError(f"omega_min_rad_s={self.omega_min_rad_s} is below the period's base frequency {w0:.4f}; "
                              "use more period_samples")
-        ks = np.unique(np.round(np.geomspace(self.omega_min_rad_s / w0, self.omega_max_rad_s / w0,
+        ks = np.unique(np.round(np.geomspace(max(self.omega_min_rad_s / w0, 1.0), self.omega_max_rad_s / w0,
                                              self.n_lines)).astype(int))
         w = ks * w0
         amp = self.amplitude_m / np.minimum(w / self.knee_rad_s, 1.0)
@@ -226,7 +226,8 @@ def empirical_response(config: SteeringConfig | None = None, multisine: Multisin
     L_cont = loop.response(w)
     out.analytic = {"loop_continuous": L_cont, "loop_discrete": lin.discrete_loop_response(loop, config.dt_s, w),
                     "driver_continuous": C_cont,
-                    "closed_loop_continuous": analytic_closed_loop(loop, w)}
+                    "closed_loop_continuous": analytic_closed_loop(loop, w),
+                    "closed_loop_discrete": discrete_closed_loop(loop, config.dt_s, w)}
     out.elapsed_s = time.perf_counter() - t0
     return out
 
@@ -241,6 +242,21 @@ def analytic_closed_loop(loop: lin.DriverLoop, omega_rad_s) -> np.ndarray:
     C = loop.gain_1_s * np.exp(-1j * w * loop.delay_s) / (1j * w)
     ref = loop.K_s * loop.preview_gain / (loop.speed_m_s * loop.T_P_s**2)
     return ref * C * G_Y / (1.0 + loop.response(w))
+
+
+def discrete_closed_loop(loop: lin.DriverLoop, dt_s: float, omega_rad_s) -> np.ndarray:
+    """T(e^{jωΔt}) = Y/y_t of the loop the simulator implements (explicit Euler, delay buffer)."""
+    import control as ct
+
+    w = np.asarray(omega_rad_s, float)
+    A, b = np.asarray(loop.plant_state.A), np.asarray(loop.plant_state.B)
+    n = round(loop.delay_s / dt_s)
+    z = np.exp(1j * w * dt_s)
+    plant_d = ct.ss(np.eye(A.shape[0]) + A * dt_s, b * dt_s, [[0, 0, 0, 1.0]], 0.0, dt_s)
+    G_Y = np.asarray(ct.frequency_response(plant_d, w).complex).reshape(w.shape)
+    C = z ** (-n) * (dt_s * loop.gain_1_s) / (z - 1.0)
+    ref = loop.K_s * loop.preview_gain / (loop.speed_m_s * loop.T_P_s**2)
+    return ref * C * G_Y / (1.0 + lin.discrete_loop_response(loop, dt_s, w))
 
 
 # ============================================================================ whole study
