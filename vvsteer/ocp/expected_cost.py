@@ -187,6 +187,89 @@ def _build(loop: LinearLoop):
                     ["mean", "impulse", "q"])
 
 
+def _transition_nonlinear(loop: LinearLoop, z, K, gain, T_P, exact_kinematics: bool, exact_arc: bool):
+    """Noise-free step of the simulator's loop with X as a state: z = [X, Y, ψ, v_y, r, δ, Δδ buffer]."""
+    F, g, v, dt = loop.F, loop.g, loop.v, loop.dt
+    X, Y, psi, vy, r, delta = (z[j] for j in range(6))
+    buf = z[6:]
+    c, sn = (ca.cos(psi), ca.sin(psi)) if exact_kinematics else (1.0, psi)
+    Xn = X + v * c * dt
+    Yn = Y + v * sn * dt
+    psin = psi + dt * r
+    vyn = F[0, 0] * vy + F[0, 1] * r + g[0] * delta
+    rn = F[1, 0] * vy + F[1, 1] * r + g[1] * delta
+    deltan = delta + dt * buf[loop.L] / loop.delta_T
+    y_t = loop.amplitude * ca.sin(math.pi * (Xn + v * T_P) / loop.D)
+    dxw, dyw = v * T_P, y_t - Yn
+    if exact_arc:
+        cn, snn = ca.cos(psin), ca.sin(psin)
+        dx = cn * dxw + snn * dyw
+        dy = -snn * dxw + cn * dyw
+        omega_star = 2.0 * v * dy / (dx ** 2 + dy ** 2)
+    else:
+        omega_star = 2.0 * (dyw - dxw * psin) / (v * T_P ** 2)
+    P = -K * (gain * rn - omega_star)
+    return ca.vertcat(Xn, Yn, psin, vyn, rn, deltan, P, buf[:loop.L])
+
+
+def _build_nonlinear(loop: LinearLoop):
+    """Surrogate for exact kinematics and/or the exact arc: the mean is the noise-free nonlinear run
+    (first-order mean), the noise part is the small-angle LTI covariance; the run length is a smooth
+    count of the samples with X < n_cones·D."""
+    c = loop.config
+    exact_kin = c.kinematics == "exact"
+    exact_arc = c.omega_star_mode == "arc"
+    nz = 6 + loop.L
+    length = c.n_cones * c.cone_spacing_m
+    n_steps = int(loop.N * 1.04) + 40
+    eps = 0.25 * loop.v * loop.dt
+    p = ca.SX.sym("p", len(PARAMS))
+    K, W_vis, T_P, alpha = p[0], p[1], p[2], p[3]
+    gain = perceived_gain(W_vis, alpha, loop.rescale)
+    s = ca.SX.sym("s", (nz + 1) + nz + 10)
+    l = ca.SX.sym("l")
+    m, h, acc = s[:nz + 1], s[nz + 1:2 * nz + 1], s[2 * nz + 1:]
+    mn = _transition_nonlinear(loop, m, K, gain, T_P, exact_kin, exact_arc)
+    hn = _transition(loop, h, 0.0, K, gain, T_P)
+    w = 0.5 * (1 + ca.tanh((length - mn[0]) / eps))  # sample counted while X < length
+    e = mn[1] - loop.amplitude * ca.sin(math.pi * mn[0] / loop.D)
+    ddm = mn[6 + loop.L] / loop.delta_T
+    ddh = hn[5 + loop.L] / loop.delta_T
+    accn = acc + ca.vertcat(w * e ** 2, w * ddm ** 2, w, w * mn[4] ** 2, hn[0] ** 2, l * hn[0] ** 2,
+                            ddh ** 2, l * ddh ** 2, hn[3] ** 2, l * hn[3] ** 2)
+    step = ca.Function("closed_loop_step_nl", [s, l, p], [ca.vertcat(mn, hn, accn)])
+    X0, Y0 = 0.0, 0.0
+    y0t = loop.amplitude * ca.sin(math.pi * loop.v * T_P / loop.D)
+    if exact_arc:
+        cp, sp = math.cos(loop.psi0), math.sin(loop.psi0)
+        dx = cp * loop.v * T_P + sp * (y0t - Y0)
+        dy = -sp * loop.v * T_P + cp * (y0t - Y0)
+        om0 = 2.0 * loop.v * dy / (dx ** 2 + dy ** 2)
+    else:
+        om0 = 2.0 * ((y0t - Y0) - loop.v * T_P * loop.psi0) / (loop.v * T_P ** 2)
+    m0 = ca.vertcat(X0, Y0, loop.psi0, 0, 0, 0, K * om0, ca.DM.zeros(loop.L))
+    h0 = ca.DM.zeros(nz)
+    h0[5] = 1.0
+    acc0 = ca.vertcat(0.0, 0.0, 1.0, 0.0, ca.DM.zeros(6))  # step 0: e = δ̇ = r = 0, counted
+    s0f = ca.Function("s0", [p], [ca.vertcat(m0, h0, acc0)])
+    run = step.mapaccum("closed_loop_run_nl", n_steps - 1)
+    pp = ca.MX.sym("p", len(PARAMS))
+    traj = run(s0f(pp), ca.DM(np.arange(1, n_steps)).T, ca.repmat(pp, 1, n_steps - 1))
+    a = traj[2 * nz + 1:, -1]
+    q = delta_error_noise_variance(pp[0], pp[1], pp[3], loop.noise_factor * pp[4], loop.noise_factor * pp[5],
+                                   loop.sigma_star, loop.rescale)
+    N = a[2]
+    # Σ_i Σ_{l≤i} h_l² = Σ_l (N − l) h_l² = N Σh² − Σ l h²  (h has decayed long before l ≈ N)
+    Jp = (a[0] + q * (N * a[4] - a[5])) / N
+    Js = (a[1] + q * (N * a[6] - a[7])) / (N * loop.dt) * loop.steer_factor
+    Jt = loop.k_path * Jp + loop.k_steer * Js
+    sum_r2 = a[3] + q * (N * a[8] - a[9])
+    return ca.Function("expected_cost", [pp], [Jp, Js, Jt, sum_r2], ["p"],
+                       ["J_path", "J_steer", "J_tot", "sum_r2"]), \
+        ca.Function("expected_trajectory", [pp], [traj[:nz + 1, :], traj[nz + 1:2 * nz + 1, :], q], ["p"],
+                    ["mean", "impulse", "q"])
+
+
 class ExpectedCost:
     """Symbolic expected cost of the continuous driver for one config.
 
@@ -199,7 +282,7 @@ class ExpectedCost:
     def __init__(self, config: SteeringConfig):
         self.loop = linear_loop(config)
         self.config = config
-        self.function, self.trajectory = _build(self.loop)
+        self.function, self.trajectory = (_build if self.loop.exact else _build_nonlinear)(self.loop)
         self._sx = None
 
     @property

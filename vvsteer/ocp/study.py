@@ -46,8 +46,13 @@ def expected_vs_montecarlo(config: SteeringConfig, alphas=ALPHAS, n_runs: int = 
     return rows
 
 
+GRID_K_FINE = tuple(float(x) for x in np.round(np.arange(1.0, 3.0 + 1e-9, 0.02), 2))
+GRID_W_FINE = tuple(float(x) for x in np.round(np.arange(0.0, 1.0 + 1e-9, 0.01), 2))
+
+
 def continuous_comparison(config: SteeringConfig, alphas=ALPHAS, grid_runs: int = 10, grid_seed: int = 0,
-                          eval_runs: int = 1000, eval_seed: int = 777, progress: bool = True) -> list:
+                          eval_runs: int = 1000, eval_seed: int = 777, progress: bool = True,
+                          fine: bool = False) -> list:
     """ipopt (exact expected cost) against the reproduction's grids for C, F and K+W_vis at each α.
 
     Both optima are evaluated with the exact model and with ``eval_runs`` fresh common-random-number
@@ -55,9 +60,10 @@ def continuous_comparison(config: SteeringConfig, alphas=ALPHAS, grid_runs: int 
     """
     ec = ExpectedCost(config)
     rows = []
-    grids = {"K_s": GRID_K, "W_vis": GRID_W}
+    grids = {"K_s": GRID_K_FINE, "W_vis": GRID_W_FINE} if fine else {"K_s": GRID_K, "W_vis": GRID_W}
+    mechs = {m: p for m, p in MECHS.items() if not (fine and len(p) > 1)}
     for a in alphas:
-        for mech, params in MECHS.items():
+        for mech, params in mechs.items():
             res = optimise_continuous(config, params, alpha=a, expected_cost=ec)
             grid = grid_search(config, {p: grids[p] for p in params}, alpha=a, n_runs=grid_runs,
                                seed=grid_seed, progress=progress)
@@ -137,14 +143,15 @@ def lower_bound_gaps(config: SteeringConfig = None, spacings=(42.5, 52.5, 62.5),
     for D in spacings:
         cfg_i = base.replace(driver="intermittent", cone_spacing_m=D)
         cfg_c = base.replace(driver="continuous", cone_spacing_m=D)
-        K0 = optimise_continuous(cfg_c, ("K_s",), alpha=1.0).optimum["K_s"]  # K_continuous = reoptimise
+        ec_c = ExpectedCost(cfg_c)
+        K0 = optimise_continuous(cfg_c, ("K_s",), alpha=1.0, expected_cost=ec_c).optimum["K_s"]  # reoptimise
         probe = simulate(cfg_c, 5, seed=seed, K_s=K0)
         n_samples = int(np.median(probe.n_samples))
         ocp = optimal_steering(cfg_c, n_samples=n_samples)
         row = {"cone_spacing_m": D, "lower_bound": ocp.to_dict(), "K0_continuous": K0, "per_alpha": []}
         for a in alphas:
             sc = simulate(cfg_c, n_runs, seed=seed, alpha=a, K_s=K0, record=True)
-            opt = optimise_continuous(cfg_c, ("K_s", "W_vis"), alpha=a)
+            opt = optimise_continuous(cfg_c, ("K_s", "W_vis"), alpha=a, expected_cost=ec_c)
             sca = simulate(cfg_c, n_runs, seed=seed, alpha=a, record=True, **opt.optimum)
             si = simulate(cfg_i, n_runs, seed=seed, alpha=a, record=True)
             entry = {"alpha": a}
@@ -229,6 +236,7 @@ def run_study(out_dir="docs/figures", quick: bool = False, progress: bool = True
                                                  "intermittent": SteeringConfig().to_dict()}}
     study["expected_vs_mc"] = expected_vs_montecarlo(exact, alphas)
     study["continuous_exact"] = continuous_comparison(exact, alphas, progress=progress)
+    study["continuous_exact_fine_grid"] = continuous_comparison(exact, alphas, progress=progress, fine=True)
     study["continuous_default_config"] = continuous_comparison(default_c, alphas, progress=progress)
     study["intermittent"] = intermittent_comparison(SteeringConfig(), (1.0,) if quick else (1.0, 0.4),
                                                     progress=progress)
