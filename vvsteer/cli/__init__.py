@@ -13,6 +13,7 @@ COMMANDS = [
     "fit",
     "freq",
     "reproduce",
+    "optimise",
 ]
 
 
