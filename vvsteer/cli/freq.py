@@ -32,8 +32,9 @@ def register(subparsers) -> None:
     p.add_argument("--W-vis", dest="W_vis", type=float, default=None,
                    help="visual weight W_vis for the α sweep (default: the config's, 0.5); c = W_vis + (1-W_vis)α")
     p.add_argument("--alphas", default="0,0.2,0.4,0.6,0.8,1", help="motion scalings α (default 0,0.2,...,1)")
-    p.add_argument("--intermittent-alphas", default="0.4,1",
-                   help="α values of the empirical intermittent-driver responses (default 0.4,1)")
+    p.add_argument("--intermittent-alphas", default="0,0.2,0.4,0.6,0.8,1",
+                   help="α values of the empirical intermittent-driver responses (default: all of --alphas' "
+                        "defaults; '' for none)")
     p.add_argument("--vehicle", choices=("fitted_2state", "single_track"), default=None,
                    help="vehicle model of the loop (default: the config's)")
     p.add_argument("--n-runs", type=int, default=10, help="simulator runs per α for the divergence cross-check")
@@ -75,13 +76,17 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"W_vis = {study.sweep.config.W_vis:g}; continuous driver loop, exact delay "
               f"{study.sweep.loops()[0].delay_s:g} s; {study.elapsed_s:.1f} s")
-        print(" alpha  crossover rad/s  PM deg  GM dB  stable  sim. diverged (linearised, long)")
+        print(" alpha  crossover rad/s  PM deg  GM dB  stable  sim.diverged | intermittent (empirical): "
+              "crossover rad/s  PM deg  driver gain 1/s, delay s")
         for r in rows:
             def f(x, fmt):
                 return "   -" if x is None else format(x, fmt)
+            e = r.get("intermittent_empirical") or {}
             print(f" {r['alpha']:4.2f}  {f(r['crossover_rad_s'], '15.3f')}  {f(r['phase_margin_deg'], '6.1f')}  "
                   f"{f(r['gain_margin_db'], '5.1f')}  {str(r['stable']):6s}  "
-                  f"{f(r.get('sim_diverged_fraction_linearised'), '.0%')}")
+                  f"{f(r.get('sim_diverged_fraction_linearised'), '11.0%')} | "
+                  f"{f(e.get('crossover_rad_s'), '40.3f')}  {f(e.get('phase_margin_deg'), '6.1f')}  "
+                  f"{f(e.get('driver_gain_1_s'), '.2f')}, {f(e.get('driver_delay_s'), '.3f')}")
         for name, p in paths.items():
             print(f"wrote {p}", file=sys.stderr)
     return 0

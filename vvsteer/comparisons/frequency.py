@@ -316,8 +316,12 @@ class FrequencyStudy:
     def plot_nyquist(self, fig=None):
         return plot_nyquist(self.sweep, fig=fig)
 
-    def plot_frf(self, fig=None):
-        emp = [self.empirical_continuous] + [self.empirical_intermittent[a] for a in sorted(self.empirical_intermittent)]
+    def plot_frf(self, fig=None, alphas=(1.0, 0.4)):
+        """The continuous driver at α = 1 and the intermittent driver at ``alphas`` (those simulated)."""
+        emp = [self.empirical_continuous] + [self.empirical_intermittent[a] for a in alphas
+                                             if a in self.empirical_intermittent]
+        if len(emp) == 1 and self.empirical_intermittent:
+            emp.append(self.empirical_intermittent[max(self.empirical_intermittent)])
         return plot_frf(emp, fig=fig)
 
     def plot(self) -> dict:
@@ -340,7 +344,7 @@ class FrequencyStudy:
 
 def frequency_study(config: SteeringConfig | None = None, alphas=lin.ALPHAS, W_vis: float | None = None,
                     n_runs: int = 10, n_runs_frf: int = 8, seed: int = 0, multisine: Multisine | None = None,
-                    intermittent_alphas=(0.4, 1.0), progress: bool = True) -> FrequencyStudy:
+                    intermittent_alphas=lin.ALPHAS, progress: bool = True) -> FrequencyStudy:
     """Run the whole study: vehicles, the continuous-loop α sweep with simulator cross-check, and
     empirical responses of the continuous driver (α = 1) and the intermittent driver (``intermittent_alphas``).
 
