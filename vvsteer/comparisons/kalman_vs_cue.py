@@ -36,6 +36,7 @@ PERCEPTIONS = {
 }
 #: LQG variants: key → (label, SteeringConfig changes, LQG options).
 LQG_VARIANTS = {
+    "static": ("LQG, static cue integration", dict(perception="cue_integration"), {}),
     "kf_su1": ("LQG, KF σ_u=1°", dict(perception="kalman", kalman={"sigma_u_deg": 1.0}), {}),
     "kf_ahat": ("LQG, KF α̂=α", dict(perception="kalman", kalman={"sigma_u_deg": 1.0, "alpha_hat": "alpha"}), {}),
     "kf_su1_short": ("LQG, KF σ_u=1°, 2 s preview", dict(perception="kalman", kalman={"sigma_u_deg": 1.0}),
@@ -211,40 +212,46 @@ class KalmanVsCueResult:
             matplotlib.use("Agg", force=False)
             import matplotlib.pyplot as plt
 
-            fig, axes = plt.subplots(2, 3, figsize=(15, 8.5))
+            fig, axes = plt.subplots(2, 4, figsize=(20, 8.5))
         else:
-            axes = np.array(fig.subplots(2, 3))
+            axes = np.array(fig.subplots(2, 4))
         styles = {"static": "k", "kf_su0.3": "tab:blue", "kf_su1": "tab:orange", "kf_su3": "tab:green",
                   "kf_ahat": "tab:red", "kf_Radapt": "tab:purple", "kf_su1_short": "tab:brown"}
         for r in self.rows:
             a = [c["alpha"] for c in r["cells"]]
-            col = 0 if r["driver"] == "intermittent" else 1
+            col = {"intermittent": 0, "continuous": 1, "lqg": 2}[r["driver"]]
             ls = "--" if r["driver"] == "lqg" else "-"
             lab = r["label"] if r["driver"] != "lqg" else r["label"]
             kw = dict(color=styles.get(r["perception"], None), ls=ls, marker="o", ms=3, label=lab)
-            axes[0, col].plot(a, [c["J_path"] for c in r["cells"]], **kw)
-            axes[1, col].plot(a, [c["J_steer"] for c in r["cells"]], **kw)
+            jp = np.array([c["J_path"] for c in r["cells"]])
+            js = np.array([c["J_steer"] for c in r["cells"]])
+            if r["driver"] == "lqg":  # relative to α = 1, so the small α effects of the LQG rows show
+                i1 = int(np.argmin(np.abs(np.asarray(a) - 1.0)))
+                jp, js = jp / jp[i1], js / js[i1]
+            axes[0, col].plot(a, jp, **kw)
+            axes[1, col].plot(a, js, **kw)
             if r["driver"] == "continuous":
-                axes[0, 2].plot(a, [c.get("perceived_gain_abs", np.nan) for c in r["cells"]],
+                axes[0, 3].plot(a, [c.get("perceived_gain_abs", np.nan) for c in r["cells"]],
                                 color=styles.get(r["perception"]), marker="o", ms=3, label=r["label"])
-                axes[0, 2].plot(a, [np.nan if c["closed_loop_gain"] is None else c["closed_loop_gain"]
+                axes[0, 3].plot(a, [np.nan if c["closed_loop_gain"] is None else c["closed_loop_gain"]
                                     for c in r["cells"]], color=styles.get(r["perception"]), ls="none", marker="x")
         aa = np.linspace(0, 1, 11)
-        axes[0, 2].plot(aa, (1 + aa) / 2, "k:", lw=1, label="(1+α)/2 (static)")
-        axes[0, 2].set(xlabel="motion scaling α (–)", ylabel="perceived gain r̂/r (–)",
+        axes[0, 3].plot(aa, (1 + aa) / 2, "k:", lw=1, label="(1+α)/2 (static)")
+        axes[0, 3].set(xlabel="motion scaling α (–)", ylabel="perceived gain r̂/r (–)",
                        title="perceived yaw-rate gain: |g| open loop at 0.156 Hz (o),\n"
                              "closed-loop regression, continuous driver (x)")
         axes[0, 0].set(title="intermittent driver", ylabel="J_path (m²)")
-        axes[0, 1].set(title="continuous driver (solid), LQG driver (dashed)", ylabel="J_path (m²)")
+        axes[0, 1].set(title="continuous driver", ylabel="J_path (m²)")
+        axes[0, 2].set(title="LQG driver (preview LQR + filter)", ylabel="J_path(α) / J_path(α=1) (–)")
         axes[1, 0].set(ylabel="J_steer (rad²/s)", xlabel="motion scaling α (–)")
         axes[1, 1].set(ylabel="J_steer,cont (rad²/s³)", xlabel="motion scaling α (–)")
-        for ax in (axes[0, 0], axes[0, 1]):
+        axes[1, 2].set(ylabel="J_steer,cont(α) / J_steer,cont(α=1) (–)", xlabel="motion scaling α (–)")
+        for ax in (axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]):
             ax.set_yscale("log")
-        for ax in (axes[1, 0], axes[1, 1]):
-            ax.set_yscale("log")
-        axes[0, 1].legend(fontsize=7, ncol=2)
+        axes[0, 1].legend(fontsize=7)
         axes[0, 2].legend(fontsize=7)
-        ax = axes[1, 2]
+        axes[0, 3].legend(fontsize=7)
+        ax = axes[1, 3]
         for r in self.rows:
             if r["driver"] in ("continuous", "lqg") and r["perception"] in ("static", "kf_su1") and r["example"]:
                 ex = r["example"]

@@ -446,12 +446,18 @@ def simulate_R_adapted(config: SteeringConfig, n_runs: int = 10, seed=0, n_conve
     """Consecutive runs with R re-estimated after every run (2 convergence runs, then ``n_runs``).
 
     Run j uses ``run_seeds(seed, n_conv + n_runs)[j]``; returns (SimulationResult of the last n_runs,
-    list of the (σ̂_vis, σ̂_ves) used in each of them). ``simulate_fn(config, seeds=...)`` defaults to
-    ``vvsteer.model.simulate``.
+    list of the (σ̂_vis, σ̂_ves) used in each of them). ``simulate_fn(config, seeds)`` defaults to the
+    simulator with ``per_run`` parameters.
     """
-    from .simulator import run_seeds, simulate
+    import dataclasses
 
-    simulate_fn = simulate_fn or (lambda c, seeds: simulate(c, seeds=seeds, **per_run))
+    from .simulator import per_run_values, prepare, run_prepared, run_seeds
+
+    if simulate_fn is None:
+        prep = prepare(config)  # R only changes the estimator, so the rest is built once
+
+        def simulate_fn(c, seeds):
+            return run_prepared(dataclasses.replace(prep, config=c), seeds, per_run_values(c, len(seeds), per_run))
     n_conv = config.n_convergence_runs if n_convergence_runs is None else int(n_convergence_runs)
     seeds = run_seeds(seed, n_conv + n_runs)
     cfg = config.replace(kalman=dict(config.kalman, R_adaptation="paper"))
