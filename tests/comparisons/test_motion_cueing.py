@@ -45,7 +45,8 @@ def test_unconstrained_optimum_is_full_motion():
 
 def test_small_study_and_its_verdict(tmp_path):
     res = run_study(manoeuvres=("double_lane_change",), gains=(0.4, 0.7, 1.0), breaks_hz=(0.0, 0.05, 0.3),
-                    order=2, yaw_limit_deg=3.0, n_runs=3, n_confirm=4, seed=7)
+                    order=2, yaw_limit_deg=3.0, n_runs=3, n_confirm=4, seed=7,
+                    front_limits_deg=(2.0,))
     m = "double_lane_change"
     for d in ("continuous", "intermittent"):
         g = res.grids[(m, d, "simulation")]

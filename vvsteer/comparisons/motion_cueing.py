@@ -216,8 +216,8 @@ def optimise_cueing(loop: CueingLoop, yaw_limit_deg: float, starts, pure_scaling
     g = (out["psi_platform"] - x[2]).T
     solver = ca.nlpsol("cueing", "ipopt", {"x": x, "f": f, "g": g},
                        {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                        "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": 200,
-                        "ipopt.tol": 1e-10})
+                        "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": 150,
+                        "ipopt.tol": 1e-8})
     lim = math.radians(yaw_limit_deg)
     best, tried = None, []
     for G0, f0 in starts:
@@ -242,16 +242,147 @@ def optimise_cueing(loop: CueingLoop, yaw_limit_deg: float, starts, pure_scaling
     return res
 
 
-def _starts(grid: GridSweep, yaw_limit_deg, n=3):
-    """Best feasible grid points of the linear model as ipopt starts (plus a low-gain fallback)."""
+def _starts(grid: GridSweep, yaw_limit_deg, n=2, n_columns=3):
+    """ipopt starts: the n best feasible grid points of the linear model, plus the best feasible point
+    of up to ``n_columns`` washout break-frequency columns spread over the grid (lowest, middle, highest
+    feasible), so the washout regions are explored; or a low-gain fallback."""
     D = np.where(grid.envelope_deg <= yaw_limit_deg, grid.D, np.inf)
-    order = np.argsort(D, axis=None)[:n]
     starts = []
-    for k in order:
+    for k in np.argsort(D, axis=None)[:n]:
         if np.isfinite(D.flat[k]):
             i, j = np.unravel_index(k, D.shape)
             starts.append((float(grid.gains[i]), float(grid.breaks_hz[j])))
+    cols = [j for j in range(D.shape[1]) if grid.breaks_hz[j] > 0 and np.isfinite(D[:, j]).any()]
+    if cols:
+        pick = sorted({cols[0], cols[len(cols) // 2], cols[-1]})[:n_columns]
+        for j in pick:
+            start = (float(grid.gains[int(np.argmin(D[:, j]))]), float(grid.breaks_hz[j]))
+            if start not in starts:
+                starts.append(start)
     return starts or [(0.2, 0.0)]
+
+
+def best_settings(loop: CueingLoop, grid: GridSweep, yaw_limit_deg: float) -> tuple[dict, dict]:
+    """(best washout, best pure scaling) under the envelope. ipopt is local, so the washout search is
+    started from several grid points and from the pure-scaling optimum (a feasible washout setting
+    with f_b = 0); the better solution is kept."""
+    starts = _starts(grid, yaw_limit_deg)
+    scal = optimise_cueing(loop, yaw_limit_deg, sorted({(g, 0.0) for g, _ in starts}) + [(0.5, 0.0)],
+                           pure_scaling=True)
+    if scal.get("found"):
+        starts = [(scal["gain"], 0.0)] + starts
+    wash = optimise_cueing(loop, yaw_limit_deg, starts)
+    if scal.get("found") and (not wash.get("found") or scal["D"] < wash["D"]):
+        tried = wash.get("tried", [])
+        wash = dict(scal, tried=tried, note="the pure-scaling optimum is better than every washout local optimum")
+    return wash, scal
+
+
+def envelope_front(loop: CueingLoop, grid: GridSweep, limits_deg) -> list:
+    """Smallest distance D for each yaw-envelope limit: best washout vs best pure scaling (linear model)."""
+    rows = []
+    for lim in limits_deg:
+        w, sc = best_settings(loop, grid, lim)
+        rows.append({"yaw_limit_deg": float(lim),
+                     "washout": {k: w.get(k) for k in ("found", "gain", "break_hz", "D", "envelope_deg")},
+                     "pure_scaling": {k: sc.get(k) for k in ("found", "gain", "break_hz", "D", "envelope_deg")}})
+    return rows
+
+
+def plot_manoeuvres(config: SteeringConfig | None = None, fig=None):
+    """The three desired paths y*(x) with the ISO 3888-1 cone lanes (vehicle width 1.9 m)."""
+    import matplotlib.pyplot as plt
+
+    from ..model.manoeuvres import lane_boundaries
+    from ..model.task import path_from_config
+
+    config = config or SteeringConfig()
+    if fig is None:
+        fig, axes = plt.subplots(3, 1, figsize=(9, 6.5))
+    else:
+        axes = fig.subplots(3, 1)
+    for ax, m in zip(axes, MANOEUVRES):
+        path = path_from_config(config.replace(manoeuvre=m))
+        x = np.linspace(0, path.length_m, 4000)
+        ax.plot(x, path.y(x), "k-", lw=1.2, label="desired path y*")
+        if m != "slalom":
+            for x0, x1, yc, w in lane_boundaries(m):
+                for side in (-1, 1):
+                    ax.plot([x0, x1], [yc + side * w / 2] * 2, "o-", color="tab:orange", ms=3, lw=0.8)
+        ax.set_title(m, fontsize=9)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+    fig.tight_layout()
+    return fig
+
+
+def plot_front(result: "MotionCueingResult", fig=None):
+    """D_min against the yaw envelope, best washout vs best pure scaling, one panel per manoeuvre."""
+    import matplotlib.pyplot as plt
+
+    ms = [m for m in result.optima if result.optima[m].get("front")]
+    if fig is None:
+        fig, axes = plt.subplots(1, len(ms), figsize=(4.2 * len(ms), 3.4), squeeze=False)
+    else:
+        axes = np.array(fig.subplots(1, len(ms), squeeze=False))
+    for ax, m in zip(axes[0], ms):
+        front = result.optima[m]["front"]
+        lim = [r["yaw_limit_deg"] for r in front]
+        for key, style, label in (("pure_scaling", "o-", "pure scaling"), ("washout", "s--", "washout (G, f_b)")):
+            ax.plot(lim, [r[key]["D"] if r[key]["found"] else np.nan for r in front], style, label=label, mfc="none")
+        ax.axvline(result.optima[m]["full_motion_envelope_deg"], color="0.6", lw=0.8)
+        ax.set_xlabel("platform yaw envelope ± [deg]")
+        ax.set_ylabel("smallest distance D to full motion [–]")
+        ax.set_title(f"{m} (continuous driver, linear model)", fontsize=9)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+# ----------------------------------------------------------------------------- lateral channel (open loop)
+LATERAL_GAINS = (0.5, 1.0)
+LATERAL_BREAKS_HZ = (0.0, 0.1, 0.3, 1.0)
+
+
+def lateral_fidelity(base: SteeringConfig, manoeuvre: str, gains=LATERAL_GAINS, breaks_hz=LATERAL_BREAKS_HZ,
+                     tilt_rate_limit_deg_s: float = 3.0) -> list:
+    """Open-loop check of the lateral cueing chain on the full-motion (noise-free) trajectory.
+
+    a_y = v̇_y + u r from the simulated run; for each (G_a, f_a, tilt on/off; tilt low-pass break
+    = f_a, rate limit θ̇_max): the otolith error RMS(oto(f_y) − oto(a_y))/RMS(oto(a_y)), the lateral
+    platform travel (half-range of ∫∫ a_platform) and the peak tilt. The engine has no otolith
+    measurement, so these settings do not feed back into the driver (see docs/motion_cueing.md).
+    """
+    from ..model.cueing import lateral_cue
+
+    cfg = base.replace(manoeuvre=manoeuvre, driver="continuous", sigma_vis_rad_s=0.0, sigma_ves_rad_s=0.0)
+    ts = simulate_quiet(cfg)
+    dt = cfg.dt_s
+    vy, r = ts["v_y_m_s"], ts["yaw_rate_rad_s"]
+    a_y = np.append(np.diff(vy) / dt, 0.0) + cfg.speed_m_s * r
+    rows = []
+    for G in gains:
+        for f_a in breaks_hz:
+            for tilt in ((False, True) if f_a > 0 else (False,)):
+                cue = lateral_cue(a_y, dt, {"lateral_gain": G, "lateral_break_hz": f_a, "tilt": tilt,
+                                            "tilt_break_hz": f_a if f_a > 0 else 0.2,
+                                            "tilt_rate_limit_deg_s": tilt_rate_limit_deg_s})
+                err = cue["otolith"] - cue["otolith_vehicle"]
+                y_p = np.cumsum(np.cumsum(cue["a_platform_m_s2"]) * dt) * dt
+                rows.append({"lateral_gain": G, "lateral_break_hz": f_a, "tilt": tilt,
+                             "otolith_error": float(np.sqrt(np.mean(err ** 2)) /
+                                                    np.sqrt(np.mean(cue["otolith_vehicle"] ** 2))),
+                             "lateral_travel_m": float(np.ptp(y_p) / 2),
+                             "peak_tilt_deg": float(np.degrees(np.max(np.abs(cue["tilt_rad"])))),
+                             "peak_a_y_m_s2": float(np.max(np.abs(a_y)))})
+    return rows
+
+
+def simulate_quiet(cfg: SteeringConfig) -> dict:
+    """Time series of one run (whatever noise the config has)."""
+    from ..model import simulate
+
+    return simulate(cfg, n_runs=1, record=True).timeseries[0]
 
 
 # ----------------------------------------------------------------------------- study
@@ -267,6 +398,7 @@ class MotionCueingResult:
     verdicts: dict  # manoeuvre -> driver -> {"beats_same_gain_scaling": bool, "why_not": str | None, ...}
     timing_s: dict = field(default_factory=dict)
     seeds: dict = field(default_factory=dict)
+    lateral: dict = field(default_factory=dict)  # manoeuvre -> lateral_fidelity rows
 
     def plot(self, manoeuvre: str, fig=None):
         return plot_heatmaps(self, manoeuvre, fig=fig)
@@ -274,7 +406,8 @@ class MotionCueingResult:
     def to_dict(self) -> dict:
         return {"config": self.config.to_dict(), "options": self.options, "seeds": self.seeds,
                 "grids": [g.to_dict() for g in self.grids.values()], "optima": self.optima,
-                "confirmation": self.confirmation, "verdicts": self.verdicts, "timing_s": self.timing_s}
+                "confirmation": self.confirmation, "verdicts": self.verdicts, "timing_s": self.timing_s,
+                "lateral": self.lateral}
 
     def table_md(self) -> str:
         return table_md(self)
@@ -294,6 +427,13 @@ class MotionCueingResult:
         for m in self.optima:
             fig = self.plot(m)
             paths[f"heatmap_{m}"] = atomic_savefig(fig, out / f"heatmap_{m}.png")
+            plt.close(fig)
+        fig = plot_manoeuvres(self.config)
+        paths["manoeuvres"] = atomic_savefig(fig, out / "manoeuvres.png")
+        plt.close(fig)
+        if any(o.get("front") for o in self.optima.values()):
+            fig = plot_front(self)
+            paths["front"] = atomic_savefig(fig, out / "envelope_front.png")
             plt.close(fig)
         return paths
 
@@ -348,11 +488,13 @@ def _verdict(best: dict, same: dict, best_scaling: dict | None, floor: dict | No
 
 def run_study(base: SteeringConfig | None = None, manoeuvres=MANOEUVRES, gains=GAINS, breaks_hz=BREAKS_HZ,
               order: int = 2, yaw_limit_deg: float = 3.0, n_runs: int = 20, n_confirm: int = 50,
-              seed: int = 2018, quick: bool = False) -> MotionCueingResult:
+              seed: int = 2018, quick: bool = False, front_limits_deg=(1.0, 2.0, 3.0, 4.0, 6.0, 8.0)
+              ) -> MotionCueingResult:
     """Run the whole study (see the module docstring). ``quick``: small grid and few runs."""
     base = base or SteeringConfig()
     if quick:
         gains, breaks_hz, n_runs, n_confirm = GAINS_QUICK, BREAKS_QUICK_HZ, 5, 10
+        front_limits_deg = (1.0, 3.0, 6.0)
     gains, breaks_hz = tuple(float(g) for g in gains), tuple(float(f) for f in breaks_hz)
     if not yaw_limit_deg > 0:
         raise ValueError(f"yaw_limit_deg must be > 0, got {yaw_limit_deg!r}")
@@ -361,20 +503,19 @@ def run_study(base: SteeringConfig | None = None, manoeuvres=MANOEUVRES, gains=G
     for m in manoeuvres:
         if m not in MANOEUVRES:
             raise ValueError(f"manoeuvre {m!r}; expected some of {MANOEUVRES}")
-    grids, optima, confirmation, verdicts, timing = {}, {}, {}, {}, {}
+    grids, optima, confirmation, verdicts, timing, lateral = {}, {}, {}, {}, {}, {}
     bar = tqdm(total=len(manoeuvres) * (len(DRIVERS) * len(breaks_hz) + 1), desc="motion cueing", unit="step")
     for m in manoeuvres:
         t0 = time.perf_counter()
         loop = CueingLoop(linear_config(base, m), order)
         lin = linear_grid(loop, m, gains, breaks_hz)
         grids[(m, "continuous", "linear_model")] = lin
-        starts = _starts(lin, yaw_limit_deg)
-        wash = optimise_cueing(loop, yaw_limit_deg, starts)
-        scal = optimise_cueing(loop, yaw_limit_deg, [(s[0], 0.0) for s in starts] + [(0.5, 0.0)], pure_scaling=True)
+        wash, scal = best_settings(loop, lin, yaw_limit_deg)
         ref = {"J_path": lin.reference["J_path"], "J_steer": lin.reference["J_steer"], "trace": lin.reference["trace"]}
         same = _loop_measures(loop, wash["gain"], 0.0, ref) if wash.get("found") else None
         optima[m] = {"washout": wash, "pure_scaling": scal, "same_gain_scaling": same,
-                     "full_motion_envelope_deg": lin.reference["envelope_deg"]}
+                     "full_motion_envelope_deg": lin.reference["envelope_deg"],
+                     "front": envelope_front(loop, lin, front_limits_deg)}
         timing[f"{m}_casadi"] = time.perf_counter() - t0
         bar.update(1)
         confirmation[m], verdicts[m] = {}, {}
@@ -405,17 +546,18 @@ def run_study(base: SteeringConfig | None = None, manoeuvres=MANOEUVRES, gains=G
         if wash.get("found"):
             verdicts[m]["linear_model"] = _verdict(wash, same, scal if scal.get("found") else None, None,
                                                    yaw_limit_deg, optima[m]["full_motion_envelope_deg"])
+        lateral[m] = lateral_fidelity(base, m)
     bar.close()
     options = {"manoeuvres": list(manoeuvres), "gains": list(gains), "breaks_hz": list(breaks_hz),
                "washout_order": order, "yaw_limit_deg": yaw_limit_deg, "n_runs_grid": n_runs,
-               "n_runs_confirm": n_confirm, "quick": quick,
+               "n_runs_confirm": n_confirm, "quick": quick, "front_limits_deg": [float(x) for x in front_limits_deg],
                "distance": "D = sqrt(dJ_path^2 + dJ_steer^2 + trace^2), relative to full motion (alpha=1, no washout)",
                "gain_convention": "washout gain G = config.alpha; config.cueing holds only the filter shape"}
     seeds = {"grid": {"root": seed, "runs": [seed_record(s) for s in run_seeds(seed, 2 * n_runs)]},
              "confirmation": {"root": seed + 1, "runs": [seed_record(s) for s in run_seeds(seed + 1, 2 * n_confirm)]},
              "note": "grid settings use runs 0..n-1 of root 'grid' (the second reference n..2n-1); confirmations "
                      "likewise with root 'confirmation'"}
-    return MotionCueingResult(base, options, grids, optima, confirmation, verdicts, timing, seeds)
+    return MotionCueingResult(base, options, grids, optima, confirmation, verdicts, timing, seeds, lateral)
 
 
 # ----------------------------------------------------------------------------- figures and table
@@ -498,4 +640,23 @@ def table_md(result: MotionCueingResult) -> str:
         for d, x in v.items():
             ans = "yes" if x["beats_same_gain_scaling"] else f"no — {x['why_not']}"
             lines.append(f"- **{m}, {d}**: {ans}")
+    fronts = {m: o["front"] for m, o in result.optima.items() if o.get("front")}
+    if fronts:
+        lines += ["", "## Smallest distance against the yaw envelope (continuous driver, linear model)", "",
+                  "| manoeuvre | envelope ± [°] | pure scaling G | D | washout G | f_b [Hz] | D |", "|---|---|---|---|---|---|---|"]
+        for m, front in fronts.items():
+            for r in front:
+                s_, w = r["pure_scaling"], r["washout"]
+                lines.append(f"| {m} | {r['yaw_limit_deg']:g} | " +
+                             (f"{s_['gain']:.3f} | {s_['D']:.3f}" if s_["found"] else "– | –") + " | " +
+                             (f"{w['gain']:.3f} | {w['break_hz']:.4f} | {w['D']:.3f}" if w["found"] else "– | – | –") + " |")
+    if result.lateral:
+        lines += ["", "## Lateral channel (open loop, on the full-motion trajectory; not fed back to the driver)", "",
+                  "| manoeuvre | G_a | f_a [Hz] | tilt | otolith error [–] | lateral travel [m] | peak tilt [°] |",
+                  "|---|---|---|---|---|---|---|"]
+        for m, rows in result.lateral.items():
+            for x in rows:
+                lines.append(f"| {m} | {x['lateral_gain']:.2f} | {x['lateral_break_hz']:g} | "
+                             f"{'on' if x['tilt'] else 'off'} | {x['otolith_error']:.3f} | "
+                             f"{x['lateral_travel_m']:.2f} | {x['peak_tilt_deg']:.2f} |")
     return "\n".join(lines) + "\n"
