@@ -219,6 +219,10 @@ def test_R_adaptation_is_mechanism_A_analogue():
     assert new.kalman["sigma_ves_hat_rad_s"] > 2 * SIG  # vestibular cue down-weighted
     kept, used = KM.simulate_R_adapted(cfg, n_runs=2, seed=4, alpha=0.4)
     assert kept.n_runs == 2 and len(used) == 2 and used[0][1] > 2 * SIG
+    from vvsteer.model import run_seeds
+
+    plain = simulate(cfg, seeds=run_seeds(4, 4)[2:], alpha=0.4)  # the same seeds without adaptation
+    assert np.all(np.abs(kept.J_path - plain.J_path) > 1e-3 * plain.J_path)
     g = abs(KM.perceived_gain(new, 0.4))
     assert g > abs(KM.perceived_gain(cfg, 0.4))  # R adaptation removes much of the bias
 

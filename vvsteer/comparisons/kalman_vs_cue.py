@@ -248,9 +248,9 @@ class KalmanVsCueResult:
         axes[1, 2].set(ylabel="J_steer,cont(α) / J_steer,cont(α=1) (–)", xlabel="motion scaling α (–)")
         for ax in (axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]):
             ax.set_yscale("log")
-        axes[0, 1].legend(fontsize=7)
-        axes[0, 2].legend(fontsize=7)
-        axes[0, 3].legend(fontsize=7)
+        for ax in (axes[0, 1], axes[0, 2], axes[0, 3]):
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7)
         ax = axes[1, 3]
         for r in self.rows:
             if r["driver"] in ("continuous", "lqg") and r["perception"] in ("static", "kf_su1") and r["example"]:

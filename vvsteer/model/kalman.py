@@ -457,7 +457,9 @@ def simulate_R_adapted(config: SteeringConfig, n_runs: int = 10, seed=0, n_conve
         prep = prepare(config)  # R only changes the estimator, so the rest is built once
 
         def simulate_fn(c, seeds):
-            return run_prepared(dataclasses.replace(prep, config=c), seeds, per_run_values(c, len(seeds), per_run))
+            fresh = dataclasses.replace(prep, config=c, estimators={}) if hasattr(prep, "estimators") else \
+                dataclasses.replace(prep, config=c)
+            return run_prepared(fresh, seeds, per_run_values(c, len(seeds), per_run))
     n_conv = config.n_convergence_runs if n_convergence_runs is None else int(n_convergence_runs)
     seeds = run_seeds(seed, n_conv + n_runs)
     cfg = config.replace(kalman=dict(config.kalman, R_adaptation="paper"))
