@@ -68,7 +68,6 @@ def test_continuous_recovers_K_TP_c(continuous_log):
     assert doc["parameters"]["delay_s"]["stderr"] is None and doc["parameters"]["K_s"]["free"]
 
 
-@pytest.mark.slow  # the free delay goes through casadi interpolants: about a minute
 def test_continuous_free_delay_and_rate_gain(continuous_log):
     _, _, path = continuous_log
     log = read_log(path)

@@ -10,7 +10,10 @@ yaw rate through the path point v·T_P ahead (spec §4). Given a log of the vehi
 steering-wheel angle δ, the measured rate is the forward difference (δ_{i+1} − δ_i)/Δt — exactly the model's
 δ̇_i under its Euler update — and the residual is the one-step prediction error of δ. The free parameters are
 chosen explicitly; the rest stay at the values of the ``SteeringConfig``. Estimates minimise the residual sum of
-squares (casadi + IPOPT); standard errors are Gauss–Newton: cov = s²(JᵀJ)⁻¹ with s² = RSS/(n − p).
+squares (the model, residuals and exact Jacobians in casadi, solved by ``scipy.optimize.least_squares``;
+a free delay by a bounded scalar search over τ with the other parameters re-optimised, the delayed states from
+cubic splines of the log); standard errors are Gauss–Newton:
+cov = s²(JᵀJ)⁻¹ with s² = RSS/(n − p).
 
 K and g enter only as the product g·K, so they cannot both be free.
 """
@@ -101,15 +104,20 @@ def plot_fit(fit: FitResult, path=None, title=None):
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(3, 1, figsize=(9, 8))
-    unit = "deg/s" if fit.model == "continuous" else "deg"
+    cont = fit.model == "continuous"
+    unit = "deg/s" if cont else "deg"
+    style = {} if cont else {"marker": ".", "ms": 4}
     ax = axes[0]
-    ax.plot(fit.t_s, np.degrees(fit.measured), color="0.5", lw=1, label="measured")
-    ax.plot(fit.t_s, np.degrees(fit.predicted), "C0", lw=1, label="model")
-    ax.set_ylabel(f"{'steering rate' if fit.model == 'continuous' else 'adjustment amplitude'} ({unit})")
+    ax.plot(fit.t_s, np.degrees(fit.measured), color="0.5", lw=1,
+            label="measured δ̇ (forward difference)" if cont else "g_j + P_p,j from the decomposed steering", **style)
+    ax.plot(fit.t_s, np.degrees(fit.predicted), "C0", lw=1,
+            label="model g·Δδ(t − τ)" if cont else "model Δδ = −K(c·r − ω*) at onsets", **style)
+    ax.set_ylabel("steering rate (deg/s)" if cont else "Δδ at adjustment onsets (deg)")
     ax.legend(fontsize=8)
-    ax.set_title(title or f"{fit.model} fit: VAF = {fit.vaf:.3f}, n = {fit.n_samples}")
+    n_txt = f"n = {fit.n_samples} samples" if cont else f"{fit.measured.size} adjustments"
+    ax.set_title(title or f"{fit.model} fit: VAF = {fit.vaf:.3f}, {n_txt}")
     ax = axes[1]
-    ax.plot(fit.t_s, np.degrees(fit.residuals), "C3", lw=0.8)
+    ax.plot(fit.t_s, np.degrees(fit.residuals), "C3", lw=0.8, **style)
     ax.axhline(0, color="k", lw=0.5)
     ax.set_ylabel(f"residual ({unit})")
     ax.set_xlabel("time (s)")
@@ -300,40 +308,88 @@ def fit_continuous(log: LabLog, free=("K", "T_P", "c"), config=None, initial: di
                          f"({tau_max:g} s) and preview ({T_P_max:g} s at {v:.2f} m/s) margins; need at least "
                          f"{max(20, 5 * n_p)}")
 
-    p = ca.MX.sym("p", n_p)
-    sym = {f: p[i] for i, f in enumerate(free)}
-    val = {k: sym.get(k, start[k] if k in free else fixed[k]) for k in PARAMETERS}
+    # Inner problem: the non-delay parameters (casadi residuals and exact Jacobians, scipy least squares), with
+    # the delayed states X, Y, ψ, r as inputs. A free delay τ is an outer bounded scalar search on the inner optimum (profile likelihood);
+    # the states at t − τ come from cubic splines of the log (smooth in τ, exact at the samples).
+    from scipy import optimize
+    from scipy.interpolate import CubicSpline
+
+    inner = tuple(f for f in free if f != "delay")
+    n_use = use.size
     tq = t[use]
-    if "delay" in free:
-        def delayed(name):
-            f = ca.interpolant(name, "linear", [t], log[name])
-            return f.map(use.size)((ca.DM(tq).T - val["delay"])).T
-        X, Y, psi, r = (delayed(c) for c in ("x_m", "y_m", "psi_rad", "yaw_rate_rad_s"))
-    else:
-        tau = fixed["delay"]
-        X, Y, psi, r = (ca.DM(np.interp(tq - tau, t, log[c])) for c in ("x_m", "y_m", "psi_rad",
-                                                                           "yaw_rate_rad_s"))
+    names4 = ("x_m", "y_m", "psi_rad", "yaw_rate_rad_s")
+    splines = {c: CubicSpline(t, log[c]) for c in names4}
+
+    def states_at(tau):
+        if abs(tau / dt - round(tau / dt)) < 1e-9:  # on the grid: the logged samples themselves
+            k = int(round(tau / dt))
+            return np.concatenate([log[c][use - k] for c in names4])
+        return np.concatenate([splines[c](tq - tau) for c in names4])
+
+    def states_dtau(tau):
+        return np.concatenate([-splines[c](tq - tau, 1) for c in names4])
+
+    p = ca.MX.sym("p", len(inner))
+    tau_sym = ca.MX.sym("tau")
+    d = ca.MX.sym("d", 4 * n_use)
+    X, Y, psi, r = (d[j * n_use:(j + 1) * n_use] for j in range(4))
+    sym = {f: p[i] for i, f in enumerate(inner)}
+    sym["delay"] = tau_sym
+    val = {k: sym.get(k, fixed[k]) for k in PARAMETERS}
     y_t = pm.casadi(X + v * val["T_P"])
     om_star = omega_star_expr(ca, X, Y, psi, y_t, v, val["T_P"], mode)
     pred = val["rate_gain"] * (-val["K"] * (val["c"] * r - om_star))
     meas = ca.DM(rate[use])
     e = pred - meas
-    nlp = {"x": p, "f": 0.5 * ca.sumsqr(e)}
-    solver = ca.nlpsol("fit", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                                             "ipopt.tol": 1e-12, "ipopt.max_iter": 500})
-    x0 = [start[f] for f in free]
-    sol = solver(x0=x0, lbx=[bnds[f][0] for f in free], ubx=[bnds[f][1] for f in free])
-    stats = solver.stats()
-    phat = np.asarray(sol["x"]).reshape(-1)
-    fe = ca.Function("fe", [p], [pred, ca.jacobian(e, p)])
-    pr, J = fe(phat)
+    lbx = [bnds[f][0] for f in inner]
+    ubx = [bnds[f][1] for f in inner]
+    stats = {"success": True, "return_status": "no inner parameters"}
+    f_res = ca.Function("res", [p, d, tau_sym], [e, ca.jacobian(e, p)])
+    x_start = [start[f] for f in inner]
+
+    def solve_inner(tau, x0):
+        """Gauss–Newton/trust-region least squares on casadi's residual and exact Jacobian."""
+        nonlocal stats
+        par = states_at(tau)
+        if not inner:
+            ev = np.asarray(f_res(np.zeros(0), par, tau)[0]).reshape(-1)
+            return np.zeros(0), 0.5 * float(ev @ ev)
+        sol = optimize.least_squares(lambda x: np.asarray(f_res(x, par, tau)[0]).reshape(-1), x0,
+                                     jac=lambda x: np.asarray(f_res(x, par, tau)[1]), bounds=(lbx, ubx),
+                                     method="trf", x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12)
+        stats = {"success": bool(sol.success), "return_status": str(sol.message)}
+        return sol.x, 0.5 * float(sol.fun @ sol.fun)
+
+    if "delay" in free:
+        lo_t, hi_t = bnds["delay"]
+        prof = optimize.minimize_scalar(lambda tau: solve_inner(tau, x_start)[1], bounds=(lo_t, hi_t), method="bounded",
+                               options={"xatol": 1e-6})
+        tau_hat = float(prof.x)
+    else:
+        tau_hat = fixed["delay"]
+    p_inner, _ = solve_inner(tau_hat, x_start)
+    # residual Jacobian for the Gauss–Newton covariance: casadi for the inner parameters, the chain rule through
+    # the spline derivatives for τ
+    fe = ca.Function("fe", [p, d, tau_sym], [pred, ca.jacobian(e, p), ca.jacobian(e, tau_sym)
+                                              + ca.jtimes(e, d, ca.MX(states_dtau(tau_hat)))])
+    pr, J_in, J_tau = fe(p_inner, states_at(tau_hat), tau_hat)
     pr = np.asarray(pr).reshape(-1)
-    J = np.asarray(J)
+    cols, phat = [], []
+    for f in free:
+        if f == "delay":
+            cols.append(np.asarray(J_tau).reshape(-1, 1))
+            phat.append(tau_hat)
+        else:
+            i = inner.index(f)
+            cols.append(np.asarray(J_in)[:, [i]])
+            phat.append(p_inner[i])
+    J = np.hstack(cols) if cols else np.zeros((n_use, 0))
+    phat = np.asarray(phat)
     res = rate[use] - pr
     se, s2 = gauss_newton_stderr(J, res)
     notes = []
     if not stats.get("success", False):
-        notes.append(f"IPOPT: {stats.get('return_status')}")
+        notes.append(f"optimizer: {stats.get('return_status')}")
     for i, f in enumerate(free):
         lo, hi = bnds[f]
         if min(phat[i] - lo, hi - phat[i]) < 1e-6 * max(1.0, abs(hi)):
@@ -354,7 +410,7 @@ def fit_continuous(log: LabLog, free=("K", "T_P", "c"), config=None, initial: di
     # open-loop angle reconstruction from the first used sample, for a second quality figure
     ang = delta[use[0]] + np.concatenate(([0.0], np.cumsum(pr[:-1] * np.diff(t[use]))))
     quality = {"vaf_rate": vaf(rate[use], pr), "vaf_angle_open_loop": vaf(delta[use], ang),
-               "residual_std_rad_s": math.sqrt(s2), "ipopt_status": str(stats.get("return_status")),
+               "residual_std_rad_s": math.sqrt(s2), "optimizer_status": str(stats.get("return_status")),
                "alpha": alpha, "speed_m_s": v, "path_source": pm.source, "omega_star_mode": mode}
     cfg = config.to_dict() if hasattr(config, "to_dict") else dict(config)
     return FitResult(model="continuous", values=values, stderr=stderr, free=free, vaf=quality["vaf_rate"],
