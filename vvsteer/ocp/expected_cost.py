@@ -26,6 +26,7 @@ linearisation of the loop: a surrogate, not exact (see ``docs/optimisation.md``)
 """
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -283,14 +284,15 @@ class ExpectedCost:
         self.loop = linear_loop(config)
         self.config = config
         self.function, self.trajectory = (_build if self.loop.exact else _build_nonlinear)(self.loop)
-        self._sx = None
+        self._shared = {"sx": None}
+        self._solvers = {}
 
     @property
     def sx_function(self) -> ca.Function:
         """The same function expanded to casadi SX (slower to build, much faster derivatives)."""
-        if self._sx is None:
-            self._sx = self.function.expand()
-        return self._sx
+        if self._shared["sx"] is None:
+            self._shared["sx"] = self.function.expand()
+        return self._shared["sx"]
 
     @property
     def exact(self) -> bool:
@@ -309,9 +311,30 @@ class ExpectedCost:
         return {k: float(out[k]) for k in ("J_path", "J_steer", "J_tot", "sum_r2")}
 
 
+_CACHE: dict = {}
+
+
+def expected_cost_for(config: SteeringConfig) -> "ExpectedCost":
+    """An ``ExpectedCost`` for the config from a cache: configs differing only in ``PARAMS`` (which are
+    inputs) share one symbolic model and its ipopt solvers; the returned object's defaults are the
+    given config's values."""
+    key = SteeringConfig(**{**config.to_dict(), **{n: getattr(SteeringConfig, n) for n in PARAMS}}).to_json(
+        sort_keys=True)
+    ec = _CACHE.get(key)
+    if ec is None:
+        if len(_CACHE) >= 16:
+            _CACHE.pop(next(iter(_CACHE)))
+        ec = _CACHE[key] = ExpectedCost(config)
+    if ec.config is config:
+        return ec
+    view = copy.copy(ec)  # shares the casadi functions, the SX expansion holder and the solver cache
+    view.config = config
+    return view
+
+
 def expected_cost(config: SteeringConfig, **values) -> dict:
-    """E[J_path], E[J_steer], E[J_tot] of the continuous driver (one-off; builds the function)."""
-    return ExpectedCost(config)(**values)
+    """E[J_path], E[J_steer], E[J_tot] of the continuous driver (config values, ``values`` overriding)."""
+    return expected_cost_for(config)(**values)
 
 
 def covariance_reference(config: SteeringConfig, **values) -> dict:

@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from ..model import SteeringConfig, per_run_values, prepare, run_prepared, run_seeds
-from .expected_cost import PARAMS, ExpectedCost
+from .expected_cost import PARAMS, ExpectedCost, expected_cost_for
 
 #: Default search boxes of the free parameters.
 BOUNDS = {"K_s": (0.1, 10.0), "W_vis": (0.0, 1.0), "T_P_s": (0.2, 6.0), "alpha": (0.0, 2.0),
@@ -178,7 +178,7 @@ def _continuous_solver(ec: ExpectedCost, key):
     The NLP parameter vector is the full p (``PARAMS``); the free entries are replaced by x, so one
     solver serves every α and every fixed value. Returns (solver, build seconds of this call).
     """
-    cache = ec.__dict__.setdefault("_solvers", {})
+    cache = ec._solvers
     if key in cache:
         return cache[key], 0.0
     params, reweighting, verbose, extra = key
@@ -221,7 +221,7 @@ def optimise_continuous(config: SteeringConfig, params=("K_s",), alpha: float | 
     t_start = time.perf_counter()
     if alpha is not None:
         config = config.replace(alpha=float(alpha))
-    ec = expected_cost or ExpectedCost(config)
+    ec = expected_cost or expected_cost_for(config)
     box = dict(BOUNDS, **(bounds or {}))
     base = ec.p(**{n: getattr(config, n) for n in PARAMS})  # the config's values (incl. alpha)
     key = (params, reweighting, bool(verbose), tuple(sorted((ipopt_options or {}).items())))
