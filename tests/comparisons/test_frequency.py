@@ -131,3 +131,14 @@ def test_cli_freq_json(tmp_path, capsys):
     bad = parser.parse_args(["freq", "--out", str(tmp_path), "--W-vis", "2"])
     with pytest.raises(ValueError, match="--W-vis"):
         bad.func(bad)
+
+
+def test_washout_loop_matches_noise_free_simulation():
+    """With a yaw washout (engine's discrete filter) the simulator still equals the discrete analytic loop."""
+    cfg = LINEAR.replace(sigma_vis_rad_s=0.0, sigma_ves_rad_s=0.0,
+                         cueing={"kind": "washout", "washout_break_hz": 0.05, "washout_order": 2})
+    emp = fr.empirical_response(cfg, SMALL, n_runs=1)
+    # slowest closed-loop pole ≈ −0.26 1/s: the start transient leaves ~0.5 % after one period
+    assert np.max(np.abs(emp.loop / emp.analytic["loop_discrete"] - 1.0)) < 5e-3
+    no_wash = fr.empirical_response(LINEAR.replace(sigma_vis_rad_s=0.0, sigma_ves_rad_s=0.0), SMALL, n_runs=1)
+    assert np.max(np.abs(emp.loop / no_wash.loop - 1.0)) > 0.05  # the washout changes the loop

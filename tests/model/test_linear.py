@@ -189,3 +189,22 @@ def test_bad_input_is_reported():
         lin.pade_delay(0.2, 0)
     with pytest.raises(ValueError, match="omega_star_mode"):
         lin.preview_gain("nope")
+
+
+def test_washout_enters_the_vestibular_term_only():
+    wash = CONT.replace(cueing={"kind": "washout", "washout_break_hz": 0.1, "washout_order": 2})
+    w = np.array([0.2, 1.0, 3.0])
+    s = 1j * w
+    W = (s / (s + 2 * np.pi * 0.1)) ** 2
+    base = lin.driver_loop(CONT, alpha=1.0, W_vis=0.5)
+    loop = lin.driver_loop(wash, alpha=1.0, W_vis=0.5)
+    Gr = lin.frequency_response(fitted_2state()[1, 0], w)
+    dL = 2.5 * 2.04 * np.exp(-0.2 * s) / s * 0.5 * (W - 1.0) * Gr  # W_ves·α·(W − 1)·G_r term
+    assert loop.response(w) == pytest.approx(base.response(w) + dL, rel=1e-9)
+    # a vanishing break frequency is linear scaling; with α = 0 the washout does not matter
+    tiny = lin.driver_loop(CONT.replace(cueing={"kind": "washout", "washout_break_hz": 1e-9}), alpha=0.7)
+    assert tiny.response(w) == pytest.approx(lin.driver_loop(CONT, alpha=0.7).response(w), rel=1e-6)
+    assert lin.driver_loop(wash, alpha=0.0).response(w) == pytest.approx(
+        lin.driver_loop(CONT, alpha=0.0).response(w), rel=1e-9)
+    with pytest.raises(ValueError, match="scc"):
+        lin.driver_loop(wash.replace(kalman={"scc": "sensory_dynamics"}))

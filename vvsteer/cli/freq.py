@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"W_vis = {study.sweep.config.W_vis:g}; continuous driver loop, exact delay "
               f"{study.sweep.loops()[0].delay_s:g} s; {study.elapsed_s:.1f} s")
-        print(" alpha  crossover rad/s  PM deg  GM dB  stable  sim.diverged | intermittent (empirical): "
+        print("alpha  crossover rad/s  PM deg  GM dB  stable  sim.diverged (lin.) | intermittent (empirical): "
               "crossover rad/s  PM deg  driver gain 1/s, delay s")
         for r in rows:
             def f(x, fmt):
@@ -84,8 +84,8 @@ def run(args: argparse.Namespace) -> int:
             e = r.get("intermittent_empirical") or {}
             print(f" {r['alpha']:4.2f}  {f(r['crossover_rad_s'], '15.3f')}  {f(r['phase_margin_deg'], '6.1f')}  "
                   f"{f(r['gain_margin_db'], '5.1f')}  {str(r['stable']):6s}  "
-                  f"{f(r.get('sim_diverged_fraction_linearised'), '11.0%')} | "
-                  f"{f(e.get('crossover_rad_s'), '40.3f')}  {f(e.get('phase_margin_deg'), '6.1f')}  "
+                  f"{f(r.get('sim_diverged_fraction_linearised'), '18.0%')} | "
+                  f"{f(e.get('crossover_rad_s'), '15.3f')}  {f(e.get('phase_margin_deg'), '6.1f')}  "
                   f"{f(e.get('driver_gain_1_s'), '.2f')}, {f(e.get('driver_delay_s'), '.3f')}")
         for name, p in paths.items():
             print(f"wrote {p}", file=sys.stderr)

@@ -238,10 +238,16 @@ def analytic_closed_loop(loop: lin.DriverLoop, omega_rad_s) -> np.ndarray:
 
     w = np.asarray(omega_rad_s, float)
     A, b = np.asarray(loop.plant_state.A), np.asarray(loop.plant_state.B)
-    G_Y = lin.frequency_response(ct.ss(A, b, [[0, 0, 0, 1.0]], 0.0), w)
+    G_Y = lin.frequency_response(ct.ss(A, b, _y_row(A.shape[0]), 0.0), w)
     C = loop.gain_1_s * np.exp(-1j * w * loop.delay_s) / (1j * w)
     ref = loop.K_s * loop.preview_gain / (loop.speed_m_s * loop.T_P_s**2)
     return ref * C * G_Y / (1.0 + loop.response(w))
+
+
+def _y_row(n: int) -> np.ndarray:
+    row = np.zeros((1, n))
+    row[0, 3] = 1.0  # states v_y, r, ψ, Y, [washout]
+    return row
 
 
 def discrete_closed_loop(loop: lin.DriverLoop, dt_s: float, omega_rad_s) -> np.ndarray:
@@ -249,10 +255,10 @@ def discrete_closed_loop(loop: lin.DriverLoop, dt_s: float, omega_rad_s) -> np.n
     import control as ct
 
     w = np.asarray(omega_rad_s, float)
-    A, b = np.asarray(loop.plant_state.A), np.asarray(loop.plant_state.B)
+    F, g, _ = lin.discrete_plant(loop, dt_s)
     n = round(loop.delay_s / dt_s)
     z = np.exp(1j * w * dt_s)
-    plant_d = ct.ss(np.eye(A.shape[0]) + A * dt_s, b * dt_s, [[0, 0, 0, 1.0]], 0.0, dt_s)
+    plant_d = ct.ss(F, g.reshape(-1, 1), _y_row(F.shape[0]), 0.0, dt_s)
     G_Y = np.asarray(ct.frequency_response(plant_d, w).complex).reshape(w.shape)
     C = z ** (-n) * (dt_s * loop.gain_1_s) / (z - 1.0)
     ref = loop.K_s * loop.preview_gain / (loop.speed_m_s * loop.T_P_s**2)

@@ -167,8 +167,9 @@ class DriverLoop:
     """L(s) = rational(s)·e^{−delay_s·s}: the continuous driver–vehicle loop broken at δ.
 
     ``rational`` includes the driver's integrator (δ̇ → δ); ``plant_state`` is the vehicle with
-    kinematics (states v_y, r, ψ, Y), ``feedback`` its output row q = c r + (g/T_P) ψ + g Y/(v T_P²)
-    such that Δδ = −K·q + K g y*(X + vT_P)/(v T_P²).
+    kinematics (states v_y, r, ψ, Y, then any washout states), with output row
+    q = c r + (g/T_P) ψ + g Y/(v T_P²) such that Δδ = −K·q + K g y*(X + vT_P)/(v T_P²). With a yaw
+    washout W(s) in ``config.cueing`` the yaw-rate term is (W_vis + W_ves α W(s))·r.
     """
 
     rational: ct.StateSpace
@@ -183,6 +184,10 @@ class DriverLoop:
     speed_m_s: float
     plant_state: ct.StateSpace
     yaw_only: ct.StateSpace  # L_r rational part: (K/ΔT) c G_r / s
+    vestibular_coefficient: float = 0.0  # k_v in ω̂ = W_vis,eff r + k_v ω_body (W_ves α, or W_ves under B)
+    washout: ct.StateSpace | None = None  # continuous yaw washout W(s) on the vestibular channel
+    washout_discrete: ct.StateSpace | None = None  # the engine's discrete filter F(z)
+    vehicle_kinematics: tuple = ()  # (A, b) of [v_y, r, ψ, Y], without the washout states
 
     def response(self, omega_rad_s) -> np.ndarray:
         """L(jω) with the exact delay."""
@@ -227,13 +232,12 @@ def driver_loop(config: SteeringConfig | None = None, alpha: float | None = None
     """The continuous driver's loop L(s) (spec kalman_and_vehicle.md §4) for one configuration.
 
     α, W_vis, rescaling, K and T_P default to the config's values. Only the static cue-integration
-    estimator (``perception = "cue_integration"``) without a cueing filter is linearised here.
+    estimator (``perception = "cue_integration"``) is linearised; a yaw washout in ``config.cueing``
+    is included (canal dynamics are not).
     """
     c0 = config or SteeringConfig(driver="continuous")
     if c0.perception != "cue_integration":
         raise ValueError(f"perception={c0.perception!r}: the linear loop covers only 'cue_integration'")
-    if c0.cueing:
-        raise ValueError("cueing: the linear loop does not include a vestibular cueing filter (use cueing={})")
     alpha = c0.alpha if alpha is None else float(alpha)
     W_vis = c0.W_vis if W_vis is None else float(W_vis)
     resc = c0.vestibular_rescaling if vestibular_rescaling is None else bool(vestibular_rescaling)
@@ -244,17 +248,60 @@ def driver_loop(config: SteeringConfig | None = None, alpha: float | None = None
     if not (T_P > 0 and math.isfinite(T_P)):
         raise ValueError(f"T_P_s must be > 0, got {T_P!r}")
     c = perceived_yaw_gain(alpha, W_vis, resc)
+    W_eff = 1.0 if (resc and alpha == 0.0) else W_vis
+    k_v = c - W_eff  # W_ves·α, or W_ves with rescaling (B), 0 at α = 0 under B
+    washout, washout_d = _washout_of(c0)
     g = preview_gain(c0.omega_star_mode)
     v = c0.speed_m_s
     veh = vehicle_from_config(c0)
-    A, b = _plant_with_kinematics(veh, v, c0.sideslip)
-    q = np.array([0.0, c, g / T_P, g / (v * T_P**2)])
+    A4, b4 = _plant_with_kinematics(veh, v, c0.sideslip)
+    q4 = np.array([0.0, W_eff, g / T_P, g / (v * T_P**2)])
+    A, b, q = _with_vestibular_channel(A4, b4, q4, 1, k_v, washout)
     plant = ct.ss(A, b.reshape(-1, 1), q.reshape(1, -1), 0.0, name="plant_q")
     gain = 1.0 / c0.delta_T_s
     rational = _with_driver_integrator(A, b, q, K * gain)
-    yaw_only = _with_driver_integrator(np.asarray(veh.A), np.asarray(veh.B)[:, 0], np.array([0.0, c]), K * gain)
+    Ay, by, qy = _with_vestibular_channel(np.asarray(veh.A), np.asarray(veh.B)[:, 0], np.array([0.0, W_eff]), 1,
+                                          k_v, washout)
+    yaw_only = _with_driver_integrator(Ay, by, qy, K * gain)
     delay = c0.delta_T_s / 2.0 + c0.tau_s + c0.tau_m
-    return DriverLoop(rational, delay, alpha, W_vis, c, K, T_P, gain, g, v, plant, yaw_only)
+    return DriverLoop(rational, delay, alpha, W_vis, c, K, T_P, gain, g, v, plant, yaw_only, k_v, washout,
+                      washout_d, (A4, b4))
+
+
+def _washout_of(config):
+    """(continuous W(s), discrete engine filter) of ``config.cueing``'s yaw washout, or (None, None)."""
+    if not config.cueing:
+        return None, None
+    from .cueing import cueing_options, vestibular_system, yaw_washout_tf
+
+    if isinstance(config.kalman, dict) and config.kalman.get("scc"):
+        raise ValueError("kalman['scc']: canal dynamics in the vestibular channel are not in the linear loop")
+    opts = cueing_options(config.cueing)
+    if opts["kind"] != "washout" or opts["washout_break_hz"] == 0.0:
+        return None, None
+    return (ct.ss(yaw_washout_tf(opts["washout_break_hz"], opts["washout_order"])),
+            vestibular_system(config))
+
+
+def _with_vestibular_channel(A, b, q, r_index, k_v, washout):
+    """Add the vestibular yaw channel k_v·W(s)·r to the feedback row q (W = 1 without a washout).
+
+    Washout states w: ẇ = A_w w + B_w r, ω_body = C_w w + D_w r (continuous or discrete alike).
+    """
+    A, b, q = np.asarray(A, float), np.asarray(b, float), np.asarray(q, float).copy()
+    if washout is None:
+        q[r_index] += k_v
+        return A, b, q
+    Aw, Bw, Cw, Dw = (np.asarray(m, float) for m in (washout.A, washout.B, washout.C, washout.D))
+    n, nw = A.shape[0], Aw.shape[0]
+    AA = np.zeros((n + nw, n + nw))
+    AA[:n, :n] = A
+    AA[n:, n:] = Aw
+    AA[n:, r_index] = Bw[:, 0]
+    bb = np.concatenate([b, np.zeros(nw)])
+    qq = np.concatenate([q, k_v * Cw[0]])
+    qq[r_index] += k_v * Dw[0, 0]
+    return AA, bb, qq
 
 
 def loop_frequency_response(loop: DriverLoop, omega_rad_s) -> np.ndarray:
@@ -378,15 +425,29 @@ def discrete_loop_response(loop: DriverLoop, dt_s: float, omega_rad_s) -> np.nda
     n = round(loop.delay_s / dt_s)
     if abs(n * dt_s - loop.delay_s) > 1e-9:
         raise ValueError(f"delay {loop.delay_s} s is not a whole number of dt_s={dt_s} steps")
-    A = np.asarray(loop.plant_state.A)
-    b = np.asarray(loop.plant_state.B)
-    q = np.asarray(loop.plant_state.C)
-    F, g = np.eye(A.shape[0]) + A * dt_s, b * dt_s
-    plant_d = ct.ss(F, g, q, 0.0, dt_s)
+    F, g, q = discrete_plant(loop, dt_s)
+    plant_d = ct.ss(F, g.reshape(-1, 1), q.reshape(1, -1), 0.0, dt_s)
     omega = np.asarray(omega_rad_s, float)
     z = np.exp(1j * omega * dt_s)
     Gq = np.asarray(ct.frequency_response(plant_d, omega).complex).reshape(omega.shape)
     return loop.K_s * Gq * z ** (-n) * (dt_s * loop.gain_1_s) / (z - 1.0)
+
+
+def discrete_plant(loop: DriverLoop, dt_s: float):
+    """(F, g, q) of the simulator's plant: Euler vehicle and kinematics, the engine's discrete washout.
+
+    x_i = F x_{i−1} + g δ_{i−1}; the feedback is q·x_i (states v_y, r, ψ, Y, washout).
+    """
+    A4, b4 = loop.vehicle_kinematics
+    q_rows = np.asarray(loop.plant_state.C, float)[0]
+    q4 = q_rows[:4].copy()
+    washout = loop.washout_discrete if loop.washout is not None else None
+    if washout is not None and abs(washout.dt - dt_s) > 1e-12:
+        raise ValueError(f"the washout was discretised at dt={washout.dt}, not dt_s={dt_s}")
+    if washout is None:
+        return np.eye(4) + A4 * dt_s, b4 * dt_s, q4
+    q4[1] -= loop.vestibular_coefficient * float(np.asarray(loop.washout.D)[0, 0])  # visual part only
+    return _with_vestibular_channel(np.eye(4) + A4 * dt_s, b4 * dt_s, q4, 1, loop.vestibular_coefficient, washout)
 
 
 # ============================================================================ α sweep
