@@ -142,3 +142,14 @@ def test_washout_loop_matches_noise_free_simulation():
     assert np.max(np.abs(emp.loop / emp.analytic["loop_discrete"] - 1.0)) < 5e-3
     no_wash = fr.empirical_response(LINEAR.replace(sigma_vis_rad_s=0.0, sigma_ves_rad_s=0.0), SMALL, n_runs=1)
     assert np.max(np.abs(emp.loop / no_wash.loop - 1.0)) > 0.05  # the washout changes the loop
+
+
+def test_washout_margins_and_intermittent_equivalents_tables():
+    rows = fr.washout_margins(break_hz=(0.0, 0.5), orders=(2,), alphas=(1.0,))
+    assert [r["washout_break_hz"] for r in rows] == [0.0, 0.5]
+    assert rows[0]["stable"] and not rows[1]["stable"]  # 2nd-order 0.5 Hz yaw washout destabilises the loop
+    assert rows[1]["slowest_pole_real_1_s"] > 0
+    eq = fr.intermittent_equivalents(name="k", values=(100.0, 1000.0), multisine=SMALL, n_runs=2, seed=2)
+    assert [r["k"] for r in eq] == [100.0, 1000.0]
+    # a larger accumulator gain gives a faster (shorter-delay) equivalent driver
+    assert eq[1]["driver_delay_s"] < eq[0]["driver_delay_s"]

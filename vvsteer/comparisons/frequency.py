@@ -381,6 +381,44 @@ def frequency_study(config: SteeringConfig | None = None, alphas=lin.ALPHAS, W_v
     return FrequencyStudy(config, vehicles, sweep, cont, inter, seed, time.perf_counter() - t0)
 
 
+def washout_margins(config: SteeringConfig | None = None, break_hz=(0.0, 0.02, 0.05, 0.1, 0.2, 0.5),
+                    orders=(1, 2), alphas=(1.0, 0.6, 0.4), W_vis: float | None = None) -> list:
+    """Continuous-loop crossover, phase margin and stability with a yaw washout (s/(s + 2πf_b))ⁿ in
+    the vestibular channel (``config.cueing``), for each break frequency, order and α. f_b = 0 is
+    linear scaling."""
+    config = (config or SteeringConfig()).replace(driver="continuous")
+    rows = []
+    for n in orders:
+        for f_b in break_hz:
+            cue = {} if f_b == 0 else {"kind": "washout", "washout_break_hz": float(f_b), "washout_order": int(n)}
+            for a in alphas:
+                pt = lin.analyse_loop(lin.driver_loop(config.replace(cueing=cue), alpha=float(a), W_vis=W_vis))
+                rows.append({"washout_order": int(n), "washout_break_hz": float(f_b), "alpha": float(a),
+                             "crossover_rad_s": pt.margins["crossover_rad_s"],
+                             "phase_margin_deg": pt.margins["phase_margin_deg"], "stable": pt.stable,
+                             "slowest_pole_real_1_s": float(np.max(np.real(pt.poles)))})
+    return rows
+
+
+def intermittent_equivalents(config: SteeringConfig | None = None, name: str = "k", values=(100.0, 300.0, 1000.0),
+                             multisine: Multisine | None = None, n_runs: int = 8, seed: int = 0) -> list:
+    """The intermittent driver's equivalent continuous driver G e^{−τ s}/s and empirical loop crossover
+    while one config field (``name``, e.g. "k", "alpha", "sigma_m") or the excitation amplitude
+    (``name = "amplitude_m"``) is varied. Same seed for every value (common random numbers)."""
+    config = (config or SteeringConfig()).replace(driver="intermittent")
+    ms = multisine or Multisine()
+    rows = []
+    for v in values:
+        if name == "amplitude_m":
+            cfg, m = config, Multisine(**{**ms.to_dict(), "amplitude_m": float(v)})
+        else:
+            cfg, m = config.replace(**{name: v}), ms
+        e = empirical_response(cfg, m, n_runs, seed)
+        rows.append({name: v, "driver_gain_1_s": e.driver_fit["gain_1_s"], "driver_delay_s": e.driver_fit["delay_s"],
+                     **e.crossover(), "diverged_runs": int(np.sum(e.diverged))})
+    return rows
+
+
 # ============================================================================ plotting
 
 
