@@ -423,14 +423,7 @@ def intermittent_equivalents(config: SteeringConfig | None = None, name: str = "
 
 
 def _plt():
-    import matplotlib
-
-    if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
-        try:
-            matplotlib.use("Agg")
-        except Exception:  # pragma: no cover
-            pass
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib falls back to Agg without a display
 
     return plt
 
