@@ -128,6 +128,7 @@ class GridSweep:
     dJ_steer: np.ndarray
     trace: np.ndarray
     D: np.ndarray
+    diverged_fraction: np.ndarray
     reference: dict
     noise_floor: dict | None = None
 
@@ -138,12 +139,13 @@ class GridSweep:
         if not np.isfinite(D).any():
             return None
         i, j = np.unravel_index(np.argmin(D), D.shape)
-        return {k: float(getattr(self, k)[i, j]) for k in ("J_path", "J_steer", "envelope_deg", *COMPONENTS, "D")} | {
+        keys = ("J_path", "J_steer", "envelope_deg", *COMPONENTS, "D", "diverged_fraction")
+        return {k: float(getattr(self, k)[i, j]) for k in keys} | {
             "gain": float(self.gains[i]), "break_hz": float(self.breaks_hz[j])}
 
     def to_dict(self) -> dict:
         out = {k: getattr(self, k) for k in ("manoeuvre", "driver", "source")}
-        for k in ("gains", "breaks_hz", "J_path", "J_steer", "envelope_deg", *COMPONENTS, "D"):
+        for k in ("gains", "breaks_hz", "J_path", "J_steer", "envelope_deg", *COMPONENTS, "D", "diverged_fraction"):
             out[k] = np.asarray(getattr(self, k)).tolist()
         out["reference"] = {k: v for k, v in self.reference.items() if k != "trace"}
         out["noise_floor"] = self.noise_floor
@@ -152,7 +154,8 @@ class GridSweep:
 
 def _grid(manoeuvre, driver, source, gains, breaks, rows, ref, floor=None):
     shape = (len(gains), len(breaks))
-    arr = {k: np.full(shape, np.nan) for k in ("J_path", "J_steer", "envelope_deg", *COMPONENTS, "D")}
+    arr = {k: np.full(shape, np.nan) for k in ("J_path", "J_steer", "envelope_deg", *COMPONENTS, "D",
+                                               "diverged_fraction")}
     for (i, j), row in rows.items():
         for k in arr:
             arr[k][i, j] = row[k]
@@ -494,7 +497,7 @@ def run_study(base: SteeringConfig | None = None, manoeuvres=MANOEUVRES, gains=G
     base = base or SteeringConfig()
     if quick:
         gains, breaks_hz, n_runs, n_confirm = GAINS_QUICK, BREAKS_QUICK_HZ, 5, 10
-        front_limits_deg = (1.0, 3.0, 6.0)
+        front_limits_deg = ()
     gains, breaks_hz = tuple(float(g) for g in gains), tuple(float(f) for f in breaks_hz)
     if not yaw_limit_deg > 0:
         raise ValueError(f"yaw_limit_deg must be > 0, got {yaw_limit_deg!r}")

@@ -173,7 +173,7 @@ def scc_discrete_system(config):
         from .sensors import scc_discrete
     except ImportError as exc:  # pragma: no cover - depends on the sensors module being present
         raise ValueError("config.kalman['scc'] needs vvsteer.model.sensors.scc_discrete") from exc
-    kind = scc if isinstance(scc, str) else config.kalman.get("scc_tf", "sensory_dynamics")
+    kind = scc if isinstance(scc, str) else "sensory_dynamics"  # True → the sensory-dynamics TF (as kalman.py)
     sys = scc_discrete(config.dt_s, kind)
     if not isinstance(sys, ct.StateSpace):
         A, B, C, D = (np.atleast_2d(np.asarray(m, float)) for m in sys)
