@@ -279,7 +279,7 @@ def lqg_small():
 
     cfg = SteeringConfig(perception="kalman", kinematics="small_angle",
                          kalman={"sigma_u_deg": 1.0, "alpha_hat": "alpha"})
-    return LQGDriver(cfg, preview_s=6.0)  # the default; shorter previews are measurably suboptimal
+    return LQGDriver(cfg)  # default 12 s preview; much shorter previews are measurably suboptimal
 
 
 def test_lqg_is_optimal_for_its_cost(lqg_small):
@@ -307,6 +307,22 @@ def test_lqg_unbiased_filter_makes_alpha_irrelevant_and_runs_are_batch_independe
     np.testing.assert_allclose(a.J_path, b.J_path, rtol=0.05)
     one = d.simulate(seeds=[__import__("vvsteer.model", fromlist=["run_seeds"]).run_seeds(8, 3)[2]], alpha=0.2)
     assert one.J_path[0] == a.J_path[2]
+
+
+def test_lqg_preview_recursion_equals_augmented_dlqr():
+    from vvsteer.model.lqg import LQGDriver, lqr_gain
+
+    d = LQGDriver(SteeringConfig(perception="kalman", sideslip=True), preview_s=0.8, delay_s=0.1)
+    Ka, Kr = lqr_gain(d.model, "augmented"), lqr_gain(d.model, "recursive")
+    np.testing.assert_allclose(Kr, Ka, atol=1e-8 * np.max(np.abs(Ka)))
+    with pytest.raises(ValueError, match="method"):
+        lqr_gain(d.model, "newton")
+
+
+def test_lqg_default_preview_gains_have_decayed(lqg_small):
+    Kp = lqg_small.K[5 + lqg_small.options["n_delay"]:]
+    assert Kp[0] == 0.0
+    assert np.max(np.abs(Kp[-100:])) < 1e-3 * np.max(np.abs(Kp))
 
 
 def test_lqg_bad_options():

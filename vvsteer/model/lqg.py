@@ -35,7 +35,7 @@ from .vehicle import kinematics_step, vehicle_step
 
 #: Options of the LQG driver and their defaults.
 LQG_OPTIONS = {
-    "preview_s": 6.0,  # preview horizon N_p Δt (s); the optimal preview gains have decayed by ~6 s
+    "preview_s": 12.0,  # preview horizon N_p Δt (s); the optimal preview gains have decayed long before 12 s
     "delay_s": None,  # control delay (s); None: ΔT/2 of the continuous driver (0.2 s)
     "k_steer": None,  # weight of J_steer,cont in the LQR cost; None: the continuous driver's 0.1
 }
@@ -128,13 +128,48 @@ def preview_model(config: SteeringConfig, F: np.ndarray, g: np.ndarray, opts: di
 _GAIN_CACHE: dict = {}
 
 
-def lqr_gain(model: PreviewModel) -> np.ndarray:
-    """State-feedback gain K (u = −K s) from ``control.dlqr`` for the preview model (cached)."""
-    key = (model.A.tobytes(), model.B.tobytes(), model.Q.tobytes(), model.R.tobytes())
+def preview_gains_recursive(model: PreviewModel):
+    """LQR gain of the preview model without the big Riccati equation (same result as ``augmented``).
+
+    The plant block x = [v_y, r, ψ, Y, δ, pending u] gets ``control.dlqr`` with Q = CᵀC (C picks Y),
+    giving K_x and P. The cost-to-go is xᵀPx + 2xᵀΣ_j G_j p_j + c(p) with G_0 = −Cᵀ and
+    G_j = A_cᵀ G_{j−1} (A_c = A − BK_x), so the preview gains are K_p,0 = 0 and
+    K_p,j = (R + BᵀPB)⁻¹ Bᵀ G_{j−1}, j = 1…N_p (u = −K_x x − Σ_j K_p,j p_j).
+    """
+    nx = model.n_plant
+    Ax, Bx = model.A[:nx, :nx], model.B[:nx]
+    Qx = model.Q[:nx, :nx]
+    Kx, P, _ = ct.dlqr(Ax, Bx, Qx, model.R)
+    Kx = np.asarray(Kx, float)
+    Ac = Ax - Bx @ Kx
+    M = np.linalg.inv(model.R + Bx.T @ P @ Bx)
+    c = np.zeros(nx)
+    c[3] = 1.0
+    G = -c
+    Kp = np.zeros(model.n_preview + 1)
+    MB = (M @ Bx.T)[0]
+    for j in range(1, model.n_preview + 1):
+        Kp[j] = MB @ G
+        G = Ac.T @ G
+    return np.concatenate([Kx[0], Kp])
+
+
+def lqr_gain(model: PreviewModel, method: str = "recursive") -> np.ndarray:
+    """State-feedback gain K (u = −K s) of the preview model (cached).
+
+    ``recursive``: ``control.dlqr`` on the plant block plus the exact preview recursion
+    (``preview_gains_recursive``); ``augmented``: ``control.dlqr`` on the whole model (slow for long previews).
+    """
+    if method not in ("recursive", "augmented"):
+        raise ValueError(f"method={method!r}; expected 'recursive' or 'augmented'")
+    key = (method, model.A.tobytes(), model.B.tobytes(), model.Q.tobytes(), model.R.tobytes())
     K = _GAIN_CACHE.get(key)
     if K is None:
-        K, _, _ = ct.dlqr(model.A, model.B, model.Q, model.R)
-        K = _GAIN_CACHE[key] = np.asarray(K, float)[0]
+        if method == "augmented":
+            K = np.asarray(ct.dlqr(model.A, model.B, model.Q, model.R)[0], float)[0]
+        else:
+            K = preview_gains_recursive(model)
+        _GAIN_CACHE[key] = K
         if len(_GAIN_CACHE) > 16:
             _GAIN_CACHE.pop(next(iter(_GAIN_CACHE)))
     return K.copy()
