@@ -1,13 +1,12 @@
 """Motion-cueing block: yaw washout in the vestibular channel, lateral washout and tilt coordination."""
 import math
 
-import control as ct
 import numpy as np
 import pytest
 
 from vvsteer.model import SteeringConfig, simulate
 from vvsteer.model.cueing import (apply_discrete, cueing_options, cueing_options_from_cli, cued_yaw_rate,
-                                  lateral_cue, otolith_tf, platform_yaw_rad, rate_limit, tilt_coordination,
+                                  lateral_cue, platform_yaw_rad, rate_limit, tilt_coordination,
                                   vestibular_channel, vestibular_system, yaw_envelope_rad, yaw_washout_discrete,
                                   yaw_washout_tf)
 
@@ -159,5 +158,8 @@ def test_lateral_washout_break_to_zero_is_scaling_and_otolith_gain():
     a = np.sin(np.arange(3000) * DT)
     cue = lateral_cue(a, DT, {"lateral_gain": 0.5, "lateral_break_hz": 0.0})
     assert np.allclose(cue["f_y_m_s2"], 0.5 * a)
-    assert float(np.squeeze(ct.dcgain(otolith_tf()))) == pytest.approx(0.4)
-    assert abs(np.squeeze(otolith_tf()(1j * 2.0))) == pytest.approx(0.8, rel=0.05)
+    # otolith step response of 0.4(1+10s)/((1+5s)(1+0.016s)): ≈ 0.4(1 + e^(−t/5 s)) after the 16 ms lag
+    oto = lateral_cue(np.ones(20000), DT, {"lateral_break_hz": 0.0})["otolith"]
+    t = np.arange(oto.size) * DT
+    late = t > 0.2
+    assert np.allclose(oto[late], 0.4 * (1 + np.exp(-t[late] / 5.0)), rtol=0.01)

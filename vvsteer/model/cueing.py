@@ -34,7 +34,7 @@ translational part and a low-frequency part rendered by tilting the cab (tilt co
     f_y        = a_platform + g sin θ     (lateral specific force felt in the cab)
 
 and the otoliths' response to f_y uses the Nash, Cole & Bigler (2016, Table 3) transfer function
-0.4(1 + 10s)/((1 + 5s)(1 + 0.016s)) (``otolith_tf``).
+0.4(1 + 10s)/((1 + 5s)(1 + 0.016s)) (``vvsteer.model.sensors.otolith_ss``).
 """
 from __future__ import annotations
 
@@ -288,13 +288,8 @@ def tilt_coordination(a_y_m_s2, dt_s: float, break_hz: float = 0.2,
     return rate_limit(theta_cmd, dt_s, math.radians(rate_limit_deg_s))
 
 
-def otolith_tf() -> ct.TransferFunction:
-    """Otolith afferent response to specific force, Nash, Cole & Bigler (2016) Table 3:
-    0.4(1 + 10s)/((1 + 5s)(1 + 0.016s)) (DC gain 0.4, mid-band 0.8)."""
-    return ct.tf([4.0, 0.4], np.polymul([5.0, 1.0], [0.016, 1.0]))
-
-
-def lateral_cue(a_y_m_s2, dt_s: float, cueing: dict | None = None, g_m_s2: float = G_M_S2) -> dict:
+def lateral_cue(a_y_m_s2, dt_s: float, cueing: dict | None = None, g_m_s2: float = G_M_S2,
+                otolith_kind: str = "sensory_dynamics") -> dict:
     """The lateral cueing chain for a vehicle specific-force trace a_y (m/s², sampled at Δt).
 
     Returns arrays ``a_platform_m_s2`` (high-pass part), ``tilt_rad`` (θ), ``f_y_m_s2`` (felt lateral
@@ -311,6 +306,8 @@ def lateral_cue(a_y_m_s2, dt_s: float, cueing: dict | None = None, g_m_s2: float
     else:
         theta = np.zeros_like(a)
     f_y = a_p + g_m_s2 * np.sin(theta)
-    oto = ct.c2d(ct.ss(otolith_tf()), dt_s, method="zoh")
+    from .sensors import otolith_ss  # Nash, Cole & Bigler (2016) Table 3
+
+    oto = ct.c2d(otolith_ss(otolith_kind), dt_s, method="zoh")
     return {"a_platform_m_s2": a_p, "tilt_rad": theta, "f_y_m_s2": f_y,
             "otolith": apply_discrete(oto, f_y), "otolith_vehicle": apply_discrete(oto, a)}
