@@ -55,3 +55,29 @@ def test_real_onsets_units_and_pooled_fit(real_data):
     assert means[1] < means[0]
     pred = [wald_distribution(*fit.values.values(), math.radians(x)).mean() for x in (1.0, 2.0)]
     assert pred[1] < pred[0]
+
+
+def test_discrete_accumulator_first_passage_approaches_wald():
+    from vvsteer.identification.onsets import first_passage_cdf
+
+    k, sigma, h = 120.0, 0.9, math.radians(1.0)
+    wald = wald_distribution(k, sigma, 0.0, h)
+    errs = []
+    for dt in (0.01, 0.0025):
+        cdf = first_passage_cdf(np.full(int(round(2.0 / dt)), k * h), sigma, dt)
+        tg = np.arange(cdf.size) * dt
+        errs.append(np.max(np.abs(cdf - wald.cdf(tg))))
+    # discrete monitoring crosses later than the continuous process; the gap shrinks like sqrt(dt)
+    assert errs[1] < errs[0] < 0.05 and errs[1] < 0.6 * errs[0]
+    # and the process itself: a Monte Carlo of the same discrete accumulator agrees
+    rng = np.random.default_rng(0)
+    dt = 0.01
+    A = np.zeros(20000)
+    t_cross = np.full(A.size, np.inf)
+    for i in range(1, 200):
+        A += k * h * dt + sigma * math.sqrt(dt) * rng.standard_normal(A.size)
+        hit = (A >= 1.0) & ~np.isfinite(t_cross)
+        t_cross[hit] = i * dt
+    cdf = first_passage_cdf(np.full(199, k * h), sigma, dt)
+    for i in (30, 60, 100):
+        assert np.mean(t_cross <= i * dt + 1e-12) == pytest.approx(cdf[i], abs=0.015)

@@ -234,3 +234,202 @@ def plot_fit(data: OnsetData, pooled: OnsetFit, per: list[OnsetFit] | None = Non
         fig.savefig(buf, format="png", dpi=110)
         atomic_write_bytes(path, buf.getvalue())
     return fig
+
+
+# ------------------------------------------------------------------------------ time-varying input (model's own)
+
+TRACKSIM_HEADINGS_DEG = (0.5, 1.0, 1.5, 2.0)
+
+
+def load_tracksim(path: str | Path, frame_hz: float = 60.0) -> tuple[np.ndarray, dict]:
+    """A ``TrackSim*.csv`` perceptual input: (t_s, {heading_deg: θ(t) in rad}); one column per heading offset.
+
+    The files hold no header; columns are the offsets 0.5, 1.0, 1.5, 2.0° and values are visual angles in degrees,
+    sampled at the 60 Hz frame rate (240 rows = 4 s: the lateral drift at 8 m/s gives 0.4°/s per 0.5° of heading
+    for a point 10 m ahead, which is what the corrected angle grows by per 60 rows).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"perceptual-input file {str(path)!r} does not exist")
+    arr = np.loadtxt(path, delimiter=",")
+    if arr.ndim != 2 or arr.shape[1] != len(TRACKSIM_HEADINGS_DEG):
+        raise ValueError(f"{str(path)!r}: expected {len(TRACKSIM_HEADINGS_DEG)} columns (headings "
+                         f"{TRACKSIM_HEADINGS_DEG} deg), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        i = int(np.flatnonzero(~np.all(np.isfinite(arr), axis=1))[0])
+        raise ValueError(f"{str(path)!r}, row {i}: not finite")
+    t = np.arange(arr.shape[0]) / frame_hz
+    return t, {h: np.radians(arr[:, j]) for j, h in enumerate(TRACKSIM_HEADINGS_DEG)}
+
+
+def first_passage_cdf(drift_per_s, sigma: float, dt_s: float, threshold: float = 1.0, n_grid: int = 2048,
+                      lower: float = -8.0):
+    """P(first passage of A ≤ t_i), t_i = iΔt, for A_i = A_{i−1} + μ_i Δt + σ√Δt n_i from A_0 = 0, |A| ≥ 1 absorbs.
+
+    The model's own discrete accumulator (spec §6.4, upper threshold; the lower one at −1 is ignored, which is
+    exact while the drift is positive and the lower crossings are negligible). The density of A is propagated on a
+    grid by FFT convolution with the Gaussian step kernel (``scipy.signal.fftconvolve``); mass at or above the
+    threshold is absorbed each step.
+    """
+    from scipy.signal import fftconvolve
+
+    mu = np.asarray(drift_per_s, float)
+    sd = sigma * math.sqrt(dt_s)
+    # room for one step's overshoot; a fixed grid (unless a step could overshoot more) keeps the likelihood
+    # smooth in σ and k
+    upper = threshold + max(1.0, 6 * sd + float(np.max(np.abs(mu))) * dt_s)
+    da = (upper - lower) / (n_grid - 1)
+    a = lower + da * np.arange(n_grid)
+    p = np.zeros(n_grid)
+    p[int(np.argmin(np.abs(a)))] = 1.0
+    half = int(math.ceil((upper - threshold) / da)) + 1
+    offs = da * np.arange(-half, half + 1)
+    cdf = np.zeros(mu.size + 1)
+    absorbed = 0.0
+    cache = {}
+    for i, m in enumerate(mu, start=1):
+        ker = cache.get(m)
+        if ker is None:  # exact step kernel for this drift (no quantisation: the likelihood stays smooth)
+            ker = stats.norm.pdf(offs, m * dt_s, sd) if sd > 0 else (np.abs(offs - m * dt_s) < da / 2) * 1.0
+            ker = ker / ker.sum()
+            cache[m] = ker
+        p = fftconvolve(p, ker, mode="same")
+        over = a >= threshold - 1e-12
+        absorbed += float(p[over].sum())
+        p[over] = 0.0
+        np.maximum(p, 0.0, out=p)
+        cdf[i] = absorbed
+    return cdf
+
+
+def _smooth_cdf(cdf, dt_s):
+    """Monotone C¹ interpolant (PCHIP) of a CDF sampled at iΔt; 0 before 0 and constant after the end, so the
+    likelihood is smooth in t0 (needed for the Hessian)."""
+    from scipy.interpolate import PchipInterpolator
+
+    tg = np.arange(cdf.size) * dt_s
+    f = PchipInterpolator(tg, cdf, extrapolate=False)
+
+    def F(t):
+        t = np.asarray(t, float)
+        out = f(np.clip(t, 0.0, tg[-1]))
+        return np.where(t <= 0, 0.0, out)
+    return F
+
+
+def _accumulator_nll(theta, h_levels, counts_lo, counts_hi, inputs, dt_s):
+    """−log L of binned onsets for every heading level; counts_* hold the bin edges of each trial."""
+    logk, logs, t0 = theta
+    k, s = math.exp(logk), math.exp(logs)
+    total = 0.0
+    for hl in h_levels:
+        F = _smooth_cdf(first_passage_cdf(k * inputs[hl], s, dt_s), dt_s)
+        lo = F(counts_lo[hl] - t0)
+        hi = F(counts_hi[hl] - t0)
+        total -= float(np.sum(np.log(np.maximum(hi - lo, 1e-300))))
+    return total
+
+
+def fit_accumulator(data: OnsetData, inputs_t_s, inputs: dict, bin_s: float = 1 / 60, dt_s: float = 0.01,
+                    group: str = "pooled", x0=None) -> OnsetFit:
+    """Maximum-likelihood (k, σ, t0) of the model's own accumulator driven by a time-varying input θ_h(t) [rad].
+
+    ``inputs`` maps heading [deg] to θ(t) sampled at ``inputs_t_s``; the accumulator runs at ``dt_s`` (the
+    model's Δt) with drift k·θ(t − ...) starting at the perturbation, onset = t0 + first passage. Headings of the
+    data must be keys of ``inputs``.
+    """
+    h_deg = np.round(np.degrees(data.heading_rad), 6)
+    levels = tuple(sorted(set(h_deg.tolist())))
+    missing = [h for h in levels if h not in inputs]
+    if missing:
+        raise ValueError(f"no perceptual input for heading(s) {missing} deg; inputs have {sorted(inputs)}")
+    t_max = float(data.onset_s.max()) + bin_s
+    n = int(math.ceil(t_max / dt_s)) + 1
+    tg = np.arange(n) * dt_s
+    if tg[-1] > inputs_t_s[-1]:
+        raise ValueError(f"perceptual input ends at {inputs_t_s[-1]:.3f} s but onsets reach {t_max:.3f} s")
+    res_inputs = {h: np.interp(tg[:-1], inputs_t_s, inputs[h]) for h in levels}
+    lo = {h: data.onset_s[h_deg == h] - bin_s / 2 for h in levels}
+    hi = {h: data.onset_s[h_deg == h] + bin_s / 2 for h in levels}
+    t0_max = float(data.onset_s.min()) - bin_s / 2 - 1e-6
+    f = lambda th: _accumulator_nll(th, levels, lo, hi, res_inputs, dt_s)  # noqa: E731
+    if x0 is None:
+        best = None
+        for lk in np.log([50.0, 150.0, 500.0, 1500.0]):
+            for t0 in (0.05, min(0.15, t0_max - 0.01)):
+                val = f((lk, math.log(0.9), t0))
+                if best is None or val < best[0]:
+                    best = (val, np.array([lk, math.log(0.9), t0]))
+        x0 = best[1]
+    bounds = [(x0[0] - 6, x0[0] + 6), (math.log(0.05), math.log(20.0)), (0.0, t0_max)]
+    res = optimize.minimize(f, x0, method="L-BFGS-B", bounds=bounds, options={"eps": 1e-5})
+    res2 = optimize.minimize(f, res.x, method="Nelder-Mead", options={"xatol": 1e-5, "fatol": 1e-6, "maxiter": 800})
+    xhat = res2.x if res2.fun <= res.fun and 0 <= res2.x[2] <= t0_max else res.x
+    se = {p: float("nan") for p in PARAMS}
+    try:
+        step = np.array([2e-3, 2e-3, min(4e-3, max(1e-5, (t0_max - xhat[2]) / 4))])
+        cov = np.linalg.inv(_hessian(f, xhat, step))
+        if np.all(np.diag(cov) > 0):
+            k, s = math.exp(xhat[0]), math.exp(xhat[1])
+            se = {"k_per_rad_s": k * math.sqrt(cov[0, 0]), "sigma_per_sqrt_s": s * math.sqrt(cov[1, 1]),
+                  "t0_s": math.sqrt(cov[2, 2])}
+    except np.linalg.LinAlgError:
+        pass
+    values = {"k_per_rad_s": math.exp(xhat[0]), "sigma_per_sqrt_s": math.exp(xhat[1]), "t0_s": float(xhat[2])}
+    fit = OnsetFit(values=values, stderr=se, neg_log_likelihood=float(f(xhat)), n_trials=int(data.onset_s.size),
+                   converged=bool(res.success or res2.success), t0_at_bound=bool(xhat[2] > t0_max - 1e-4),
+                   bin_s=bin_s, group=group)
+    fit.extra = {"dt_s": dt_s, "inputs_t_s": inputs_t_s, "inputs": res_inputs}
+    return fit
+
+
+def accumulator_cdf(fit: OnsetFit, heading_deg: float, t_s):
+    """Predicted onset CDF of a :func:`fit_accumulator` fit at times ``t_s``."""
+    dt = fit.extra["dt_s"]
+    theta = fit.extra["inputs"][heading_deg]
+    cdf = first_passage_cdf(fit.values["k_per_rad_s"] * theta, fit.values["sigma_per_sqrt_s"], dt)
+    return _smooth_cdf(cdf, dt)(np.asarray(t_s) - fit.values["t0_s"])
+
+
+def plot_cdf_comparison(data: OnsetData, curves: dict, path=None, title: str | None = None):
+    """Observed onset CDFs and densities per heading against model curves {label: cdf(heading_deg, t_s)}."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    h_deg = np.round(np.degrees(data.heading_rad), 6)
+    levels = sorted(set(h_deg.tolist()))
+    fig, axes = plt.subplots(2, len(levels), figsize=(5 * len(levels), 7), squeeze=False)
+    grid = np.linspace(0.0, 1.2, 481)
+    edges = np.arange(-0.5, 73.0, 2.0) / 60
+    for j, h in enumerate(levels):
+        t = np.sort(data.onset_s[h_deg == h])
+        ax = axes[0, j]
+        ax.hist(t, bins=edges, density=True, color="0.8", label=f"observed (n = {t.size})")
+        ax2 = axes[1, j]
+        ax2.step(t, np.arange(1, t.size + 1) / t.size, where="post", color="0.3", lw=2, label="observed")
+        for c, (label, cdf) in enumerate(curves.items()):
+            F = np.asarray(cdf(h, grid))
+            ax.plot(grid[1:] - np.diff(grid) / 2, np.diff(F) / np.diff(grid), color=f"C{c}", label=label)
+            ax2.plot(grid, F, color=f"C{c}", label=label)
+        ax.set_title(f"heading offset {h:g}°")
+        ax.set_ylabel("density (1/s)")
+        ax2.set_ylabel("cumulative probability")
+        for a in (ax, ax2):
+            a.set_xlabel("time to first steering (s)")
+            a.set_xlim(0, 1.2)
+            a.legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    if path is not None:
+        import io as _io
+
+        from ..io import atomic_write_bytes
+
+        buf = _io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110)
+        atomic_write_bytes(path, buf.getvalue())
+        plt.close(fig)
+    return fig
