@@ -1,6 +1,6 @@
 """vvsteer.ocp: casadi/ipopt optimisation of the driver model (issue 4).
 
-- ``ExpectedCost``, ``expected_cost``: exact E[J_path], E[J_steer], E[J_tot] of the continuous driver
+- ``ExpectedCost``, ``evaluate_expected_cost``: exact E[J_path], E[J_steer], E[J_tot] of the continuous driver
   (symbolic, differentiable in K, W_vis, T_P, α and the noise levels).
 - ``optimise_continuous``: ipopt on the expected cost (mechanisms C, F, joint, E with reweighting).
 - ``surrogate_optimise``: the intermittent driver via a trust-region response-surface surrogate.
@@ -8,13 +8,13 @@
 - ``optimise_mechanism``: the entry point of ``vvsteer reproduce --optimiser casadi``.
 - ``grid_search``: the reference exhaustive search over simulations.
 """
-from .expected_cost import PARAMS, ExpectedCost, expected_cost
+from .expected_cost import PARAMS, ExpectedCost, evaluate_expected_cost, expected_cost_for
 from .mechanisms import MECHANISM_PARAMS, optimise_mechanism
 from .optimal_steering import OptimalSteering, optimal_steering
 from .optimise import (GridResult, OptimisationError, OptimisationResult, default_grid, grid_search,
                        optimise_continuous)
 from .surrogate import surrogate_optimise
 
-__all__ = ["PARAMS", "ExpectedCost", "expected_cost", "MECHANISM_PARAMS", "optimise_mechanism",
+__all__ = ["PARAMS", "ExpectedCost", "evaluate_expected_cost", "expected_cost_for", "MECHANISM_PARAMS", "optimise_mechanism",
            "OptimalSteering", "optimal_steering", "GridResult", "OptimisationError", "OptimisationResult",
            "default_grid", "grid_search", "optimise_continuous", "surrogate_optimise"]

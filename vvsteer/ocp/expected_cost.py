@@ -332,7 +332,7 @@ def expected_cost_for(config: SteeringConfig) -> "ExpectedCost":
     return view
 
 
-def expected_cost(config: SteeringConfig, **values) -> dict:
+def evaluate_expected_cost(config: SteeringConfig, **values) -> dict:
     """E[J_path], E[J_steer], E[J_tot] of the continuous driver (config values, ``values`` overriding)."""
     return expected_cost_for(config)(**values)
 

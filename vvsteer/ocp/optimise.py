@@ -104,7 +104,7 @@ def _check_params(params, allowed=PARAMS) -> tuple:
 def _ipopt_opts(verbose=False, extra=None) -> dict:
     """casadi nlpsol options: quiet ipopt (print_level 0) unless ``verbose``; ``extra`` ipopt options."""
     opts = {"ipopt.print_level": 5 if verbose else 0, "print_time": bool(verbose),
-            "ipopt.sb": "yes", "ipopt.tol": 1e-8, "ipopt.mu_strategy": "adaptive",
+            "ipopt.sb": "yes", "ipopt.tol": 1e-7, "ipopt.mu_strategy": "adaptive",
             "ipopt.max_iter": 100}
     for key, val in (extra or {}).items():
         opts[key if key.startswith("ipopt.") or key in ("print_time",) else f"ipopt.{key}"] = val

@@ -238,8 +238,10 @@ def run_study(out_dir="docs/figures", quick: bool = False, progress: bool = True
     study["continuous_exact"] = continuous_comparison(exact, alphas, progress=progress)
     study["continuous_exact_fine_grid"] = continuous_comparison(exact, alphas, progress=progress, fine=True)
     study["continuous_default_config"] = continuous_comparison(default_c, alphas, progress=progress)
-    study["intermittent"] = intermittent_comparison(SteeringConfig(), (1.0,) if quick else (1.0, 0.4),
+    study["intermittent"] = intermittent_comparison(SteeringConfig(), (1.0,) if quick else (1.0, 0.6, 0.4, 0.0),
                                                     progress=progress)
+    study["intermittent_mechanisms"] = intermittent_mechanisms(SteeringConfig(), (0.4,) if quick else (1.0, 0.4),
+                                                               progress=progress)
     study["lower_bound"] = lower_bound_gaps(SteeringConfig(), spacings=(62.5,) if quick else (42.5, 52.5, 62.5),
                                             alphas=alphas, n_runs=20 if quick else 100)
     study["wall_s"] = time.perf_counter() - t0
@@ -261,3 +263,109 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+def intermittent_mechanisms(config: SteeringConfig = None, alphas=(0.4,), mechanisms=("C", "D", "F", "E"),
+                            eval_runs: int = 200, eval_seed: int = 4242, grid_seed: int = 0,
+                            progress: bool = True) -> list:
+    """``optimise_mechanism`` (surrogate) for the intermittent one-/two-parameter mechanisms against
+    their grids (C: K, D: k, F: W_vis; E: (k, K) with reweighting, compared with a fixed-W grid at the
+    surrogate's converged W), all judged on the same fresh runs."""
+    from .mechanisms import MECHANISM_PARAMS, optimise_mechanism
+
+    base = config or SteeringConfig()
+    grids = {"k": GRID_k, "K_s": GRID_K, "W_vis": GRID_W}
+    rows = []
+    for a in alphas:
+        c = base.replace(alpha=a)
+        fresh = run_seeds(eval_seed, eval_runs)
+        for m in mechanisms:
+            params = MECHANISM_PARAMS["intermittent"][m]
+            adapted, res = optimise_mechanism(c, m, a, return_result=True)
+            fixed = {"W_vis": adapted["W_vis"]} if m == "E" else None
+            grid = grid_search(c, {p: grids[p] for p in params}, n_runs=10, seed=grid_seed, progress=progress,
+                               fixed=fixed)
+            s_sur = simulate(c, seeds=fresh, **adapted)
+            s_grid = simulate(c, seeds=fresh, **grid.optimum, **(fixed or {}))
+            diff = s_sur.J_tot - s_grid.J_tot
+            rows.append({"alpha": a, "mechanism": m, "surrogate_optimum": adapted,
+                         "surrogate_runs": res.n_simulated_runs, "surrogate_wall_s": res.wall_s,
+                         "grid_optimum": grid.optimum, "grid_runs": grid.n_simulated_runs,
+                         "grid_wall_s": grid.wall_s, "fresh_J_surrogate": float(s_sur.J_tot.mean()),
+                         "fresh_J_grid": float(s_grid.J_tot.mean()), "grid_J_in_sample": grid.J_opt,
+                         "paired_difference": float(diff.mean()), "paired_se": _se(diff),
+                         "relative": float(s_sur.J_tot.mean() / s_grid.J_tot.mean() - 1)})
+    return rows
+
+
+def markdown_tables(study: dict) -> str:
+    """The comparison tables of ``docs/optimisation.md`` from a study result."""
+    out = []
+    out.append("| α | E[J_path] | MC J_path (± SE) | z | E[J_steer] | MC J_steer (± SE) | z | E[J_tot] | MC J_tot (± SE) | z |")
+    out.append("|---|---|---|---|---|---|---|---|---|---|")
+    for r in study["expected_vs_mc"]:
+        cells = [f"{r['alpha']:g}"]
+        for k in ("J_path", "J_steer", "J_tot"):
+            d = r[k]
+            cells += [f"{d['expected']:.5f}", f"{d['mc_mean']:.5f} ± {d['mc_se']:.5f}", f"{d['z']:+.2f}"]
+        out.append("| " + " | ".join(cells) + " |")
+    for key, title in (("continuous_exact", "exact linear loop (small-angle config), reproduction grids"),
+                       ("continuous_exact_fine_grid", "exact linear loop, finer grids (K 0.02 s, W_vis 0.01)"),
+                       ("continuous_default_config", "default config (exact kinematics and arc; surrogate)")):
+        if key not in study:
+            continue
+        out.append("")
+        out.append(f"**Continuous driver, {title}.** Both optima judged on the exact/surrogate E[J_tot] "
+                   "and on the same 1000 fresh simulator runs (paired difference ipopt − grid).")
+        out.append("")
+        out.append("| α | mech. | ipopt optimum | ipopt evals (f+∇f+∇²f) | ipopt wall s (solve) | grid optimum | grid runs | "
+                   "ratio | E[J] ipopt | E[J] grid | grid J in-sample | MC paired Δ (± SE) |")
+        out.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
+        for r in study[key]:
+            ip, gr, ev = r["ipopt"], r["grid"], r["evaluation"]
+            fmt = lambda d: ", ".join(f"{k}={v:.3f}" if k != "k" else f"k={v:.0f}" for k, v in d.items())
+            e = ip["evaluations"]
+            out.append(f"| {r['alpha']:g} | {r['mechanism']} | {fmt(ip['optimum'])} | "
+                       f"{e['n_f']}+{e['n_grad_f']}+{e['n_hess']} = {ip['n_cost_evaluations']} | "
+                       f"{ip['wall_s']:.2f} ({ip['solve_s']:.3f}) | {fmt(gr['optimum'])} | {gr['n_simulated_runs']} | "
+                       f"{r['evaluation_ratio']:.0f}× | {ev['ipopt']['expected_J_tot']:.5f} | "
+                       f"{ev['grid']['expected_J_tot']:.5f} | {gr['J_tot_in_sample']:.5f} | "
+                       f"{r['paired_mc_difference']:+.5f} ± {r['paired_mc_se']:.5f} |")
+    if "intermittent" in study:
+        out.append("")
+        out.append("| α | surrogate optimum (k, K, W_vis) | runs | wall s | grid optimum | grid runs | grid wall s | "
+                   "run ratio | fresh J surrogate | fresh J grid | grid J in-sample | vs grid (fresh) | vs grid (in-sample) |")
+        out.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+        for r in study["intermittent"]:
+            s, g = r["surrogate"], r["grid"]
+            so = s["optimum"]
+            go = g["optimum"]
+            out.append(f"| {r['alpha']:g} | {so['k']:.0f}, {so['K_s']:.3f}, {so['W_vis']:.3f} | {s['n_simulated_runs']} | "
+                       f"{s['wall_s']:.1f} | {go['k']:.0f}, {go['K_s']:.2f}, {go['W_vis']:.2f} | {g['n_simulated_runs']} | "
+                       f"{g['wall_s']:.0f} | {r['run_ratio']:.0f}× | {s['fresh_J_tot']:.5f} ± {s['fresh_se']:.5f} | "
+                       f"{g['fresh_J_tot']:.5f} ± {g['fresh_se']:.5f} | {g['J_tot_in_sample']:.5f} | "
+                       f"{100 * r['relative_to_grid_fresh']:+.2f} % | {100 * r['relative_to_grid_in_sample']:+.2f} % |")
+    if "intermittent_mechanisms" in study:
+        out.append("")
+        out.append("| α | mech. | surrogate optimum | runs | grid optimum | grid runs | fresh J surrogate | fresh J grid | "
+                   "paired Δ (± SE) | relative |")
+        out.append("|---|---|---|---|---|---|---|---|---|---|")
+        for r in study["intermittent_mechanisms"]:
+            fmt = lambda d: ", ".join(f"{k}={v:.3f}" if k != "k" else f"k={v:.0f}" for k, v in d.items())
+            out.append(f"| {r['alpha']:g} | {r['mechanism']} | {fmt(r['surrogate_optimum'])} | {r['surrogate_runs']} | "
+                       f"{fmt(r['grid_optimum'])} | {r['grid_runs']} | {r['fresh_J_surrogate']:.5f} | "
+                       f"{r['fresh_J_grid']:.5f} | {r['paired_difference']:+.5f} ± {r['paired_se']:.5f} | "
+                       f"{100 * r['relative']:+.2f} % |")
+    if "lower_bound" in study:
+        out.append("")
+        out.append("| D (m) | floor J (J_path, J_steer) | α | continuous (K0) | gap | continuous adapted (K, W_vis) | gap | "
+                   "intermittent (k=300, K=2.04) | gap |")
+        out.append("|---|---|---|---|---|---|---|---|---|")
+        for row in study["lower_bound"]:
+            lb = row["lower_bound"]
+            for e in row["per_alpha"]:
+                c, ca_, i = e["continuous"], e["continuous_adapted_K_Wvis"], e["intermittent"]
+                out.append(f"| {row['cone_spacing_m']:g} | {lb['J_tot']:.4f} ({lb['J_path']:.4f}, {lb['J_steer']:.3f}) | "
+                           f"{e['alpha']:g} | {c['J_cont_rate']:.4f} | {c['ratio']:.2f}× | {ca_['J_cont_rate']:.4f} | "
+                           f"{ca_['ratio']:.2f}× | {i['J_cont_rate']:.4f} | {i['ratio']:.2f}× |")
+    return "\n".join(out)
