@@ -81,3 +81,30 @@ def test_discrete_accumulator_first_passage_approaches_wald():
     cdf = first_passage_cdf(np.full(199, k * h), sigma, dt)
     for i in (30, 60, 100):
         assert np.mean(t_cross <= i * dt + 1e-12) == pytest.approx(cdf[i], abs=0.015)
+
+
+@pytest.mark.slow  # about half a minute: ~200 likelihood evaluations of the numerical first-passage model
+def test_time_varying_accumulator_recovers_parameters():
+    from vvsteer.identification.onsets import OnsetData, fit_accumulator
+
+    rng = np.random.default_rng(2)
+    t_in = np.arange(240) / 60.0
+    inputs = {h: np.radians(h) * (1.0 + 0.8 * t_in) for h in (1.0, 2.0)}  # growing egocentric angle
+    k, sigma, t0, dt = 110.0, 1.0, 0.13, 0.01
+    onsets, heads = [], []
+    for h in (1.0, 2.0):
+        A = np.zeros(1500)
+        tc = np.full(A.size, np.nan)
+        for i in range(1, 170):
+            A += k * np.interp(i * dt, t_in, inputs[h]) * dt + sigma * math.sqrt(dt) * rng.standard_normal(A.size)
+            hit = (A >= 1.0) & np.isnan(tc)
+            tc[hit] = i * dt
+        tc = tc[np.isfinite(tc)] + t0
+        onsets.append(np.round(tc * 60) / 60)
+        heads.append(np.full(tc.size, math.radians(h)))
+    data = OnsetData(heading_rad=np.concatenate(heads), onset_s=np.concatenate(onsets),
+                     participant=np.zeros(sum(map(len, onsets))))
+    fit = fit_accumulator(data, t_in, inputs)
+    assert abs(fit.values["k_per_rad_s"] / k - 1) < 0.15
+    assert abs(fit.values["sigma_per_sqrt_s"] / sigma - 1) < 0.15
+    assert abs(fit.values["t0_s"] - t0) < 0.02
