@@ -14,7 +14,7 @@ DEG = math.pi / 180.0
 
 _CHOICES = {
     "driver": ("intermittent", "continuous"),
-    "manoeuvre": ("slalom", "lane_change", "double_lane_change"),
+    "manoeuvre": ("slalom", "lane_change", "double_lane_change", "curve"),
     "path_start": ("inflection_aligned", "lead_in"),
     "vehicle_model": ("fitted_2state", "single_track"),
     "omega_star_mode": ("arc", "arc_small_angle", "bearing"),

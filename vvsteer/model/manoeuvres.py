@@ -19,6 +19,12 @@ y = y0 + (y1 − y0)(10s³ − 15s⁴ + 6s⁵), s = (x − x0)/L, whose slope an
 whose peak curvature is 5.774·|y1 − y0|/L² (0.0225 1/m for 3.5 m over 30 m; 0.0323 1/m over 25 m).
 The single lane change is the first half: entry lane, 30 m transition, then the side lane.
 
+**Curve** (not an ISO manoeuvre; the case washout exists for): a net heading change Δψ (default 20°)
+with the heading ψ(x) = Δψ·(10s³ − 15s⁴ + 6s⁵), s = (x − x0)/L over L = 60 m, and y*(x) = ∫ tan ψ dx;
+then straight on at heading Δψ. Peak dψ/dx = 1.875·Δψ/L (0.0109 1/m: radius ≈ 92 m, ≈ 4 m/s² at
+70 km/h). The lateral error stays the vertical offset y − y*(X) (spec §2), which on the new heading is
+1/cos Δψ (6 % at 20°) larger than the perpendicular distance.
+
 Both paths get a straight lead-in (the driver starts on the path with zero yaw rate, spec §2) of
 ``LEAD_IN_M`` and a lead-out of ``LEAD_OUT_M`` so the response has settled by the end of the run;
 the run ends at the end of the lead-out. At the paper's 70 km/h the double lane change asks for up
@@ -39,6 +45,7 @@ LEAD_OUT_M = 80.0
 #: peak |d²/ds²| of the quintic smoothstep 10s³ − 15s⁴ + 6s⁵ (at s = ½ ± √3/6)
 QUINTIC_PEAK_CURVATURE = 10.0 / np.sqrt(3.0)
 MANOEUVRES = ("lane_change", "double_lane_change")
+CURVE = {"heading_change_deg": 20.0, "transition_m": 60.0, "lead_out_m": 150.0}
 
 
 def quintic_transition(x_m, x0_m: float, length_m: float, y0_m: float, y1_m: float):
@@ -83,8 +90,28 @@ def peak_curvature_1_m(name: str) -> float:
                for kind, _, length, y0, y1 in manoeuvre_sections(name) if kind == "transition")
 
 
+def curve_heading_rad(x_m, heading_change_deg: float = CURVE["heading_change_deg"], x0_m: float = LEAD_IN_M,
+                      transition_m: float = CURVE["transition_m"]):
+    """Desired heading ψ*(x) (rad) of the curve: 0 → Δψ by the quintic smoothstep over [x0, x0 + L]."""
+    if not -80.0 < heading_change_deg < 80.0:
+        raise ValueError(f"heading_change_deg must be in (-80, 80), got {heading_change_deg!r}")
+    return quintic_transition(x_m, x0_m, transition_m, 0.0, np.radians(heading_change_deg))
+
+
+def curve_path(heading_change_deg: float = CURVE["heading_change_deg"], transition_m: float = CURVE["transition_m"],
+               lead_in_m: float = LEAD_IN_M, lead_out_m: float = CURVE["lead_out_m"], dx_m: float = 0.05) -> DesiredPath:
+    """A curve with a net heading change: y*(x) = ∫₀ˣ tan ψ*(ξ) dξ (trapezoid on the dx grid)."""
+    length = lead_in_m + transition_m + lead_out_m
+    x = np.arange(0.0, length + 4 * dx_m, dx_m)
+    slope = np.tan(curve_heading_rad(x, heading_change_deg, lead_in_m, transition_m))
+    y = np.concatenate([[0.0], np.cumsum(0.5 * (slope[1:] + slope[:-1]) * dx_m)])
+    return table_path(x, y, length_m=length, name="curve", dx_m=dx_m)
+
+
 def manoeuvre_path(config, dx_m: float = 0.05) -> DesiredPath:
-    """``DesiredPath`` for ``config.manoeuvre`` in {"lane_change", "double_lane_change"} (tabulated at dx_m)."""
+    """``DesiredPath`` for ``config.manoeuvre`` in {"lane_change", "double_lane_change", "curve"} (tabulated at dx_m)."""
+    if config.manoeuvre == "curve":
+        return curve_path(dx_m=dx_m)
     sections = manoeuvre_sections(config.manoeuvre)
     length = sections[-1][1] + sections[-1][2]
     x = np.arange(0.0, length + 4 * dx_m, dx_m)
