@@ -206,3 +206,13 @@ def test_real_mat_through_cli(real_data, capsys):
         x = m[r["name"]].ravel()
         assert r["n_reversals"] == reversal_rate(np.radians(x), 30.0, math.radians(0.1), 2.0).n_reversals
         assert r["reversal_rate_per_min"] == pytest.approx(r["n_reversals"] / ((x.size - 1) / 30.0 / 60.0))
+
+
+def test_real_data_script_reversal_rates(real_data):
+    from vvsteer.identification.real_data import SEQUENCES, reversal_rates
+
+    rows = reversal_rates(real_data)
+    assert len(rows) == 2 * len(SEQUENCES)
+    for r in rows:
+        assert r["n_reversals"] == r["n_upward"] + r["n_downward"]
+        assert r["reversal_rate_per_min"] == pytest.approx(r["n_reversals"] / (750 / 30 / 60))
