@@ -81,3 +81,25 @@ def test_bad_input():
         SteeringConfig(manoeuvre="figure_eight")
     with pytest.raises(ValueError, match="vehicle_width_m"):
         lane_boundaries("lane_change", 0.0)
+
+
+def test_curve_is_continuous_with_bounded_curvature_and_net_heading_change():
+    from vvsteer.model.manoeuvres import CURVE, curve_heading_rad, curve_path
+
+    path = path_from_config(SteeringConfig(manoeuvre="curve"))
+    assert path.name == "curve"
+    tab, dx = path.table_y_m, path.dx_m
+    slope = np.diff(tab) / dx
+    dpsi = np.radians(CURVE["heading_change_deg"])
+    assert np.max(np.abs(np.diff(tab))) <= np.tan(dpsi) * dx * 1.001          # continuous
+    kappa_max = 15 / 8 * dpsi / CURVE["transition_m"]                          # peak dψ/dx of the smoothstep
+    heading = np.arctan(slope)
+    assert np.max(np.abs(np.diff(heading))) / dx <= kappa_max * 1.01          # bounded curvature
+    assert np.max(np.abs(np.diff(heading))) / dx > 0.95 * kappa_max
+    assert heading[0] == 0.0 and heading[-1] == pytest.approx(dpsi, abs=1e-9)  # net heading change
+    assert np.allclose(np.arctan(path.slope(np.array([10.0, 200.0]))), [0.0, dpsi], atol=1e-6)
+    assert curve_path().length_m == path.length_m
+    with pytest.raises(ValueError, match="heading_change_deg"):
+        curve_heading_rad(0.0, 95.0)
+    res = simulate(SteeringConfig(manoeuvre="curve"), n_runs=2, seed=1)
+    assert not res.diverged.any()

@@ -34,7 +34,7 @@ from ..model.cueing import platform_yaw_rad
 from ..model.simulator import seed_record
 from .cueing_loop import CueingLoop
 
-MANOEUVRES = ("slalom", "lane_change", "double_lane_change")
+MANOEUVRES = ("slalom", "lane_change", "double_lane_change", "curve")
 DRIVERS = ("continuous", "intermittent")
 GAINS = tuple(np.round(np.arange(0.2, 1.001, 0.1), 2))
 BREAKS_HZ = (0.0, 0.005, 0.01, 0.02, 0.03, 0.05, 0.07, 0.1, 0.15, 0.2, 0.3, 0.5)
@@ -293,7 +293,7 @@ def envelope_front(loop: CueingLoop, grid: GridSweep, limits_deg) -> list:
 
 
 def plot_manoeuvres(config: SteeringConfig | None = None, fig=None):
-    """The three desired paths y*(x) with the ISO 3888-1 cone lanes (vehicle width 1.9 m)."""
+    """The desired paths y*(x), with the ISO 3888-1 cone lanes (vehicle width 1.9 m) for the lane changes."""
     import matplotlib.pyplot as plt
 
     from ..model.manoeuvres import lane_boundaries
@@ -301,14 +301,14 @@ def plot_manoeuvres(config: SteeringConfig | None = None, fig=None):
 
     config = config or SteeringConfig()
     if fig is None:
-        fig, axes = plt.subplots(3, 1, figsize=(9, 6.5))
+        fig, axes = plt.subplots(len(MANOEUVRES), 1, figsize=(9, 2.2 * len(MANOEUVRES)))
     else:
-        axes = fig.subplots(3, 1)
+        axes = fig.subplots(len(MANOEUVRES), 1)
     for ax, m in zip(axes, MANOEUVRES):
         path = path_from_config(config.replace(manoeuvre=m))
         x = np.linspace(0, path.length_m, 4000)
         ax.plot(x, path.y(x), "k-", lw=1.2, label="desired path y*")
-        if m != "slalom":
+        if m in ("lane_change", "double_lane_change"):
             for x0, x1, yc, w in lane_boundaries(m):
                 for side in (-1, 1):
                     ax.plot([x0, x1], [yc + side * w / 2] * 2, "o-", color="tab:orange", ms=3, lw=0.8)

@@ -120,6 +120,8 @@ def manoeuvre_path(config, dx_m: float = 0.05) -> DesiredPath:
 
 def lane_boundaries(name: str, vehicle_width_m: float = 1.9):
     """ISO 3888-1 cone lanes for plotting: list of (x_start_m, x_end_m, y_centre_m, width_m)."""
+    if name not in MANOEUVRES:
+        raise ValueError(f"manoeuvre={name!r} has no ISO 3888-1 lanes; expected one of {MANOEUVRES}")
     if not vehicle_width_m > 0:
         raise ValueError(f"vehicle_width_m must be > 0, got {vehicle_width_m!r}")
     b = vehicle_width_m
