@@ -81,3 +81,18 @@ def test_exact_kinematics_bound_solves_and_is_close_to_small_angle():
     assert a.J_tot == pytest.approx(b.J_tot, rel=0.05)
     with pytest.raises(ValueError, match="samples_per_interval"):
         optimal_steering(SteeringConfig(), samples_per_interval=0)
+
+
+@pytest.mark.slow
+def test_surrogate_optimum_is_within_2_percent_of_a_3d_grid_on_fresh_runs():
+    from vvsteer.ocp import grid_search
+
+    c = SteeringConfig()
+    res = surrogate_optimise(c, ("k", "K_s", "W_vis"), alpha=1.0, seed=21)
+    grid = grid_search(c, {"k": np.arange(300, 1001, 100), "K_s": np.round(np.arange(1.0, 2.01, 0.1), 2),
+                           "W_vis": np.round(np.arange(0.3, 0.71, 0.1), 2)}, alpha=1.0, n_runs=10, progress=False)
+    fresh = run_seeds(555, 200)
+    J_s = simulate(c, seeds=fresh, **res.optimum).J_tot.mean()
+    J_g = simulate(c, seeds=fresh, **grid.optimum).J_tot.mean()
+    assert J_s <= 1.02 * J_g
+    assert res.n_simulated_runs * 1.5 < grid.n_simulated_runs

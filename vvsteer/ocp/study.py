@@ -180,9 +180,10 @@ def plot_continuous_C(config: SteeringConfig, alpha: float = 0.4, grid_runs: int
     res = optimise_continuous(config, ("K_s",), alpha=alpha, expected_cost=ec)
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.plot(Ks, J, label="exact E[J_tot] (casadi)")
-    ax.plot(grid.axes["K_s"], grid.J_tot, ".", label=f"grid: mean of {grid_runs} runs")
+    ax.plot(grid.axes["K_s"], grid.J_tot, ".", label=f"grid: mean of {grid_runs} runs (same seeds)")
     ax.axvline(res.optimum["K_s"], color="k", ls="--", label=f"ipopt K = {res.optimum['K_s']:.3f} s")
     ax.axvline(grid.optimum["K_s"], color="C1", ls=":", label=f"grid K = {grid.optimum['K_s']:.2f} s")
+    ax.set_ylim(0.97 * min(J), 1.5 * min(J))  # the cost rises steeply for small K; show the optimum region
     ax.set_xlabel("steering gain K (s)")
     ax.set_ylabel("J_tot (m² + 0.1·rad²/s³)")
     ax.set_title(f"continuous driver, mechanism C, α = {alpha}")
