@@ -151,3 +151,19 @@ def test_fit_cli_column_map_and_errors(continuous_log, tmp_path):
                      "--out", str(tmp_path / "o2")]) == 0
     with pytest.raises(ValueError, match="not known"):
         _run_cli([str(p), "--columns", "steering_wheel_angle_rad=SWA_deg", "--free", "bogus"])
+
+
+def test_intermittent_with_measurement_noise(intermittent_log):
+    """Steering-angle noise (0.0057° rms) with the noisy-data decomposition settings still recovers K and k."""
+    _, _, path = intermittent_log
+    log = read_log(path)
+    cols = dict(log.columns)
+    noise_rad = 1e-4
+    cols["steering_wheel_angle_rad"] = cols["steering_wheel_angle_rad"] + \
+        np.random.default_rng(0).normal(0, noise_rad, log.n_samples)
+    noisy = validate(cols)
+    rate_noise = noise_rad * math.sqrt(2) / noisy.dt_s
+    fit = fit_intermittent(noisy, "K,c", config=SteeringConfig(driver="intermittent", alpha=ALPHA),
+                           tol_rad_s=5 * rate_noise, window=10, min_amplitude_rad=1e-3)
+    assert abs(fit.values["K_s"] / INTER["K_s"] - 1) < 0.15
+    assert abs(fit.values["k"] / INTER["k"] - 1) < 0.25

@@ -23,6 +23,11 @@ def register(subparsers) -> None:
                    help="desired path: the log's y_target_m, the config's slalom, or auto (log if present)")
     p.add_argument("--resample", action="store_true", help="interpolate irregular samples onto a uniform grid")
     p.add_argument("--rate-hz", type=float, default=None, help="build t_s from the row index if the log has none")
+    p.add_argument("--adjust-tol-deg-s", type=float, default=None,
+                   help="intermittent: rate residual that starts a new adjustment, deg/s (default: exact-data "
+                        "setting; for measured steering about 5x the rate noise std)")
+    p.add_argument("--adjust-window", type=int, default=4,
+                   help="intermittent: samples used to place each adjustment (default 4; about 10 for noisy data)")
     p.add_argument("--out", default="fit_out", help="output folder for fit.json and fit.png (default fit_out)")
     p.add_argument("--json", action="store_true", help="print fit.json to stdout")
     p.set_defaults(func=run)
@@ -62,7 +67,13 @@ def run(args: argparse.Namespace) -> int:
     else:
         from vvsteer.identification.intermittent import fit_intermittent
 
-        fit = fit_intermittent(log, args.free or ("K", "c"), config=config, path=args.path)
+        tol = None if args.adjust_tol_deg_s is None else math.radians(args.adjust_tol_deg_s)
+        if tol is not None and not tol > 0:
+            raise ValueError(f"--adjust-tol-deg-s must be positive, got {args.adjust_tol_deg_s}")
+        if args.adjust_window < 1:
+            raise ValueError(f"--adjust-window must be at least 1, got {args.adjust_window}")
+        fit = fit_intermittent(log, args.free or ("K", "c"), config=config, path=args.path, tol_rad_s=tol,
+                               window=args.adjust_window, min_amplitude_rad=1e-5 if tol is None else 1e-3)
     out = Path(args.out)
     doc = fit.to_json_dict()
     doc["log"] = {"source": str(args.log), "columns": log.sources, "n_rows": log.n_samples,

@@ -52,7 +52,7 @@ def decompose_adjustments(rate_rad_s, dt_s: float, Gdot, min_amplitude_rad: floa
     placed at the onset among the last ``lookback`` samples that best fits the next ``window`` samples (least
     squares) and subtracted. Primitives smaller than ``min_amplitude_rad`` are then dropped and all amplitudes
     refitted jointly (sparse least squares). ``tol_rad_s`` defaults to 1e-7 × max|δ̇|, right for noise-free
-    (simulated) steering; for measured steering set it to about 3× the rate noise std, and ``window`` larger. Returns (onsets, amplitudes, reconstructed rate).
+    (simulated) steering; for measured steering set it to about 5× the rate-noise std and ``window`` to about 10. Returns (onsets, amplitudes, reconstructed rate).
     """
     from scipy.sparse import csc_matrix
     from scipy.sparse.linalg import lsqr
@@ -247,6 +247,10 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
         notes.append("alpha = 1: c = 1 for any W_vis, so W_vis is not identifiable")
     pred = model_dd(d, idx)
     duration = float(t[-1] - t[0])
+    per_s = onsets.size / duration
+    if per_s > 1.0 / config.delta_T_s * 2:
+        notes.append(f"{per_s:.1f} adjustments/s found (more than 2 per ΔT): the steering signal is probably noisy; "
+                     "set tol_rad_s to about 5x the rate-noise std and window to about 10")
     quality = {"vaf_amplitudes": vaf(target, pred), "vaf_decomposition": vaf(rate[:-1], recon),
                "n_adjustments": int(onsets.size), "adjustment_rate_per_min": onsets.size / (duration / 60),
                "evidence_cv": float(np.std(evid) / m), "alpha": alpha, "speed_m_s": v, "path_source": pm.source,
