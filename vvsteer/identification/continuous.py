@@ -308,9 +308,10 @@ def fit_continuous(log: LabLog, free=("K", "T_P", "c"), config=None, initial: di
                          f"({tau_max:g} s) and preview ({T_P_max:g} s at {v:.2f} m/s) margins; need at least "
                          f"{max(20, 5 * n_p)}")
 
-    # Inner problem: the non-delay parameters (casadi residuals and exact Jacobians, scipy least squares), with
-    # the delayed states X, Y, ψ, r as inputs. A free delay τ is an outer bounded scalar search on the inner optimum (profile likelihood);
-    # the states at t − τ come from cubic splines of the log (smooth in τ, exact at the samples).
+    # Inner problem: the non-delay parameters (casadi residuals and exact Jacobians, scipy least squares),
+    # with the delayed states X, Y, ψ, r as inputs. A free delay τ is an outer bounded scalar search on the
+    # inner optimum (profile likelihood); the states at t − τ come from cubic splines of the log (smooth in τ,
+    # exact at the samples).
     from scipy import optimize
     from scipy.interpolate import CubicSpline
 

@@ -52,7 +52,8 @@ def decompose_adjustments(rate_rad_s, dt_s: float, Gdot, min_amplitude_rad: floa
     placed at the onset among the last ``lookback`` samples that best fits the next ``window`` samples (least
     squares) and subtracted. Primitives smaller than ``min_amplitude_rad`` are then dropped and all amplitudes
     refitted jointly (sparse least squares). ``tol_rad_s`` defaults to 1e-7 × max|δ̇|, right for noise-free
-    (simulated) steering; for measured steering set it to about 5× the rate-noise std and ``window`` to about 10. Returns (onsets, amplitudes, reconstructed rate).
+    (simulated) steering; for measured steering set it to about 5× the rate-noise std and ``window`` to about 10.
+    Returns (onsets, amplitudes, reconstructed rate).
     """
     from scipy.sparse import csc_matrix
     from scipy.sparse.linalg import lsqr
