@@ -85,6 +85,8 @@ def test_bad_arguments():
         kvc.run_study(n_runs=1)
     with pytest.raises(ValueError, match="alphas"):
         kvc.run_study(alphas=(-0.1,))
+    with pytest.raises(ValueError, match="K_s"):
+        kvc.run_study(K_s=0.0)
 
 
 def test_script_help():

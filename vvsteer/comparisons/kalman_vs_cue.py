@@ -85,13 +85,20 @@ def tune_K(config: SteeringConfig, seeds, K_grid) -> tuple[float, list]:
     return float(K_grid[int(np.argmin(J))]), [float(x) for x in J]
 
 
-def run_engine_condition(driver: str, perception: str, alphas, n_runs: int, seed: int, K_grid) -> dict:
-    """One row: a perception strategy with the intermittent or continuous driver across α."""
+def run_engine_condition(driver: str, perception: str, alphas, n_runs: int, seed: int, K_grid,
+                         K_s: float | None = None) -> dict:
+    """One row: a perception strategy with the intermittent or continuous driver across α.
+
+    K is tuned on ``K_grid`` at α = 1 unless ``K_s`` (s) is given.
+    """
     label, changes = PERCEPTIONS[perception]
     t0 = time.perf_counter()
     base = SteeringConfig(driver=driver, **changes)
     seeds = run_seeds(seed, n_runs)
-    K_opt, J_K = tune_K(base, seeds, K_grid)
+    if K_s is None:
+        K_opt, J_K = tune_K(base, seeds, K_grid)
+    else:
+        K_opt, J_K = float(K_s), None
     cfg = base.replace(K_s=K_opt)
     cells, example = [], None
     for a in alphas:
@@ -298,8 +305,14 @@ def _finite(obj):
 
 
 def run_study(quick: bool = False, jobs: int = 1, seed: int = 2018, n_runs: int | None = None, alphas=ALPHAS,
-              progress: bool = True, lqg: bool = True) -> KalmanVsCueResult:
-    """Run the whole comparison. ``quick``: 5 runs per cell and a coarse K grid (≤ 30 s)."""
+              progress: bool = True, lqg: bool = True, K_s: float | None = None) -> KalmanVsCueResult:
+    """Run the whole comparison. ``quick``: 5 runs per cell and a coarse K grid (≤ 30 s).
+
+    ``K_s``: use this steering gain (s) for every engine row instead of tuning it at α = 1
+    (e.g. the paper's 2.04 s).
+    """
+    if K_s is not None and (isinstance(K_s, bool) or not isinstance(K_s, (int, float)) or not K_s > 0):
+        raise ValueError(f"K_s must be None or a number > 0 (s), got {K_s!r}")
     from ..model.sweep import run_tasks
 
     if not isinstance(jobs, (int, np.integer)) or jobs == 0 or jobs < -1:
@@ -315,8 +328,8 @@ def run_study(quick: bool = False, jobs: int = 1, seed: int = 2018, n_runs: int 
     tasks = []
     if lqg:  # the slowest tasks first, so they overlap with the rest
         tasks += [dict(kind="lqg", variant=v, alphas=alphas, n_runs=n_runs, seed=seed) for v in LQG_VARIANTS]
-    tasks += [dict(kind="engine", driver=d, perception=p, alphas=alphas, n_runs=n_runs, seed=seed, K_grid=K_grid)
-              for d in ("intermittent", "continuous") for p in PERCEPTIONS]
+    tasks += [dict(kind="engine", driver=d, perception=p, alphas=alphas, n_runs=n_runs, seed=seed, K_grid=K_grid,
+                   K_s=K_s) for d in ("intermittent", "continuous") for p in PERCEPTIONS]
     rows = run_tasks(_task, tasks, n_jobs=jobs, progress=progress, desc="kalman_vs_cue")
     order = {"intermittent": 0, "continuous": 1, "lqg": 2}
     rows.sort(key=lambda r: order[r["driver"]])

@@ -388,8 +388,11 @@ def perceived_gain(config: SteeringConfig, alpha: float, omega_rad_s: float | No
     """Perceived yaw-rate gain g = r̂/r (complex) under open-loop sinusoidal steering at ω_rad_s.
 
     Default ω: the slalom frequency πv/D. z_vis = r, z_ves = α·V(z)·r with V the vestibular channel
-    (``ves_filter`` (A, B, C, D) or none). Static cue integration gives W_vis + αW_ves, i.e. (1+α)/2.
+    (``ves_filter`` (A, B, C, D); default: that of ``prep``, else none). Static cue integration gives
+    W_vis + αW_ves V, i.e. (1+α)/2.
     """
+    if ves_filter is None and prep is not None:
+        ves_filter = prep.ves_filter
     if omega_rad_s is None:
         omega_rad_s = math.pi * config.speed_m_s / config.cone_spacing_m
     zc = np.exp(1j * omega_rad_s * config.dt_s)
@@ -413,11 +416,9 @@ def estimate_noise_sd(config: SteeringConfig, alpha: float, prep=None) -> float:
         sv = per_sample_std(config.sigma_vis_rad_s, config.dt_s, config.noise_mode)
         sb = per_sample_std(config.sigma_ves_rad_s, config.dt_s, config.noise_mode)
         return math.hypot(config.W_vis * sv, config.W_ves * sb)
-    opts = kalman_options(config)
     F, G, H, Kf, _ = estimator_matrices(config, alpha, prep)
     s = np.array([per_sample_std(config.sigma_vis_rad_s, config.dt_s, config.noise_mode),
                   per_sample_std(config.sigma_ves_rad_s, config.dt_s, config.noise_mode)])
-    del opts
     M = np.eye(F.shape[0]) - Kf @ H
     # x_i = M F x_{i−1} + K_f ν_i  ⇒  Σ = (MF) Σ (MF)ᵀ + K_f R K_fᵀ
     Sigma = solve_discrete_lyapunov(M @ F, Kf @ np.diag(s ** 2) @ Kf.T)
