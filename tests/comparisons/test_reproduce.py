@@ -74,7 +74,8 @@ def test_golden_numbers(tiny):
     np.testing.assert_allclose(got[2:], GOLDEN[2:], rtol=1e-6)
 
 
-GOLDEN = None  # set below
+# recorded 2026-12-14 with DEFAULT_OPTIONS = {"H_scaling": "scaled_K_Gss"}: (k0, K0, J_tot(none, 1), W_vis(A, 0.4))
+GOLDEN = (200.0, 2.04, 0.3646174920719587, 0.9695340530205048)
 
 
 # ------------------------------------------------------------------------------------- rule helpers
@@ -139,18 +140,36 @@ def quick():
     return reproduce(default_config(), ReproduceSettings.quick(), n_jobs=1, progress=False)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("cid", IDS)
-def test_claims_at_quick_size(quick, cid):
-    """Each claim at reduced size under the rule of claims.json. Claims the full protocol does not
-    reproduce (docs/reproduction.md) are expected failures; the others must hold."""
-    c = next(c for c in quick.claims if c["id"] == cid)
-    if cid in NOT_REPRODUCED:
+@pytest.fixture(scope="module")
+def full():
+    return reproduce(default_config(), ReproduceSettings.full(), n_jobs=2, progress=False)
+
+
+#: Claims that do not hold with the default options (docs/reproduction.md explains each). C5 and C13
+#: hold in the full protocol but not at the quick size (5 runs, coarser grids).
+NOT_REPRODUCED_FULL = {"C1", "C8", "C9", "C11", "C12", "C14"}
+NOT_REPRODUCED_QUICK = NOT_REPRODUCED_FULL | {"C13"}
+
+
+def _check(rep, cid, not_reproduced):
+    c = next(c for c in rep.claims if c["id"] == cid)
+    if cid in not_reproduced:
         pytest.xfail(f"{cid} does not reproduce with the default options: {c['measured']}")
     assert c["holds"], c["measured"]
 
 
-NOT_REPRODUCED = set()  # set below from the full protocol
+@pytest.mark.slow
+@pytest.mark.parametrize("cid", IDS)
+def test_claims_at_quick_size(quick, cid):
+    """Each claim at reduced size under the rule of claims.json; known failures are xfail."""
+    _check(quick, cid, NOT_REPRODUCED_QUICK)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cid", IDS)
+def test_claims_full_protocol(full, cid):
+    """Each claim in the full protocol (about 1-2 min on 2 cores)."""
+    _check(full, cid, NOT_REPRODUCED_FULL)
 
 
 @pytest.mark.slow

@@ -69,7 +69,7 @@ class ReproduceSettings:
     @classmethod
     def quick(cls, **kw) -> "ReproduceSettings":
         base = dict(name="quick", n_runs=5, n_grid_runs=5,
-                    grid_k=tuple(float(x) for x in (100, 200, 300, 400, 500, 600, 800, 1000, 1600)),
+                    grid_k=tuple(float(x) for x in (50, 100, 200, 300, 400, 500, 600, 800, 1000, 1600)),
                     grid_K=tuple(float(x) for x in np.round(np.arange(1.0, 3.0 + 1e-9, 0.08), 2)),
                     grid_W=tuple(float(x) for x in np.round(np.arange(0.0, 1.0 + 1e-9, 0.1), 2)))
         base.update(kw)
@@ -315,8 +315,10 @@ def default_config() -> SteeringConfig:
     return SteeringConfig(**DEFAULT_OPTIONS)
 
 
-#: Deviations of the reproduction's default from ``SteeringConfig()`` (see docs/reproduction.md).
-DEFAULT_OPTIONS: dict = {}
+#: Deviations of the reproduction's default from ``SteeringConfig()`` (see docs/reproduction.md):
+#: the prediction primitive scaled by K·G_ss reproduces the paper's K = 2.04 s and the most claims
+#: (10 of 16 on two seeds of the full protocol, against 7-8 with the normalised H).
+DEFAULT_OPTIONS: dict = {"H_scaling": "scaled_K_Gss"}
 
 
 # ------------------------------------------------------------------------------------- claims
@@ -904,24 +906,30 @@ def _finite(obj):
 
 # ------------------------------------------------------------------------------------- calibration
 #: Option combinations of the calibration study (changes to ``SteeringConfig()``), docs/reproduction.md.
-CALIBRATION_COMBINATIONS: list = [
-    {}, {"sideslip": True},
-    {"omega_star_mode": "arc_small_angle"}, {"omega_star_mode": "bearing"},
-    {"noise_mode": "density"}, {"noise_mode": "evidence_step"},
-    {"k_acts_on": "yaw_rate_error"},
-    {"sigma_m": 0.0}, {"sigma_m": 0.3},
-    {"steer_cost_amplitude": "planned"},
-    {"dt_s": 0.005}, {"dt_s": 0.02},
-    {"vehicle_model": "single_track"},
-    {"H_scaling": "scaled_K_Gss"},
-    {"path_amplitude_m": 1.5},
-    {"sideslip": True, "omega_star_mode": "bearing"},
-    {"sideslip": True, "k_acts_on": "yaw_rate_error"},
-    {"sideslip": True, "sigma_m": 0.3},
-    {"sideslip": True, "H_scaling": "scaled_K_Gss"},
-    {"sideslip": True, "vehicle_model": "single_track"},
-    {"sideslip": True, "path_amplitude_m": 1.5},
-]
+CALIBRATION_COMBINATIONS: list = (
+    # one option at a time from SteeringConfig()
+    [{}, {"sideslip": True}, {"omega_star_mode": "arc_small_angle"}, {"omega_star_mode": "bearing"},
+     {"noise_mode": "density"}, {"noise_mode": "evidence_step"}, {"k_acts_on": "yaw_rate_error"},
+     {"sigma_m": 0.0}, {"sigma_m": 0.3}, {"steer_cost_amplitude": "planned"}, {"dt_s": 0.005}, {"dt_s": 0.02},
+     {"vehicle_model": "single_track"}, {"H_scaling": "scaled_K_Gss"}, {"path_amplitude_m": 1.5},
+     {"kinematics": "small_angle"}]
+    # sideslip (moves K towards 2.04) with the others
+    + [{"sideslip": True, **e} for e in ({"omega_star_mode": "bearing"}, {"omega_star_mode": "arc_small_angle"},
+                                          {"k_acts_on": "yaw_rate_error"}, {"sigma_m": 0.3},
+                                          {"H_scaling": "scaled_K_Gss"}, {"vehicle_model": "single_track"},
+                                          {"path_amplitude_m": 1.5})]
+    # the small-angle arc with the others
+    + [{"omega_star_mode": "arc_small_angle", **e} for e in (
+        {"sigma_m": 0.3}, {"sigma_m": 0.0}, {"H_scaling": "scaled_K_Gss"}, {"k_acts_on": "yaw_rate_error"},
+        {"steer_cost_amplitude": "planned"}, {"path_amplitude_m": 1.5}, {"vehicle_model": "single_track"},
+        {"dt_s": 0.02}, {"H_scaling": "scaled_K_Gss", "sigma_m": 0.3})]
+    # the prediction primitive scaled by K*G_ss (reproduces K = 2.04 s) with the others
+    + [{"H_scaling": "scaled_K_Gss", **e} for e in (
+        {"sigma_m": 0.3}, {"sigma_m": 0.0}, {"k_acts_on": "yaw_rate_error"}, {"steer_cost_amplitude": "planned"},
+        {"path_amplitude_m": 1.5}, {"vehicle_model": "single_track"}, {"noise_mode": "density"}, {"dt_s": 0.02},
+        {"dt_s": 0.005}, {"sideslip": True, "sigma_m": 0.3}, {"kinematics": "small_angle"},
+        {"omega_star_mode": "bearing"})]
+)
 
 
 def calibration_settings(**kw) -> ReproduceSettings:
@@ -957,7 +965,25 @@ def calibration_study(combinations: list[dict], settings: ReproduceSettings | No
                      "J_path_alpha1": n1["J_path"], "J_steer_alpha1": n1["J_steer"],
                      "peak_yaw_rate_deg_s": n1["peak_yaw_rate_deg_s"],
                      "holds": {c["id"]: c["holds"] for c in rep.claims}, "n_holding": rep.n_holding,
+                     "measured": {c["id"]: c["measured"] for c in rep.claims},
                      "seconds": time.perf_counter() - t, "settings": settings.to_dict()})
         if out_path is not None:
             atomic_write_json(out_path, _finite(rows))
     return rows
+
+
+def calibration_table(rows: list[dict]) -> str:
+    """Markdown table of a calibration study: options, α = 1 optimum, claims holding."""
+    ids = [f"C{i}" for i in range(1, 17)]
+    head = "| options (changes to SteeringConfig()) | k0 | K0 (s) | K0 cont. (s) | J_path(α=1) (m²) | # | " + \
+        " | ".join(i[1:] for i in ids) + " |"
+    lines = [head, "|" + "---|" * (6 + len(ids))]
+    for r in rows:
+        opts = ", ".join(f"{k}={v}" for k, v in r["options"].items()) or "(defaults)"
+        if "error" in r:
+            lines.append(f"| {opts} | error: {r['error']} |")
+            continue
+        marks = " | ".join("✓" if r["holds"][i] else "·" for i in ids)
+        lines.append(f"| {opts} | {r['k0']:g} | {r['K0']:.2f} | {r['K0_continuous']:.2f} | {r['J_path_alpha1']:.3f} | "
+                     f"{r['n_holding']} | {marks} |")
+    return "\n".join(lines)
