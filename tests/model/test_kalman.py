@@ -155,6 +155,7 @@ def test_filterpy_matches_numpy_reference_and_needs_B():
     np.testing.assert_allclose(kf.x[:, 0], m.G)
 
 
+@pytest.mark.filterwarnings("ignore:kalman scc is set")
 @pytest.mark.parametrize("kalman", [{}, {"scc": True}, {"delays": {"vis_s": 0.1, "ves_s": 0.03}},
                                     {"scc": "threshold_fit", "delays": {"ves_s": 0.05}}])
 def test_engine_form_equals_filterpy_at_steady_state(kalman):
@@ -334,3 +335,24 @@ def test_lqg_bad_options():
         LQGDriver(SteeringConfig(perception="kalman"), delay_s=0.015)
     with pytest.raises(ValueError, match="unknown LQG option"):
         LQGDriver(SteeringConfig(perception="kalman"), horizon=3)
+
+
+def test_scc_without_plant_canals_warns():
+    with pytest.warns(UserWarning, match="mismatched"):
+        KM.estimator_matrices(kcfg(scc=True), 1.0)
+
+
+def test_scc_internal_model_matches_the_cueing_channel():
+    """With the plant's canal filter (cueing + kalman scc) and α̂ = α, the estimate is exactly unbiased."""
+    from vvsteer.model import prepare
+
+    c = SteeringConfig(driver="continuous", perception="kalman", cueing={"kind": "scaling"},
+                       kalman={"scc": True, "alpha_hat": "alpha"})
+    prep = prepare(c)
+    assert prep.ves_filter[0].shape == (2, 2)
+    assert abs(KM.perceived_gain(c, 0.5, prep=prep) - 1.0) < 1e-9
+    # without the SCC states in the filter, the canal's phase lead leaves a bias
+    assert abs(KM.perceived_gain(c.replace(kalman={"alpha_hat": "alpha"}), 0.5, prep=prep) - 1.0) > 1e-3
+    ts = simulate(c, 1, seed=1, alpha=0.5, record=True).timeseries[0]
+    r, w = ts["yaw_rate_rad_s"], ts["omega_hat_rad_s"]
+    assert abs(np.dot(w, r) / np.dot(r, r) - 1.0) < 0.01

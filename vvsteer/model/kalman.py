@@ -279,6 +279,12 @@ def estimator_matrices(config: SteeringConfig, alpha: float, prep=None):
     (or the ``sigma_*_hat_rad_s`` options), so per-run σ overrides of ``simulate`` are not seen by it.
     """
     opts = kalman_options(config)
+    if opts["scc"] and not config.cueing:
+        import warnings
+
+        warnings.warn("kalman scc is set but config.cueing is empty, so the simulated vestibular cue has no "
+                      "canal dynamics and the filter's internal SCC model is mismatched; set e.g. "
+                      "cueing={'kind': 'scaling'} to give the plant the same canal filter", stacklevel=2)
     model = internal_model(config, alpha, prep, opts)
     return engine_form(model, estimator_gain(model, opts))
 
