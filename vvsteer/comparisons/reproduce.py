@@ -803,9 +803,14 @@ class Reproduction:
         if name == "fig10_continuous_model":
             fig, (ap, as_) = plt.subplots(1, 2, figsize=(11, 4))
             _cost_axes(ap, as_, R, "continuous", R["settings"]["continuous_mechanisms"], steer_unit="rad²/s³")
-            ylim_main = max(r["J_path"] for rows in R["studies"]["main"]["-"].values() for r in rows
-                            if r.get("skipped") is None)
-            ap.set_ylim(0, 1.05 * max(ylim_main, ap.get_ylim()[1]))
+            ylim_main = 1.05 * max(r["J_path"] for m, rows in R["studies"]["main"]["-"].items() for r in rows
+                                   if r.get("skipped") is None and m != "F")
+            ap.set_ylim(0, ylim_main)  # the scale of Fig. 5's left panel (paper's caption)
+            off = [f"{m} α={r['alpha']:g}: {r['J_path']:.2f} m²" for m, rows in
+                   R["studies"]["continuous"]["-"].items() for r in rows
+                   if r.get("skipped") is None and r["J_path"] > ylim_main]
+            if off:
+                ap.text(0.02, 0.98, "off scale: " + "; ".join(off), transform=ap.transAxes, va="top", fontsize=7)
             ap.legend(fontsize=7)
             fig.suptitle(f"Fig. 10: continuous model (K at α = 1: {R['continuous_initial']['K_s']:.2f} s; "
                          "left panel on the scale of Fig. 5)")
