@@ -31,7 +31,7 @@ from .engine import _linear_filter_step
 from .perception import per_sample_std, vestibular_cue
 from .simulator import SimulationResult, prepare, run_generators, run_seeds, seed_record
 from .task import PATH_SINE, path_y
-from .vehicle import kinematics_step, vehicle_step
+from .vehicle import kinematics_step, vehicle_from_config, vehicle_step
 
 #: Options of the LQG driver and their defaults.
 LQG_OPTIONS = {
@@ -353,13 +353,12 @@ class LQGDriver:
         n_max = int(1.5 * prep.n_nominal) + 200
         kind, pA, pD, pdx, table = prep.path.numba_args()
         X0, Y0, psi0 = prep.path.start_state()
-        veh = np.asarray(prep.prm)
-        from . import engine as E
-
+        veh = vehicle_from_config(c)
+        Av, bv = np.asarray(veh.A, float), np.asarray(veh.B, float)[:, 0]
         prm = np.zeros(N_LPRM)
         prm[[L_DT, L_V, L_EMAX, L_LENGTH, L_X0, L_Y0, L_PSI0]] = [c.dt_s, c.speed_m_s, c.max_lateral_error_m,
                                                                    prep.path.length_m, X0, Y0, psi0]
-        prm[L_A11:L_B2 + 1] = veh[[E.P_A11, E.P_A12, E.P_A21, E.P_A22, E.P_B1, E.P_B2]]
+        prm[L_A11:L_B2 + 1] = [Av[0, 0], Av[0, 1], Av[1, 0], Av[1, 1], bv[0], bv[1]]
         prm[[L_PATHA, L_PATHD, L_PATHDX]] = [pA, pD, pdx]
         prm[L_SIGVIS] = per_sample_std(c.sigma_vis_rad_s, c.dt_s, c.noise_mode)
         prm[L_SIGVES] = per_sample_std(c.sigma_ves_rad_s, c.dt_s, c.noise_mode)
