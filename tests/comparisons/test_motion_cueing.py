@@ -78,3 +78,17 @@ def test_bad_study_input():
         run_study(manoeuvres=("figure_eight",))
     with pytest.raises(ValueError, match="continuous"):
         CueingLoop(SteeringConfig(driver="intermittent"))
+
+
+def test_washout_beats_envelope_matched_scaling_on_a_curve_but_not_on_the_double_lane_change():
+    """Claim of docs/motion_cueing.md: washout pays off where the heading changes for good."""
+    limit = 3.0
+    curve = CueingLoop(linear_config(SteeringConfig(), "curve"), order=2)
+    w = optimise_cueing(curve, limit, starts=[(0.3, 0.004)])
+    s = optimise_cueing(curve, limit, starts=[(0.27, 0.0)], pure_scaling=True)
+    assert w["found"] and s["found"] and w["break_hz"] > 1e-3
+    assert w["D"] < 0.95 * s["D"]
+    dlc = CueingLoop(linear_config(SteeringConfig(), "double_lane_change"), order=2)
+    w = optimise_cueing(dlc, limit, starts=[(0.4, 0.02)])
+    s = optimise_cueing(dlc, limit, starts=[(0.4, 0.0)], pure_scaling=True)
+    assert w["D"] >= s["D"] - 0.02  # no washout does better than pure scaling here
