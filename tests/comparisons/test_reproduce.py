@@ -182,3 +182,28 @@ def test_quick_cli_within_time_budget(tmp_path):
     assert main(["reproduce", "--quick", "--jobs", "2", "--out", str(tmp_path), "--no-progress"]) == 0
     assert (tmp_path / "fig10_continuous_model.png").exists()
     assert time.perf_counter() - t < 120  # target 60 s on 2 idle cores; slack for a shared machine
+
+
+def test_casadi_optimiser_missing_is_a_clear_error(monkeypatch, tmp_path, capsys):
+    import sys
+
+    from vvsteer.cli import main
+
+    monkeypatch.setitem(sys.modules, "vvsteer.ocp.optimise", None)  # import now fails
+    assert main(["reproduce", "--quick", "--optimiser", "casadi", "--out", str(tmp_path)]) == 2
+    assert "optimise_continuous" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_casadi_optimiser_continuous_searches():
+    """--optimiser casadi: the continuous driver's K searches by ipopt (about 2-3 min)."""
+    from dataclasses import replace
+
+    rep = reproduce(default_config(), replace(TINY, optimiser="casadi"), progress=False)
+    cas = rep.results["casadi"]
+    assert cas["alpha1_K"]["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    cont = rep.results["studies"]["continuous"]["-"]
+    K_C = {r["alpha"]: r["K_s"] for r in cont["C"]}
+    assert K_C[1.0] == pytest.approx(rep.results["continuous_initial"]["K_s"])
+    assert K_C[0.0] > K_C[1.0]  # (C) compensates the underestimation by a larger K
+    assert all(r["W_vis"] > 0.9 for r in cont["E"] if r["alpha"] <= 0.4)  # reweighting inside E
