@@ -7,7 +7,7 @@ import pytest
 
 from vvsteer.model import SteeringConfig, simulate
 from vvsteer.model.perception import optimal_weights
-from vvsteer.ocp import (ExpectedCost, OptimisationError, grid_search, optimise_continuous,
+from vvsteer.ocp import (OptimisationError, grid_search, optimise_continuous,
                          optimise_mechanism)
 from vvsteer.ocp.expected_cost import expected_cost_for
 from vvsteer.ocp.optimise import GRID_K, expected_reweighted_W_vis

@@ -7,6 +7,7 @@ figures (atomic writes; config and seeds recorded). Every part is also a functio
 from __future__ import annotations
 
 import argparse
+import json
 import time
 
 import numpy as np
@@ -223,7 +224,10 @@ def plot_lower_bound(config: SteeringConfig = None, alpha: float = 1.0, seed: in
     return fig
 
 
-def run_study(out_dir="docs/figures", quick: bool = False, progress: bool = True) -> dict:
+def run_study(out_dir="docs/figures", quick: bool = False, progress: bool = True, only=None,
+              resume: bool = False, figures: bool = True) -> dict:
+    """Run the parts of the study (``only``: a subset of names), writing the JSON after each part;
+    ``resume`` starts from an existing JSON in ``out_dir`` and keeps its parts."""
     from pathlib import Path
 
     from ..io import atomic_savefig, atomic_write_json
@@ -233,22 +237,34 @@ def run_study(out_dir="docs/figures", quick: bool = False, progress: bool = True
     alphas = (0.4, 1.0) if quick else ALPHAS
     exact = SteeringConfig(**EXACT)
     default_c = SteeringConfig(driver="continuous")
-    study = {"alphas": list(alphas), "configs": {"exact": exact.to_dict(), "default_continuous": default_c.to_dict(),
+    existing = out / "optimisation_study.json"
+    study = json.loads(existing.read_text()) if resume and existing.is_file() else {}
+    study |= {"alphas": list(alphas), "configs": {"exact": exact.to_dict(), "default_continuous": default_c.to_dict(),
                                                  "intermittent": SteeringConfig().to_dict()}}
-    study["expected_vs_mc"] = expected_vs_montecarlo(exact, alphas)
-    study["continuous_exact"] = continuous_comparison(exact, alphas, progress=progress)
-    study["continuous_exact_fine_grid"] = continuous_comparison(exact, alphas, progress=progress, fine=True)
-    study["continuous_default_config"] = continuous_comparison(default_c, alphas, progress=progress)
-    study["intermittent"] = intermittent_comparison(SteeringConfig(), (1.0,) if quick else (1.0, 0.6, 0.4, 0.0),
-                                                    progress=progress)
-    study["intermittent_mechanisms"] = intermittent_mechanisms(SteeringConfig(), (0.4,) if quick else (1.0, 0.4),
-                                                               progress=progress)
-    study["lower_bound"] = lower_bound_gaps(SteeringConfig(), spacings=(62.5,) if quick else (42.5, 52.5, 62.5),
-                                            alphas=alphas, n_runs=20 if quick else 100)
-    study["wall_s"] = time.perf_counter() - t0
-    atomic_write_json(out / "optimisation_study.json", study)
-    atomic_savefig(plot_continuous_C(exact, 0.4), out / "optimisation_continuous_C.png")
-    atomic_savefig(plot_lower_bound(), out / "optimisation_lower_bound.png")
+    parts = {
+        "expected_vs_mc": lambda: expected_vs_montecarlo(exact, alphas),
+        "continuous_exact": lambda: continuous_comparison(exact, alphas, progress=progress),
+        "continuous_exact_fine_grid": lambda: continuous_comparison(exact, alphas, progress=progress, fine=True),
+        "continuous_default_config": lambda: continuous_comparison(default_c, alphas, progress=progress),
+        "intermittent": lambda: intermittent_comparison(SteeringConfig(), (1.0,) if quick else (1.0, 0.6, 0.4, 0.0),
+                                                        progress=progress),
+        "intermittent_mechanisms": lambda: intermittent_mechanisms(SteeringConfig(), (0.4,) if quick else (1.0, 0.4),
+                                                                   progress=progress),
+        "lower_bound": lambda: lower_bound_gaps(SteeringConfig(), spacings=(62.5,) if quick else (42.5, 52.5, 62.5),
+                                                alphas=alphas, n_runs=20 if quick else 100),
+    }
+    path = out / "optimisation_study.json"
+    for name, part in parts.items():
+        if only and name not in only:
+            continue
+        tp = time.perf_counter()
+        study[name] = part()
+        study.setdefault("wall_s_parts", {})[name] = time.perf_counter() - tp
+        study["wall_s"] = time.perf_counter() - t0
+        atomic_write_json(path, study)  # after every part, so an interruption keeps the finished parts
+    if figures:
+        atomic_savefig(plot_continuous_C(exact, 0.4), out / "optimisation_continuous_C.png")
+        atomic_savefig(plot_lower_bound(), out / "optimisation_lower_bound.png")
     return study
 
 
@@ -256,14 +272,15 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default="docs/figures")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--only", default=None, help="comma-separated parts to run")
+    ap.add_argument("--resume", action="store_true", help="keep the parts of an existing JSON")
+    ap.add_argument("--no-figures", action="store_true")
     args = ap.parse_args(argv)
-    s = run_study(args.out, args.quick)
+    s = run_study(args.out, args.quick, only=args.only.split(",") if args.only else None, resume=args.resume,
+                  figures=not args.no_figures)
     print(f"study written to {args.out}/optimisation_study.json in {s['wall_s']:.0f} s")
     return 0
 
-
-if __name__ == "__main__":
-    raise SystemExit(main())
 
 
 def intermittent_mechanisms(config: SteeringConfig = None, alphas=(0.4,), mechanisms=("C", "D", "F", "E"),
@@ -370,3 +387,7 @@ def markdown_tables(study: dict) -> str:
                            f"{e['alpha']:g} | {c['J_cont_rate']:.4f} | {c['ratio']:.2f}× | {ca_['J_cont_rate']:.4f} | "
                            f"{ca_['ratio']:.2f}× | {i['J_cont_rate']:.4f} | {i['ratio']:.2f}× |")
     return "\n".join(out)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
