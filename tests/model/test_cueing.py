@@ -163,3 +163,14 @@ def test_lateral_washout_break_to_zero_is_scaling_and_otolith_gain():
     t = np.arange(oto.size) * DT
     late = t > 0.2
     assert np.allclose(oto[late], 0.4 * (1 + np.exp(-t[late] / 5.0)), rtol=0.01)
+
+
+def test_washout_functions_check_order_and_dt():
+    with pytest.raises(ValueError, match="washout_order"):
+        yaw_washout_tf(0.1, 4)
+    with pytest.raises(ValueError, match="washout_order"):
+        yaw_washout_discrete(0.1, 0, DT)
+    with pytest.raises(ValueError, match="dt_s"):
+        yaw_washout_discrete(0.1, 2, 0.0)
+    with pytest.raises(ValueError, match="max_rate"):
+        rate_limit([0.0, 1.0], DT, 0.0)

@@ -100,6 +100,12 @@ def lateral_options(cueing: dict) -> dict:
             "tilt_break_hz": f_t, "tilt_rate_limit_deg_s": rate}
 
 
+def _check_order(order, name="washout_order"):
+    if isinstance(order, bool) or order not in (1, 2, 3):
+        raise ValueError(f"{name} must be 1, 2 or 3, got {order!r}")
+    return int(order)
+
+
 def _nonneg(value, name):
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
         raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
@@ -135,6 +141,7 @@ def cueing_options_from_cli(kind: str, gain: float | None = None, break_hz: floa
 def yaw_washout_tf(break_hz: float, order: int = 2) -> ct.TransferFunction:
     """Classical yaw-rate washout W(s) = (s/(s + ω_b))^n, ω_b = 2π f_b (unit high-frequency gain)."""
     _nonneg(break_hz, "washout_break_hz")
+    order = _check_order(order)
     w = 2.0 * math.pi * break_hz
     sec = ct.tf([1.0, 0.0], [1.0, w])
     out = ct.tf([1.0], [1.0])
@@ -151,6 +158,7 @@ def washout_section_pole(break_hz: float, dt_s: float) -> float:
 def yaw_washout_discrete(break_hz: float, order: int, dt_s: float) -> ct.StateSpace:
     """Series of ``order`` ZOH-discretised sections s/(s + ω_b) (sample time Δt); the identity at f_b = 0."""
     _nonneg(break_hz, "washout_break_hz")
+    order = _check_order(order)
     if not dt_s > 0:
         raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
     if break_hz == 0.0:
