@@ -362,9 +362,21 @@ def fit_accumulator(data: OnsetData, inputs_t_s, inputs: dict, bin_s: float = 1 
                     best = (val, np.array([lk, math.log(0.9), t0]))
         x0 = best[1]
     bounds = [(x0[0] - 6, x0[0] + 6), (math.log(0.05), math.log(20.0)), (0.0, t0_max)]
+    # The numerical first-passage likelihood is only piecewise smooth at the 1e-5 scale, so gradient steps can stall
+    # (L-BFGS-B "ABNORMAL"); derivative-free Powell and Nelder-Mead polish, and the best point is kept.
     res = optimize.minimize(f, x0, method="L-BFGS-B", bounds=bounds, options={"eps": 1e-5})
-    res2 = optimize.minimize(f, res.x, method="Nelder-Mead", options={"xatol": 1e-5, "fatol": 1e-6, "maxiter": 800})
-    xhat = res2.x if res2.fun <= res.fun and 0 <= res2.x[2] <= t0_max else res.x
+    tries = [res]
+    for _ in range(2):
+        best = min(tries, key=lambda r: r.fun)
+        tries.append(optimize.minimize(f, best.x, method="Powell", bounds=bounds, options={"xtol": 1e-5,
+                                                                                              "ftol": 1e-9}))
+    best = min(tries, key=lambda r: r.fun)
+    res2 = optimize.minimize(f, best.x, method="Nelder-Mead", options={"xatol": 1e-5, "fatol": 1e-6,
+                                                                         "maxiter": 800})
+    if res2.fun <= best.fun and 0 <= res2.x[2] <= t0_max:
+        best = res2
+    xhat = np.clip(best.x, [b[0] for b in bounds], [b[1] for b in bounds])
+    res2 = best
     se = {p: float("nan") for p in PARAMS}
     try:
         step = np.array([2e-3, 2e-3, min(4e-3, max(1e-5, (t0_max - xhat[2]) / 4))])
