@@ -39,6 +39,7 @@ LQG_VARIANTS = {
     "static": ("LQG, static cue integration", dict(perception="cue_integration"), {}),
     "kf_su1": ("LQG, KF σ_u=1°", dict(perception="kalman", kalman={"sigma_u_deg": 1.0}), {}),
     "kf_ahat": ("LQG, KF α̂=α", dict(perception="kalman", kalman={"sigma_u_deg": 1.0, "alpha_hat": "alpha"}), {}),
+    "kf_Radapt": ("LQG, KF σ_u=1°, R adapted", dict(perception="kalman", kalman={"sigma_u_deg": 1.0}), {}),
     "kf_su1_short": ("LQG, KF σ_u=1°, 2 s preview", dict(perception="kalman", kalman={"sigma_u_deg": 1.0}),
                      {"preview_s": 2.0}),
 }
@@ -132,8 +133,20 @@ def run_lqg_condition(variant: str, alphas, n_runs: int, seed: int) -> dict:
     seeds = run_seeds(seed, n_runs)
     cells, example = [], None
     for a in alphas:
-        res = drv.simulate(seeds=seeds, alpha=a, record=1)
-        cell = _cell(res, a, perceived_gain(drv.config, a, prep=drv.prep), estimate_noise_sd(drv.config, a, drv.prep))
+        if variant == "kf_Radapt":
+            def lqg_fn(c, ss, a=a):
+                return drv.with_perception(c).simulate(seeds=ss, alpha=a)
+
+            res, used = simulate_R_adapted(drv.config, n_runs=n_runs, seed=seed, simulate_fn=lqg_fn)
+            last = drv.config.replace(kalman=dict(drv.config.kalman, R_adaptation="paper",
+                                                  sigma_vis_hat_rad_s=used[-1][0], sigma_ves_hat_rad_s=used[-1][1]))
+            res.timeseries = drv.with_perception(last).simulate(seeds=seeds[:1], alpha=a, record=1).timeseries
+            cell = _cell(res, a, perceived_gain(last, a, prep=drv.prep), estimate_noise_sd(last, a, drv.prep))
+            cell["sigma_ves_hat_deg_s"] = [float(s_[1] / DEG) for s_ in used]
+        else:
+            res = drv.simulate(seeds=seeds, alpha=a, record=1)
+            cell = _cell(res, a, perceived_gain(drv.config, a, prep=drv.prep),
+                         estimate_noise_sd(drv.config, a, drv.prep))
         cells.append(cell)
         if abs(a - EXAMPLE_ALPHA) < 1e-9:
             example = _example(res.timeseries[0])

@@ -325,6 +325,26 @@ class LQGDriver:
         self.K = lqr_gain(self.model)
         self._est_cache: dict = {}
 
+    def with_perception(self, config: SteeringConfig) -> "LQGDriver":
+        """The same driver (LQR gain, plant, task) with another perception config (``perception``,
+        ``kalman``, σ or W fields); used for run-to-run R adaptation without rebuilding the LQR."""
+        import copy
+        import dataclasses
+
+        new_cfg = config.replace(driver="continuous")
+        free = {"perception", "kalman", "sigma_vis_rad_s", "sigma_ves_rad_s", "W_vis", "alpha"}
+        a, b = self.config.to_dict(), new_cfg.to_dict()
+        changed = sorted(k for k in a if a[k] != b[k] and k not in free)
+        if changed:
+            raise ValueError(f"with_perception may change only {sorted(free)}; {changed} differ")
+        new = copy.copy(self)
+        new.config = new_cfg
+        new.prep = dataclasses.replace(self.prep, config=new_cfg)
+        if hasattr(new.prep, "estimators"):
+            new.prep.estimators = {}
+        new._est_cache = {}
+        return new
+
     def estimator(self, alpha: float):
         est = self._est_cache.get(alpha)
         if est is None:
