@@ -356,3 +356,11 @@ def test_scc_internal_model_matches_the_cueing_channel():
     ts = simulate(c, 1, seed=1, alpha=0.5, record=True).timeseries[0]
     r, w = ts["yaw_rate_rad_s"], ts["omega_hat_rad_s"]
     assert abs(np.dot(w, r) / np.dot(r, r) - 1.0) < 0.01
+
+
+def test_lqg_with_perception(lqg_small):
+    d2 = lqg_small.with_perception(lqg_small.config.replace(kalman={"sigma_u_deg": 3.0}))
+    assert d2.K is lqg_small.K and d2.config.kalman == {"sigma_u_deg": 3.0}
+    assert d2.simulate(1, seed=1, alpha=0.5).J_path[0] != lqg_small.simulate(1, seed=1, alpha=0.5).J_path[0]
+    with pytest.raises(ValueError, match="speed_m_s"):
+        lqg_small.with_perception(lqg_small.config.replace(speed_m_s=10.0))
