@@ -143,7 +143,7 @@ def internal_model(config: SteeringConfig, alpha: float, prep=None, opts: dict |
     else:
         Fq, gq = discretise(vehicle_from_config(config), config.dt_s, "zoh")
     names = ["v_y", "r"]
-    blocks_F = [Fq]
+    F = Fq.copy()
     c_body = np.array([0.0, 1.0])  # the vestibular organ's output as a row over the states so far
     if opts["scc"]:
         from .sensors import scc_discrete
@@ -156,8 +156,6 @@ def internal_model(config: SteeringConfig, alpha: float, prep=None, opts: dict |
         F[2:, 1] = Bs  # ξ_{i} = A ξ_{i−1} + B r_{i−1}
         c_body = np.concatenate([[0.0, Ds[0]], Cs])
         names += [f"scc{j + 1}" for j in range(ns)]
-        blocks_F = [F]
-    F = blocks_F[0]
     n = F.shape[0]
     c_vis = np.zeros(n)
     c_vis[1] = 1.0
