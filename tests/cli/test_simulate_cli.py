@@ -44,3 +44,21 @@ def test_bench_smoke(capsys):
     for key in ("intermittent_runs_per_s", "continuous_runs_per_s", "plain_intermittent_runs_per_s",
                 "plain_continuous_runs_per_s", "speedup_intermittent", "speedup_continuous"):
         assert out[key] > 0
+
+
+def test_simulate_washout_and_manoeuvre(tmp_path):
+    assert main(["simulate", "--cueing", "washout", "--washout-gain", "0.6", "--washout-break-hz", "0.1",
+                 "--washout-order", "1", "--manoeuvre", "double_lane_change", "--out", str(tmp_path)]) == 0
+    cfg = json.loads((tmp_path / "results.json").read_text())["config"]
+    assert cfg["alpha"] == 0.6 and cfg["manoeuvre"] == "double_lane_change"
+    assert cfg["cueing"] == {"kind": "washout", "washout_break_hz": 0.1, "washout_order": 1}
+
+
+@pytest.mark.parametrize("args", [["--cueing", "washout"],  # no break frequency
+                                  ["--washout-break-hz", "0.1"],  # no --cueing washout
+                                  ["--cueing", "washout", "--washout-break-hz", "0.1", "--washout-order", "5"],
+                                  ["--cueing", "washout", "--washout-break-hz", "0.1", "--washout-gain", "0.5",
+                                   "--alpha", "0.5"]])
+def test_simulate_bad_cueing_is_a_clear_error(tmp_path, capsys, args):
+    assert main(["simulate", "--out", str(tmp_path)] + args) == 2
+    assert "washout" in capsys.readouterr().err

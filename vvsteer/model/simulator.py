@@ -124,8 +124,8 @@ def prepare(config: SteeringConfig, path=None) -> Prepared:
     iprm[E.I_ESTIMATOR] = 0 if c.perception == "cue_integration" else 1
     Gdot = motor_primitive_rate(c.delta_T_s, c.dt_s)
     Hn = prediction_primitive(F, g, c.delta_T_s, c.dt_s, c.H_duration_s)
-    if c.cueing:
-        from .cueing import vestibular_channel  # motion-cueing block (washout etc.)
+    if c.cueing or c.kalman.get("scc"):
+        from .cueing import vestibular_channel  # motion cueing (washout) and canal dynamics
 
         ves = vestibular_channel(c)
     else:
