@@ -155,7 +155,6 @@ def test_filterpy_matches_numpy_reference_and_needs_B():
     np.testing.assert_allclose(kf.x[:, 0], m.G)
 
 
-@pytest.mark.filterwarnings("ignore:kalman scc is set")
 @pytest.mark.parametrize("kalman", [{}, {"scc": True}, {"delays": {"vis_s": 0.1, "ves_s": 0.03}},
                                     {"scc": "threshold_fit", "delays": {"ves_s": 0.05}}])
 def test_engine_form_equals_filterpy_at_steady_state(kalman):
@@ -337,9 +336,12 @@ def test_lqg_bad_options():
         LQGDriver(SteeringConfig(perception="kalman"), horizon=3)
 
 
-def test_scc_without_plant_canals_warns():
-    with pytest.warns(UserWarning, match="mismatched"):
-        KM.estimator_matrices(kcfg(scc=True), 1.0)
+def test_scc_in_filter_puts_canals_in_the_plant():
+    """kalman scc without any cueing still gives the simulated vestibular cue the canal dynamics."""
+    from vvsteer.model import prepare
+
+    ves = prepare(SteeringConfig(perception="kalman", kalman={"scc": True})).ves_filter
+    assert ves[0].shape == (2, 2)
 
 
 def test_scc_internal_model_matches_the_cueing_channel():

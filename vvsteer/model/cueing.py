@@ -319,3 +319,57 @@ def lateral_cue(a_y_m_s2, dt_s: float, cueing: dict | None = None, g_m_s2: float
     oto = ct.c2d(otolith_ss(otolith_kind), dt_s, method="zoh")
     return {"a_platform_m_s2": a_p, "tilt_rad": theta, "f_y_m_s2": f_y,
             "otolith": apply_discrete(oto, f_y), "otolith_vehicle": apply_discrete(oto, a)}
+
+
+def _ss_arrays(sys: ct.StateSpace):
+    n = sys.nstates
+    return (np.ascontiguousarray(np.asarray(sys.A, float).reshape(n, n)),
+            np.ascontiguousarray(np.asarray(sys.B, float).reshape(n)),
+            np.ascontiguousarray(np.asarray(sys.C, float).reshape(n)),
+            np.asarray(sys.D, float).reshape(1).copy())
+
+
+_IDENTITY = (np.zeros((0, 0)), np.zeros(0), np.zeros(0), np.ones(1))
+
+
+def lateral_channel(config, speed_m_s: float):
+    """Engine inputs of the lateral (otolith) channel, used when ``config.kalman["otolith"]`` is set.
+
+    Returns ``(systems, lat_prm)``: ``systems`` the discrete (A, B, C, D) of the translational washout
+    W_a, the tilt low-pass L (both unit gain; G_a is applied by the engine) and the otolith organ
+    (Nash, Cole & Bigler 2016), concatenated as one 12-tuple; ``lat_prm`` = [on, G_a, tilt on,
+    θ̇_max Δt, g, σ_oto]. The chain is the same as :func:`lateral_cue`: tilt coordination is used
+    only together with a translational washout (lateral_break_hz > 0). Without the otolith channel
+    the arrays are empty and ``on`` = 0.
+    """
+    from .kalman import kalman_options
+
+    dt = config.dt_s
+    lat_prm = np.zeros(6)
+    if not config.perception == "kalman" or not kalman_options(config)["otolith"]:
+        return _IDENTITY * 3, lat_prm
+    opts = kalman_options(config)
+    o = lateral_options(config.cueing or {})
+    if o["lateral_break_hz"] > 0:
+        hp = _ss_arrays(ct.c2d(ct.ss(lateral_washout_tf(1.0, o["lateral_break_hz"], o["lateral_order"])), dt, "zoh"))
+    else:
+        hp = _IDENTITY
+    tilt = o["tilt"] and o["lateral_break_hz"] > 0
+    lp = _ss_arrays(ct.c2d(ct.ss(tilt_lowpass_tf(o["tilt_break_hz"])), dt, "zoh")) if tilt else _IDENTITY
+    from .sensors import otolith_discrete
+
+    oto = otolith_discrete(dt, opts["otolith"])
+    lat_prm[:] = [1.0, o["lateral_gain"], float(tilt), math.radians(o["tilt_rate_limit_deg_s"]) * dt, G_M_S2,
+                  otolith_noise_std(config, opts, speed_m_s)]
+    return hp + lp + tuple(np.ascontiguousarray(a, float) for a in oto), lat_prm
+
+
+def otolith_noise_std(config, opts: dict, speed_m_s: float) -> float:
+    """Per-sample otolith noise σ_oto (m/s²): ``kalman["sigma_oto_m_s2"]``, or by default u·σ_ves
+    (the same reliability as the vestibular yaw cue in yaw-rate terms, since a_y ≈ u r)."""
+    from .perception import per_sample_std
+
+    s = opts.get("sigma_oto_m_s2")
+    if s is None:
+        s = speed_m_s * config.sigma_ves_rad_s
+    return per_sample_std(s, config.dt_s, config.noise_mode)

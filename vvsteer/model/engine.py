@@ -34,7 +34,11 @@ N_IPRM = 14
 #: Columns of the recorded time series (``record`` array), in order.
 SIGNALS = ("t_s", "x_m", "y_m", "y_target_m", "psi_rad", "yaw_rate_rad_s", "omega_vis_rad_s",
            "omega_ves_rad_s", "omega_hat_rad_s", "omega_star_rad_s", "steering_wheel_angle_rad",
-           "steering_rate_rad_s", "delta_error_rad", "accumulator", "v_y_m_s")
+           "steering_rate_rad_s", "delta_error_rad", "accumulator", "v_y_m_s", "a_y_m_s2",
+           "f_y_cued_m_s2", "tilt_rad", "otolith_m_s2")
+
+# lateral (otolith) channel parameters (float array `lat_prm`)
+L_ON, L_GAIN, L_TILT, L_RATE_STEP, L_G, L_SIGOTO = range(6)
 N_SIG = len(SIGNALS)
 
 # kernel outputs (float array `out`)
@@ -53,6 +57,19 @@ def _linear_filter_step(x, u, A, B, C, D):
         xn = A @ x + B * u
         x[:] = xn
     return y
+
+
+@njit(cache=True)
+def tilt_command(a_lowpass, g_acc):
+    """Tilt-coordination command θ_cmd = asin(G_a L(s) a_y / g), clipped to ±90°."""
+    x = a_lowpass / g_acc
+    return math.asin(min(1.0, max(-1.0, x)))
+
+
+@njit(cache=True)
+def tilt_step_limited(theta, theta_cmd, max_step):
+    """Cab tilt following its command with |θ̇| ≤ θ̇_max (max_step = θ̇_max Δt)."""
+    return theta + min(max_step, max(-max_step, theta_cmd - theta))
 
 
 @njit(cache=True)
@@ -89,16 +106,17 @@ def fill_standard_normal(rng, out_a, out_b):
 
 @njit(cache=True, error_model="numpy")
 def run_kernel(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, vesC, vesD,
-               estF, estG, estH, estK, est_x0, record, adj_t, adj_amp, out):
+               lateral, lat_prm, estF, estG, estH, estK, est_x0, record, adj_t, adj_amp, out):
     """Simulate runs 0 … n_active−1 of a chunk; row j of every array belongs to run j."""
     for j in range(n_active):
         _run_one(prm[j], iprm[j], noise_sense[j], noise_motor[j], Gdot, H[j], table, vesA, vesB, vesC,
-                 vesD, estF[j], estG[j], estH[j], estK[j], est_x0[j], record[j], adj_t[j], adj_amp[j], out[j])
+                 vesD, lateral, lat_prm, estF[j], estG[j], estH[j], estK[j], est_x0[j], record[j], adj_t[j],
+                 adj_amp[j], out[j])
 
 
 @njit(cache=True, error_model="numpy")
 def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, vesC, vesD,
-             estF, estG, estH, estK, est_x0, record, adj_t, adj_amp, out):
+             lateral, lat_prm, estF, estG, estH, estK, est_x0, record, adj_t, adj_amp, out):
     """One run; fills ``out`` (O_* slots), ``record`` (when ``iprm[I_RECORD]``) and the adjustments."""
     dt = prm[P_DT]
     v = prm[P_V]
@@ -145,6 +163,20 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
     P_raw = np.zeros(n_s + 1)  # ring buffer for the sensory delay
     ves_state = np.zeros(nv)
     est_x = est_x0.copy()
+    # lateral channel: translational washout, tilt coordination, otolith (cueing.lateral_channel)
+    hpA, hpB, hpC, hpD, lpA, lpB, lpC, lpD, oA, oB, oC, oD = lateral
+    lat_on = lat_prm[L_ON] != 0.0
+    G_a, tilt_on, tilt_step, g_acc, sig_oto = (lat_prm[L_GAIN], lat_prm[L_TILT] != 0.0, lat_prm[L_RATE_STEP],
+                                              lat_prm[L_G], lat_prm[L_SIGOTO])
+    hp_state = np.zeros(hpA.shape[0])
+    lp_state = np.zeros(lpA.shape[0])
+    oto_state = np.zeros(oA.shape[0])
+    theta = 0.0
+    a_y = 0.0
+    f_y = 0.0
+    z_oto = 0.0
+    n_meas = estH.shape[0]
+    z = np.zeros(max(n_meas, 3))
 
     X, Y, psi = prm[P_X0], prm[P_Y0], prm[P_PSI0]
     cps, sps = math.cos(psi), math.sin(psi)
@@ -201,7 +233,7 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
             diverged_at = i
             n = i
             break
-        if ks + 4 > n_sense or km >= n_motor:  # noise blocks used up: the caller repeats the run
+        if ks + 5 > n_sense or km >= n_motor:  # noise blocks used up: the caller repeats the run
             exhausted = 1
             n = i
             break
@@ -217,14 +249,23 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
         om_body = r if nv == 0 else _linear_filter_step(ves_state, r, vesA, vesB, vesC, vesD[0])
         om_vis = r + nu_vis
         om_ves = vestibular_cue(om_body, alpha, nu_ves, rescale)
+        if lat_on:  # lateral specific force of the vehicle, as cued in the cab, through the otoliths
+            a_y = a11 * vy + a12 * r + b1 * delta + v * r  # a_y = v̇_y + u r
+            a_p = G_a * _linear_filter_step(hp_state, a_y, hpA, hpB, hpC, hpD[0])
+            if tilt_on:
+                lp = G_a * _linear_filter_step(lp_state, a_y, lpA, lpB, lpC, lpD[0])
+                theta = tilt_step_limited(theta, tilt_command(lp, g_acc), tilt_step)
+            f_y = a_p + g_acc * math.sin(theta)
+            z_oto = _linear_filter_step(oto_state, f_y, oA, oB, oC, oD[0]) + sig_oto * noise_sense[ks]
+            ks += 1
         if not estimator:
             om_hat = integrate_cues(om_vis, om_ves, W_vis, W_ves)
         else:  # linear (steady-state Kalman) estimator driven by the efference copy δ_{i-1}
             if i > 0:
                 est_x[:] = estF @ est_x + estG * delta_prev
-            z0 = om_vis - (estH[0] @ est_x)
-            z1 = om_ves - (estH[1] @ est_x)
-            est_x[:] = est_x + estK[:, 0] * z0 + estK[:, 1] * z1
+            z[0], z[1], z[2] = om_vis, om_ves, z_oto
+            innov = z[:n_meas] - estH @ est_x
+            est_x[:] = est_x + estK @ innov
             om_hat = est_x[1]
         # --- controller ----------------------------------------------------------------------------
         dd_now = needed_adjustment(om_hat, om_star, K)
@@ -286,6 +327,10 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
             rec[12] = Pi
             rec[13] = A
             rec[14] = vy
+            rec[15] = a_y
+            rec[16] = f_y
+            rec[17] = theta
+            rec[18] = z_oto
     if not diverged and not exhausted and n == n_max:
         diverged = 1  # never reached the end of the track
         diverged_at = n_max

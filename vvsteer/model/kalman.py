@@ -34,6 +34,8 @@ KALMAN_OPTIONS = {
     "R_adaptation": "none",  # "none" | "paper" (use sigma_*_hat from adapt_R; the mechanism-A analogue)
     "sigma_vis_hat_rad_s": None,  # internal per-sample σ_vis in R (None: from config.sigma_vis_rad_s)
     "sigma_ves_hat_rad_s": None,  # internal per-sample σ_ves in R (None: from config.sigma_ves_rad_s)
+    "otolith": False,  # otolith measurement of lateral specific force: False, True, "sensory_dynamics", "threshold_fit"
+    "sigma_oto_m_s2": None,  # otolith noise (m/s², noise_mode as the cues); None: u·σ_ves (cueing.otolith_noise_std)
     "backend": "numpy",  # steady-state gain from the DARE ("numpy", scipy) or by iterating filterpy ("filterpy")
     "internal_model": "plant",  # "plant": the simulator's Euler (F, g); "zoh": exact ZOH of the ODE
 }
@@ -58,6 +60,14 @@ def kalman_options(config: SteeringConfig) -> dict:
         opts["scc"] = "sensory_dynamics"
     if opts["scc"] not in (False, None, "sensory_dynamics", "threshold_fit"):
         raise ValueError(f"kalman scc must be False, True, 'sensory_dynamics' or 'threshold_fit', got {opts['scc']!r}")
+    if opts["otolith"] is True:
+        opts["otolith"] = "sensory_dynamics"
+    if opts["otolith"] not in (False, None, "sensory_dynamics", "threshold_fit"):
+        raise ValueError(f"kalman otolith must be False, True, 'sensory_dynamics' or 'threshold_fit', "
+                         f"got {opts['otolith']!r}")
+    so = opts["sigma_oto_m_s2"]
+    if so is not None and (isinstance(so, bool) or not isinstance(so, (int, float)) or not so > 0):
+        raise ValueError(f"kalman sigma_oto_m_s2 must be None or a number > 0, got {so!r}")
     d = opts["delays"] or {}
     if not isinstance(d, dict) or set(d) - {"vis_s", "ves_s"}:
         raise ValueError(f"kalman delays must be a dict with keys 'vis_s', 'ves_s', got {opts['delays']!r}")
@@ -81,9 +91,11 @@ def kalman_options(config: SteeringConfig) -> dict:
         raise ValueError(f"kalman backend must be 'numpy' or 'filterpy', got {opts['backend']!r}")
     if opts["internal_model"] not in ("plant", "zoh"):
         raise ValueError(f"kalman internal_model must be 'plant' or 'zoh', got {opts['internal_model']!r}")
-    if math.isinf(opts["sigma_u_deg"]) and (opts["scc"] or any(steps.values())):
+    if math.isinf(opts["sigma_u_deg"]) and (opts["scc"] or opts["otolith"] or any(steps.values())):
         raise ValueError("kalman sigma_u_deg=inf (flat prior) is defined only for the 2-state model "
-                         "(scc=False, no delays); use a large finite value instead")
+                         "(scc=False, otolith=False, no delays); use a large finite value instead")
+    if opts["otolith"] and any(steps.values()):
+        raise ValueError("kalman otolith is not supported together with sensory delays")
     if config.vestibular_rescaling:
         raise ValueError("vestibular_rescaling is mechanism (B) of the static model; with perception='kalman' "
                          "use kalman alpha_hat='alpha', its filter analogue")
@@ -114,12 +126,17 @@ class InternalModel:
 
 
 def measurement_noise(config: SteeringConfig, opts: dict) -> np.ndarray:
-    """R = diag(σ_vis², σ_ves²), per-sample variances (rad²/s²) as the simulator draws them."""
+    """R = diag(σ_vis², σ_ves²[, σ_oto²]), per-sample variances as the simulator draws them."""
     s_vis = opts["sigma_vis_hat_rad_s"] or per_sample_std(config.sigma_vis_rad_s, config.dt_s, config.noise_mode)
     s_ves = opts["sigma_ves_hat_rad_s"] or per_sample_std(config.sigma_ves_rad_s, config.dt_s, config.noise_mode)
     if not (s_vis > 0 and s_ves > 0):
         raise ValueError("the Kalman filter needs sigma_vis_rad_s > 0 and sigma_ves_rad_s > 0 (R must be positive)")
-    return np.diag([s_vis ** 2, s_ves ** 2])
+    var = [s_vis ** 2, s_ves ** 2]
+    if opts["otolith"]:
+        from .cueing import otolith_noise_std
+
+        var.append(otolith_noise_std(config, opts, config.speed_m_s) ** 2)
+    return np.diag(var)
 
 
 def process_noise(G: np.ndarray, sigma_u_rad: float, n_states: int) -> np.ndarray:
@@ -156,6 +173,24 @@ def internal_model(config: SteeringConfig, alpha: float, prep=None, opts: dict |
         F[2:, 1] = Bs  # ξ_{i} = A ξ_{i−1} + B r_{i−1}
         c_body = np.concatenate([[0.0, Ds[0]], Cs])
         names += [f"scc{j + 1}" for j in range(ns)]
+    c_oto = None
+    if opts["otolith"]:  # otolith states driven by the vehicle's a_y = v̇_y + u r (no cueing expected)
+        from .sensors import otolith_discrete
+
+        Ao, Bo, Co, Do = otolith_discrete(config.dt_s, opts["otolith"])
+        if np.any(Do != 0):
+            raise ValueError("the otolith model must be strictly proper (D = 0)")
+        veh = vehicle_from_config(config)
+        Ac, bc = np.asarray(veh.A, float), np.asarray(veh.B, float)[:, 0]
+        c_ay = Ac[0] + np.array([0.0, config.speed_m_s])  # a_y = c_ay·q + b_1 δ
+        n0, no = F.shape[0], Ao.shape[0]
+        F2 = np.zeros((n0 + no, n0 + no))
+        F2[:n0, :n0] = F
+        F2[n0:, n0:] = Ao
+        F2[n0:, :2] = np.outer(Bo, c_ay)
+        F = F2
+        c_oto = (n0, Co, Bo * bc[0])
+        names += [f"oto{j + 1}" for j in range(no)]
     n = F.shape[0]
     c_vis = np.zeros(n)
     c_vis[1] = 1.0
@@ -184,6 +219,11 @@ def internal_model(config: SteeringConfig, alpha: float, prep=None, opts: dict |
     H[1] *= a_hat
     G = np.zeros(n)
     G[:2] = gq
+    if c_oto is not None:
+        n0, Co, g_oto = c_oto
+        H = np.vstack([H, np.zeros(n)])
+        H[2, n0:n0 + Co.size] = Co
+        G[n0:n0 + Co.size] = g_oto
     Q = process_noise(gq, opts["sigma_u_deg"] * DEG, n)
     return InternalModel(F, G, H, Q, measurement_noise(config, opts), tuple(names), a_hat,
                          dict(opts["delay_steps"]))
@@ -219,7 +259,7 @@ def filterpy_gain(model: InternalModel, tol: float = 1e-13, max_steps: int = 200
     """
     kf = make_filterpy(model, P0=model.Q.copy() if P0 is None else P0)
     K_prev = None
-    z = np.zeros((2, 1))
+    z = np.zeros((model.H.shape[0], 1))
     for i in range(max_steps):
         kf.predict(u=np.zeros((1, 1)))
         P_prior = kf.P.copy()
@@ -277,12 +317,6 @@ def estimator_matrices(config: SteeringConfig, alpha: float, prep=None):
     (or the ``sigma_*_hat_rad_s`` options), so per-run σ overrides of ``simulate`` are not seen by it.
     """
     opts = kalman_options(config)
-    if opts["scc"] and not config.cueing:
-        import warnings
-
-        warnings.warn("kalman scc is set but config.cueing is empty, so the simulated vestibular cue has no "
-                      "canal dynamics and the filter's internal SCC model is mismatched; set e.g. "
-                      "cueing={'kind': 'scaling'} to give the plant the same canal filter", stacklevel=2)
     model = internal_model(config, alpha, prep, opts)
     return engine_form(model, estimator_gain(model, opts))
 
@@ -298,7 +332,7 @@ def make_filterpy(model: InternalModel, x0=None, P0=None):
     from filterpy.kalman import KalmanFilter
 
     n = model.F.shape[0]
-    kf = KalmanFilter(dim_x=n, dim_z=2, dim_u=1)
+    kf = KalmanFilter(dim_x=n, dim_z=model.H.shape[0], dim_u=1)
     kf.F = model.F.copy()
     kf.B = model.G.reshape(n, 1).copy()
     kf.H = model.H.copy()
@@ -326,6 +360,7 @@ class KalmanYawRateEstimator:
 
     @classmethod
     def from_config(cls, config: SteeringConfig, alpha: float, P0=None):
+        _two_cues_only(config, "KalmanYawRateEstimator")
         opts = kalman_options(config)
         if math.isinf(opts["sigma_u_deg"]):
             raise ValueError("the filterpy estimator needs a finite kalman sigma_u_deg")
@@ -387,6 +422,11 @@ def gain_convergence_time_s(config: SteeringConfig, alpha: float, rtol: float = 
 
 # ------------------------------------------------------------------ frequency-domain analysis
 
+def _two_cues_only(config: SteeringConfig, name: str):
+    if kalman_options(config)["otolith"]:
+        raise ValueError(f"{name} covers the visual and vestibular yaw cues only; kalman otolith must be off")
+
+
 def perceived_gain(config: SteeringConfig, alpha: float, omega_rad_s: float | None = None, prep=None,
                    ves_filter=None) -> complex:
     """Perceived yaw-rate gain g = r̂/r (complex) under open-loop sinusoidal steering at ω_rad_s.
@@ -406,6 +446,7 @@ def perceived_gain(config: SteeringConfig, alpha: float, omega_rad_s: float | No
         V = complex(C @ np.linalg.solve(zc * np.eye(A.shape[0]) - A, B) + D[0])
     if config.perception == "cue_integration":
         return complex(config.W_vis + config.W_ves * alpha * V)
+    _two_cues_only(config, "perceived_gain")
     F, G, H, Kf, _ = estimator_matrices(config, alpha, prep)
     Fq, gq = (prep.F, prep.g) if prep is not None else discretise(vehicle_from_config(config), config.dt_s, "euler")
     Gr = complex(np.linalg.solve(zc * np.eye(2) - Fq, gq)[1])  # r/δ of the plant
@@ -420,6 +461,7 @@ def estimate_noise_sd(config: SteeringConfig, alpha: float, prep=None) -> float:
         sv = per_sample_std(config.sigma_vis_rad_s, config.dt_s, config.noise_mode)
         sb = per_sample_std(config.sigma_ves_rad_s, config.dt_s, config.noise_mode)
         return math.hypot(config.W_vis * sv, config.W_ves * sb)
+    _two_cues_only(config, "estimate_noise_sd")
     F, G, H, Kf, _ = estimator_matrices(config, alpha, prep)
     s = np.array([per_sample_std(config.sigma_vis_rad_s, config.dt_s, config.noise_mode),
                   per_sample_std(config.sigma_ves_rad_s, config.dt_s, config.noise_mode)])

@@ -354,6 +354,9 @@ class LQGDriver:
                 from .kalman import estimator_matrices
 
                 est = estimator_matrices(self.config, alpha, self.prep)
+                if est[2].shape[0] != 2:
+                    raise ValueError("the LQG driver uses the visual and vestibular yaw cues only; "
+                                     "kalman otolith must be off")
             self._est_cache[alpha] = est
         return est
 

@@ -50,7 +50,7 @@ def run_generators(ss: SeedSequence):
 def noise_block_sizes(prep, extra: bool = False) -> tuple[int, int]:
     """(sensory, motor) numbers drawn per run: enough for a nominal run, or (``extra``) for the longest."""
     c = prep.config
-    per_step = 2 + int(c.omega_star_noise) + int(c.sigma_n > 0)
+    per_step = 2 + int(c.omega_star_noise) + int(c.sigma_n > 0) + int(prep.lat_prm[E.L_ON] != 0)
     n_steps = int(prep.iprm[E.I_NMAX]) if extra else prep.n_nominal + 64
     return per_step * n_steps, (n_steps if extra else 512)
 
@@ -84,6 +84,8 @@ class Prepared:
     path: object
     F: np.ndarray
     g: np.ndarray
+    lateral: tuple = ()
+    lat_prm: np.ndarray = None  # type: ignore[assignment]
     estimators: dict = field(default_factory=dict)  # perception matrices per alpha (Kalman)
 
 
@@ -130,7 +132,14 @@ def prepare(config: SteeringConfig, path=None) -> Prepared:
         ves = vestibular_channel(c)
     else:
         ves = (np.zeros((0, 0)), np.zeros(0), np.zeros(0), np.ones(1))
-    return Prepared(c, prm, iprm, Gdot, Hn, steady_state_yaw_gain(veh), table, ves, n_nominal, path, F, g)
+    if c.perception == "kalman":
+        from .cueing import lateral_channel  # the otolith measurement of the Kalman estimator
+
+        lateral, lat_prm = lateral_channel(c, c.speed_m_s)
+    else:
+        lateral, lat_prm = _NO_LATERAL
+    return Prepared(c, prm, iprm, Gdot, Hn, steady_state_yaw_gain(veh), table, ves, n_nominal, path, F, g,
+                    lateral, lat_prm)
 
 
 def per_run_values(config: SteeringConfig, n_runs: int, overrides: dict) -> dict:
@@ -263,6 +272,7 @@ def _estimator_for(prep: Prepared, alpha: float):
     return prep.estimators[alpha]
 
 
+_NO_LATERAL = ((np.zeros((0, 0)), np.zeros(0), np.zeros(0), np.ones(1)) * 3, np.zeros(6))
 _NO_ESTIMATOR = (np.zeros((0, 0)), np.zeros(0), np.zeros((2, 0)), np.zeros((0, 2)), np.zeros(0))
 
 
@@ -321,7 +331,7 @@ def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, block
     out = np.zeros((L, E.N_OUT))
     vesA, vesB, vesC, vesD = prep.ves_filter
     E.run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, vesA, vesB, vesC, vesD,
-                 est[0], est[1], est[2], est[3], est[4], rec, adj_t, adj_amp, out)
+                 prep.lateral, prep.lat_prm, est[0], est[1], est[2], est[3], est[4], rec, adj_t, adj_amp, out)
     adj, ts = [], []
     for j, i in enumerate(idx):
         n_adj = min(int(out[j, E.O_NADJ]), cap)
