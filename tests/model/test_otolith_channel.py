@@ -61,3 +61,11 @@ def test_otolith_noise_per_sample():
 def test_bad_otolith_options(bad, word):
     with pytest.raises(ValueError, match=word):
         simulate(BASE.replace(kalman={"sigma_u_deg": 1.0, **bad}), n_runs=1)
+
+
+def test_lateral_closed_loop_rows():
+    from vvsteer.comparisons.motion_cueing import lateral_closed_loop
+
+    rows = lateral_closed_loop(n_runs=2, settings=((0.5, 0.3),))
+    assert rows[0]["dJ_path"] == 0.0 and rows[1]["G_a"] == 0.5
+    assert rows[1]["dJ_path"] != 0.0 and all(r["J_path"] > 0 for r in rows)

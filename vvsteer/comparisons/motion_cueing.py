@@ -29,7 +29,7 @@ import casadi as ca
 import numpy as np
 from tqdm.auto import tqdm
 
-from ..model import SteeringConfig, per_run_values, prepare, run_prepared, run_seeds
+from ..model import SteeringConfig, per_run_values, prepare, run_prepared, run_seeds, simulate
 from ..model.cueing import platform_yaw_rad
 from ..model.simulator import seed_record
 from .cueing_loop import CueingLoop
@@ -353,8 +353,8 @@ def lateral_fidelity(base: SteeringConfig, manoeuvre: str, gains=LATERAL_GAINS, 
 
     a_y = v̇_y + u r from the simulated run; for each (G_a, f_a, tilt on/off; tilt low-pass break
     = f_a, rate limit θ̇_max): the otolith error RMS(oto(f_y) − oto(a_y))/RMS(oto(a_y)), the lateral
-    platform travel (half-range of ∫∫ a_platform) and the peak tilt. The engine has no otolith
-    measurement, so these settings do not feed back into the driver (see docs/motion_cueing.md).
+    platform travel (half-range of ∫∫ a_platform) and the peak tilt. The closed-loop effect, through
+    the Kalman estimator's otolith channel, is :func:`lateral_closed_loop`.
     """
     from ..model.cueing import lateral_cue
 
@@ -378,6 +378,26 @@ def lateral_fidelity(base: SteeringConfig, manoeuvre: str, gains=LATERAL_GAINS, 
                              "lateral_travel_m": float(np.ptp(y_p) / 2),
                              "peak_tilt_deg": float(np.degrees(np.max(np.abs(cue["tilt_rad"])))),
                              "peak_a_y_m_s2": float(np.max(np.abs(a_y)))})
+    return rows
+
+
+def lateral_closed_loop(manoeuvre: str = "slalom", settings=((1.0, 0.1), (1.0, 0.3), (0.5, 0.0), (0.5, 0.1),
+                                                               (0.5, 0.3)),
+                        n_runs: int = 10, seed: int = 11, sigma_u_deg: float = 3.0) -> list:
+    """Lateral cueing in the loop: the continuous driver with a Kalman estimator that has an otolith
+    channel (``kalman otolith``), for lateral washout settings (G_a, f_a) (tilt coordination at 3 °/s
+    whenever f_a > 0). Returns rows {G_a, f_a_hz, J_path, J_steer, dJ_path, dJ_path_se} with paired
+    differences to full lateral motion (same seeds)."""
+    base = SteeringConfig(driver="continuous", perception="kalman", manoeuvre=manoeuvre,
+                          kalman={"sigma_u_deg": sigma_u_deg, "otolith": True})
+    ref = simulate(base, n_runs=n_runs, seed=seed)
+    rows = [{"G_a": 1.0, "f_a_hz": 0.0, "J_path": float(ref.J_path.mean()), "J_steer": float(ref.J_steer.mean()),
+             "dJ_path": 0.0, "dJ_path_se": 0.0}]
+    for G, f in settings:
+        r = simulate(base.replace(cueing={"lateral_gain": G, "lateral_break_hz": f}), n_runs=n_runs, seed=seed)
+        d = r.J_path - ref.J_path
+        rows.append({"G_a": G, "f_a_hz": f, "J_path": float(r.J_path.mean()), "J_steer": float(r.J_steer.mean()),
+                     "dJ_path": float(d.mean()), "dJ_path_se": float(d.std(ddof=1) / np.sqrt(n_runs))})
     return rows
 
 

@@ -23,7 +23,8 @@ Each first-order section s/(s + ω_b) is discretised by zero-order hold, (z − 
 a = exp(−ω_b Δt), and the sections are put in series (``yaw_washout_discrete``); the OCP model of
 the study repeats exactly this recursion.
 
-**Lateral channel (library functions; the engine has no otolith measurement yet).** For the
+**Lateral channel** (library functions below; in the loop via :func:`lateral_channel` when the
+Kalman estimator has its otolith measurement, ``kalman={"otolith": True}``). For the
 lateral specific force a_y (m/s²) the classical algorithm splits the demand into a high-pass
 translational part and a low-frequency part rendered by tilting the cab (tilt coordination):
 
