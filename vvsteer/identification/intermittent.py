@@ -157,7 +157,10 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
                      min_amplitude_rad: float = 1e-5, tol_rad_s: float | None = None,
                      window: int = 4) -> FitResult:
     """Fit K, c (and optionally T_P) from adjustment amplitudes and k from their timing."""
-    free = parse_free(free, INTERMITTENT_FREE)
+    if isinstance(free, str):
+        free = [f.strip() for f in free.split(",")]
+    free = [f for f in free if f != "k"]  # k is always estimated (from the timing)
+    free = parse_free(free, INTERMITTENT_FREE) if free else ()
     config = config or default_config()
     mode = omega_star_mode or config.omega_star_mode
     if abs(log.dt_s - config.dt_s) > 1e-9 * config.dt_s:
