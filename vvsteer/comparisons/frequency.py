@@ -138,7 +138,7 @@ class EmpiricalResponse:
         return plot_frf([self], fig=fig)
 
     def save(self, out_dir) -> dict:
-        from ..io import atomic_savefig, atomic_write_json
+        from ..io import atomic_savefig, atomic_write_json, json_ready
 
         out = Path(out_dir)
         fig = self.plot()
@@ -336,15 +336,15 @@ class FrequencyStudy:
 
     def save(self, out_dir) -> dict:
         """DIR/bode_vehicle.png, loop_bode.png, nyquist.png, frf_intermittent.png, margins.json, frequency.json."""
-        from ..io import atomic_savefig, atomic_write_json
+        from ..io import atomic_savefig, atomic_write_json, json_ready
 
         out = Path(out_dir)
         paths = {}
         for name, fig in self.plot().items():
             paths[name] = atomic_savefig(fig, out / f"{name}.png")
             _close(fig)
-        paths["margins"] = atomic_write_json(out / "margins.json", _clean(self.margins()))
-        paths["frequency"] = atomic_write_json(out / "frequency.json", _clean(self.to_dict()))
+        paths["margins"] = atomic_write_json(out / "margins.json", json_ready(self.margins()))
+        paths["frequency"] = atomic_write_json(out / "frequency.json", json_ready(self.to_dict()))
         return paths
 
 
@@ -595,20 +595,3 @@ def plot_frf(responses: list, fig=None):
                  " responses (lines)", fontsize=10)
     fig.tight_layout()
     return fig
-
-
-def _clean(obj):
-    """Replace non-finite floats by None, recursively (JSON results must be finite or null)."""
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj

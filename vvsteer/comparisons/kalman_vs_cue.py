@@ -295,26 +295,15 @@ class KalmanVsCueResult:
 
         import matplotlib.pyplot as plt
 
-        from ..io import atomic_savefig, atomic_write_json, atomic_write_text
+        from ..io import atomic_savefig, atomic_write_json, atomic_write_text, json_ready
 
         out = Path(out_dir)
         fig = self.plot()
         paths = {"figure": atomic_savefig(fig, out / "kalman_vs_cue.png"),
-                 "results": atomic_write_json(out / "results.json", _finite(self.to_dict())),
+                 "results": atomic_write_json(out / "results.json", json_ready(self.to_dict())),
                  "table": atomic_write_text(out / "table.md", self.table())}
         plt.close(fig)
         return paths
-
-
-def _finite(obj):
-    """NaN/inf → None, so the JSON stays strict."""
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 def run_study(quick: bool = False, jobs: int = 1, seed: int = 2018, n_runs: int | None = None, alphas=ALPHAS,

@@ -442,10 +442,10 @@ class MotionCueingResult:
         import matplotlib.pyplot as plt
         from pathlib import Path
 
-        from ..io import atomic_savefig, atomic_write_json, atomic_write_text
+        from ..io import atomic_savefig, atomic_write_json, atomic_write_text, json_ready
 
         out = Path(out_dir)
-        paths = {"results": atomic_write_json(out / "results.json", _finite(self.to_dict())),
+        paths = {"results": atomic_write_json(out / "results.json", json_ready(self.to_dict())),
                  "table": atomic_write_text(out / "table.md", self.table_md())}
         for m in self.optima:
             fig = self.plot(m)
@@ -459,17 +459,6 @@ class MotionCueingResult:
             paths["front"] = atomic_savefig(fig, out / "envelope_front.png")
             plt.close(fig)
         return paths
-
-
-def _finite(obj):
-    """NaN/inf → None for JSON."""
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 #: Break frequencies below this count as pure scaling when judging the optimum (Hz).
