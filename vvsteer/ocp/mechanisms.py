@@ -15,12 +15,12 @@ MECHANISM_PARAMS = {
 
 
 def optimise_mechanism(config: SteeringConfig, mechanism: str, alpha: float, *, seed: int = 12345,
-                       n_runs_per_point: int = 20, max_iter: int = 8, verbose: bool = False,
+                       n_runs_per_point: int = 20, max_iter: int = 20, verbose: bool = False,
                        return_result: bool = False, **options):
     """Adapted parameters of mechanism C, D, E or F at motion scaling ``alpha``, found with casadi/ipopt.
 
     Signature: ``optimise_mechanism(config, mechanism, alpha, *, seed=12345, n_runs_per_point=20,
-    max_iter=8, verbose=False, return_result=False, **options) -> dict`` (or ``(dict, result)``).
+    max_iter=20, verbose=False, return_result=False, **options) -> dict`` (or ``(dict, result)``).
 
     config: the pre-exposure driver (``driver``, ``k``, ``K_s``, ``W_vis``, noise, task …);
     mechanism: "C" (K_s; k fixed), "D" (k; K_s fixed; intermittent only), "E" (K_s, and k for the

@@ -128,7 +128,7 @@ def _trust_region_step(a, g, H, centre, radius, verbose):
 
 
 def surrogate_optimise(config: SteeringConfig, params=("k", "K_s", "W_vis"), alpha: float | None = None,
-                       x0: dict | None = None, n_runs_per_point: int = 20, max_iter: int = 8,
+                       x0: dict | None = None, n_runs_per_point: int = 20, max_iter: int = 20,
                        radius0: float = 0.3, radius_min: float = 0.02, radius_max: float = 0.5,
                        seed: int = 12345,
                        warm_start: bool = True, box: dict | None = None, reweighting: bool = False,
