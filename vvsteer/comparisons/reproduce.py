@@ -317,7 +317,7 @@ def default_config() -> SteeringConfig:
 
 #: Deviations of the reproduction's default from ``SteeringConfig()`` (see docs/reproduction.md):
 #: the prediction primitive scaled by K·G_ss reproduces the paper's K = 2.04 s and the most claims
-#: (10 of 16 on two seeds of the full protocol, against 7-8 with the normalised H).
+#: (10 of 16 on each of three seeds of the full protocol, against 7-8 with the normalised H).
 DEFAULT_OPTIONS: dict = {"H_scaling": "scaled_K_Gss"}
 
 
