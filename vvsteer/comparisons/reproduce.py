@@ -883,7 +883,8 @@ class Reproduction:
                   f"{math.degrees(cfg['speed_m_s'] * cfg['path_amplitude_m'] * (math.pi / cfg['cone_spacing_m']) ** 2):.2f} °/s).",
                   "", "## Claims", "", "| id | holds | rule | statement |", "|---|---|---|---|"]
         for c in self.claims:
-            lines.append(f"| {c['id']} | {'yes' if c['holds'] else '**no**'} | {c['rule']} | {c['statement']} |")
+            esc = lambda t: t.replace("|", "\\|")  # noqa: E731
+            lines.append(f"| {c['id']} | {'yes' if c['holds'] else '**no**'} | {esc(c['rule'])} | {esc(c['statement'])} |")
         lines += ["", "The measured numbers behind each claim are in `claims.json`; every number behind each figure "
                   "is in `results.json`.", "", "## Figures", ""]
         lines += [f"- `{n}.png`" for n in FIGURES]
