@@ -26,7 +26,7 @@ points, and the same seed given to every (mechanism, α) gives common random num
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.random import SeedSequence
