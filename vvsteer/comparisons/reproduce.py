@@ -219,10 +219,10 @@ def reproduce(config: SteeringConfig | None = None, settings: ReproduceSettings 
     # ---- stage 2: every (study, mechanism, α) condition -----------------------------------
     tasks = []
 
-    def add(study, cfg, mech, alpha, k_, K_, keep=False, idx=[0]):
-        idx[0] += 1
+    def add(study, cfg, mech, alpha, k_, K_, keep=False):
+        index = len(tasks) + 1  # the task's own child when common random numbers are off
         tasks.append(dict(config=cfg, mechanism=mech, alpha=float(alpha), n_runs=settings.n_runs,
-                          seed=_study_seed(root, STUDIES[study], idx[0], crn), k0=k_, K0=K_, grids=grids,
+                          seed=_study_seed(root, STUDIES[study], index, crn), k0=k_, K0=K_, grids=grids,
                           n_conv=settings.n_convergence_runs, keep_timeseries=keep, study=study))
 
     for m in settings.mechanisms:
