@@ -207,3 +207,19 @@ def test_casadi_optimiser_continuous_searches():
     assert K_C[1.0] == pytest.approx(rep.results["continuous_initial"]["K_s"])
     assert K_C[0.0] > K_C[1.0]  # (C) compensates the underestimation by a larger K
     assert all(r["W_vis"] > 0.9 for r in cont["E"] if r["alpha"] <= 0.4)  # reweighting inside E
+
+
+def test_independent_noise_option_and_calibration_rows(tiny, tmp_path):
+    from dataclasses import replace
+
+    indep = reproduce(default_config(), replace(TINY, common_random_numbers=False), progress=False)
+    a = R._row(tiny.results, "main", "A", 0.4)["J_tot_runs"]
+    b = R._row(indep.results, "main", "A", 0.4)["J_tot_runs"]
+    assert a != b and indep.results["seed"]["common_random_numbers"] is False
+    rows = R.calibration_study([{"noise_mode": "nope"}, {"H_scaling": "scaled_K_Gss"}], TINY, progress=False,
+                               out_path=tmp_path / "cal.json")
+    assert "noise_mode" in rows[0]["error"]
+    assert rows[1]["K0"] in TINY.grid_K and set(rows[1]["holds"]) == set(IDS)
+    assert json.loads((tmp_path / "cal.json").read_text())[1]["n_holding"] == rows[1]["n_holding"]
+    table = R.calibration_table(rows)
+    assert "error" in table and "H_scaling=scaled_K_Gss" in table
