@@ -167,3 +167,20 @@ def test_intermittent_with_measurement_noise(intermittent_log):
                            tol_rad_s=5 * rate_noise, window=10, min_amplitude_rad=1e-3)
     assert abs(fit.values["K_s"] / INTER["K_s"] - 1) < 0.15
     assert abs(fit.values["k"] / INTER["k"] - 1) < 0.25
+
+
+def test_continuous_small_angle_mode_and_slalom_path():
+    """ω* from the small-angle formula and the desired path from the config's slalom (no y_target_m column)."""
+    params = dict(CONT, omega_star_mode="arc_small_angle")
+    res = simulate(SteeringConfig(**params), n_runs=1, seed=5, record=True)
+    ts = res.timeseries[0]
+    log = validate({c: ts[c] for c in ("t_s", "x_m", "y_m", "psi_rad", "yaw_rate_rad_s",
+                                       "steering_wheel_angle_rad")})
+    cfg = SteeringConfig(driver="continuous", alpha=ALPHA, omega_star_mode="arc_small_angle")
+    fit = fit_continuous(log, "K,T_P,c", config=cfg, path="auto")
+    assert fit.quality["path_source"] == "slalom"
+    assert abs(fit.values["K_s"] / CONT["K_s"] - 1) < 0.10
+    assert abs(fit.values["T_P_s"] / CONT["T_P_s"] - 1) < 0.10
+    # the wrong ω* formula fits worse on the same data
+    wrong = fit_continuous(log, "K,T_P,c", config=cfg.replace(omega_star_mode="arc"), path="auto")
+    assert wrong.quality["residual_std_rad_s"] >= fit.quality["residual_std_rad_s"]
