@@ -873,6 +873,11 @@ class Reproduction:
                   "steer_cost_cont_sum", "reliability_inputs", "reweight_during_report", "B_alpha0", "K_continuous",
                   "E_search", "mechanism_labels"):
             lines.append(f"| `{k}` | `{cfg[k]!r}` |")
+        st = R["settings"]
+        fmt = lambda v: f"{len(v)} values {v[0]:g} … {v[-1]:g}"  # noqa: E731
+        lines += ["", "The full configuration (every option) is in `results.json` (`config`, `config_continuous`).", "",
+                  f"Grids: k {fmt(st['grid_k'])}; K {fmt(st['grid_K'])} s; W_vis {fmt(st['grid_W'])} "
+                  f"(exact values in `results.json` → `settings`); α ∈ {{{', '.join(f'{a:g}' for a in st['alphas'])}}}."]
         ini = R["initial"]
         lines += ["", "## α = 1 optimum", "",
                   f"Intermittent: k = {ini['k']:g}, K = {ini['K_s']:.2f} s (paper: k = 300, K = 2.04 s); W_vis = "
