@@ -316,9 +316,11 @@ def intermittent_mechanisms(config: SteeringConfig = None, alphas=(0.4,), mechan
     return rows
 
 
-def markdown_tables(study: dict) -> str:
-    """The comparison tables of ``docs/optimisation.md`` from a study result."""
+def markdown_tables(study: dict, sections: bool = False):
+    """The comparison tables of ``docs/optimisation.md`` from a study result (one string, or a dict
+    {section name: markdown} with ``sections=True``)."""
     out = []
+    marks = {}
     out.append("| α | E[J_path] | MC J_path (± SE) | z | E[J_steer] | MC J_steer (± SE) | z | E[J_tot] | MC J_tot (± SE) | z |")
     out.append("|---|---|---|---|---|---|---|---|---|---|")
     for r in study["expected_vs_mc"]:
@@ -327,6 +329,7 @@ def markdown_tables(study: dict) -> str:
             d = r[k]
             cells += [f"{d['expected']:.5f}", f"{d['mc_mean']:.5f} ± {d['mc_se']:.5f}", f"{d['z']:+.2f}"]
         out.append("| " + " | ".join(cells) + " |")
+    marks["expected"] = len(out)
     for key, title in (("continuous_exact", "exact linear loop (small-angle config), reproduction grids"),
                        ("continuous_exact_fine_grid", "exact linear loop, finer grids (K 0.02 s, W_vis 0.01)"),
                        ("continuous_default_config", "default config (exact kinematics and arc; surrogate)")):
@@ -349,6 +352,7 @@ def markdown_tables(study: dict) -> str:
                        f"{r['evaluation_ratio']:.0f}× | {ev['ipopt']['expected_J_tot']:.5f} | "
                        f"{ev['grid']['expected_J_tot']:.5f} | {gr['J_tot_in_sample']:.5f} | "
                        f"{r['paired_mc_difference']:+.5f} ± {r['paired_mc_se']:.5f} |")
+    marks["continuous"] = len(out)
     if "intermittent" in study:
         out.append("")
         out.append("| α | surrogate optimum (k, K, W_vis) | runs | wall s | grid optimum | grid runs | grid wall s | "
@@ -363,6 +367,7 @@ def markdown_tables(study: dict) -> str:
                        f"{g['wall_s']:.0f} | {r['run_ratio']:.0f}× | {s['fresh_J_tot']:.5f} ± {s['fresh_se']:.5f} | "
                        f"{g['fresh_J_tot']:.5f} ± {g['fresh_se']:.5f} | {g['J_tot_in_sample']:.5f} | "
                        f"{100 * r['relative_to_grid_fresh']:+.2f} % | {100 * r['relative_to_grid_in_sample']:+.2f} % |")
+    marks["intermittent"] = len(out)
     if "intermittent_mechanisms" in study:
         out.append("")
         out.append("| α | mech. | surrogate optimum | runs | grid optimum | grid runs | fresh J surrogate | fresh J grid | "
@@ -374,6 +379,7 @@ def markdown_tables(study: dict) -> str:
                        f"{fmt(r['grid_optimum'])} | {r['grid_runs']} | {r['fresh_J_surrogate']:.5f} | "
                        f"{r['fresh_J_grid']:.5f} | {r['paired_difference']:+.5f} ± {r['paired_se']:.5f} | "
                        f"{100 * r['relative']:+.2f} % |")
+    marks["intermittent_mech"] = len(out)
     if "lower_bound" in study:
         out.append("")
         out.append("| D (m) | floor J (J_path, J_steer) | α | continuous (K0) | gap | continuous adapted (K, W_vis) | gap | "
@@ -386,7 +392,24 @@ def markdown_tables(study: dict) -> str:
                 out.append(f"| {row['cone_spacing_m']:g} | {lb['J_tot']:.4f} ({lb['J_path']:.4f}, {lb['J_steer']:.3f}) | "
                            f"{e['alpha']:g} | {c['J_cont_rate']:.4f} | {c['ratio']:.2f}× | {ca_['J_cont_rate']:.4f} | "
                            f"{ca_['ratio']:.2f}× | {i['J_cont_rate']:.4f} | {i['ratio']:.2f}× |")
-    return "\n".join(out)
+    marks["bound"] = len(out)
+    if not sections:
+        return "\n".join(out)
+    res, start = {}, 0
+    for name, end in marks.items():
+        res[name] = "\n".join(out[start:end]).strip("\n")
+        start = end
+    return res
+
+
+def fill_document(template: str, study: dict) -> str:
+    """Replace the TABLE_EXPECTED/… placeholders of a markdown template by the study's tables."""
+    t = markdown_tables(study, sections=True)
+    for name, key in (("TABLE_EXPECTED", "expected"), ("TABLE_CONTINUOUS", "continuous"),
+                      ("TABLE_INTERMITTENT_MECH", "intermittent_mech"), ("TABLE_INTERMITTENT", "intermittent"),
+                      ("TABLE_BOUND", "bound")):
+        template = template.replace(name, t[key])
+    return template
 
 
 if __name__ == "__main__":
