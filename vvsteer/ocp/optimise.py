@@ -29,6 +29,8 @@ BOUNDS = {"K_s": (0.1, 10.0), "W_vis": (0.0, 1.0), "T_P_s": (0.2, 6.0), "alpha":
 GRID_K = tuple(float(x) for x in np.round(np.arange(1.0, 3.0 + 1e-9, 0.04), 2))
 GRID_W = tuple(float(x) for x in np.round(np.arange(0.0, 1.0 + 1e-9, 0.05), 2))
 GRID_k = tuple(float(x) for x in np.r_[np.arange(50.0, 1000.0 + 1, 50.0), [1200.0, 1600.0, 2000.0]])
+#: Preview-time grid for T_P (not a mechanism of the paper; for ``vvsteer optimise --params T_P``).
+GRID_TP = tuple(float(x) for x in np.round(np.arange(1.0, 3.0 + 1e-9, 0.05), 2))
 #: ipopt return statuses accepted as converged.
 CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -305,7 +307,7 @@ def grid_search(config: SteeringConfig, grids: dict, alpha: float | None = None,
 
 def default_grid(name: str) -> tuple:
     """The reproduction's grid for a parameter (spec §9)."""
-    grids = {"K_s": GRID_K, "W_vis": GRID_W, "k": GRID_k}
+    grids = {"K_s": GRID_K, "W_vis": GRID_W, "k": GRID_k, "T_P_s": GRID_TP}
     if name not in grids:
         raise ValueError(f"no default grid for {name!r}; expected one of {sorted(grids)}")
     return grids[name]
