@@ -85,3 +85,15 @@ def test_bad_configs_and_parameters_are_rejected(ec):
         ExpectedCost(EXACT.replace(sideslip=True))
     with pytest.raises(ValueError, match="unknown parameter"):
         ec(gain=3.0)
+
+
+@pytest.mark.parametrize("options", [dict(tau_s=0.1, tau_m=0.05),
+                                     dict(noise_mode="density", sigma_vis_rad_s=0.05 * DEG,
+                                          sigma_ves_rad_s=0.05 * DEG),
+                                     dict(omega_star_noise=True)])
+def test_delays_noise_modes_and_target_noise_are_modelled(options):
+    c = EXACT.replace(**options)
+    e = ExpectedCost(c)(alpha=0.6)
+    r = simulate(c, 1000, seed=4, alpha=0.6)
+    for name in ("J_path", "J_steer", "J_tot"):
+        assert abs(_z(getattr(r, name), e[name])) < 3.0, name
