@@ -250,6 +250,8 @@ def run_study(out_dir="docs/figures", quick: bool = False, progress: bool = True
                                                         progress=progress),
         "intermittent_mechanisms": lambda: intermittent_mechanisms(SteeringConfig(), (0.4,) if quick else (1.0, 0.4),
                                                                    progress=progress),
+        "intermittent_seeds": lambda: intermittent_seed_robustness(
+            SteeringConfig(), {r["alpha"]: r["grid"]["optimum"] for r in study["intermittent"]}),
         "lower_bound": lambda: lower_bound_gaps(SteeringConfig(), spacings=(62.5,) if quick else (42.5, 52.5, 62.5),
                                                 alphas=alphas, n_runs=20 if quick else 100),
     }
@@ -367,6 +369,20 @@ def markdown_tables(study: dict, sections: bool = False):
                        f"{g['wall_s']:.0f} | {r['run_ratio']:.0f}× | {s['fresh_J_tot']:.5f} ± {s['fresh_se']:.5f} | "
                        f"{g['fresh_J_tot']:.5f} ± {g['fresh_se']:.5f} | {g['J_tot_in_sample']:.5f} | "
                        f"{100 * r['relative_to_grid_fresh']:+.2f} % | {100 * r['relative_to_grid_in_sample']:+.2f} % |")
+    if "intermittent_seeds" in study:
+        out.append("")
+        out.append("Repeated searches (search seeds 1–5, same 200 fresh evaluation runs):")
+        out.append("")
+        out.append("| α | relative to grid optimum (fresh runs), per seed | min | max | simulated runs |")
+        out.append("|---|---|---|---|---|")
+        by = {}
+        for r in study["intermittent_seeds"]:
+            by.setdefault(r["alpha"], []).append(r)
+        for a, rs in by.items():
+            rel = [100 * r["relative"] for r in rs]
+            runs = [r["n_simulated_runs"] for r in rs]
+            out.append(f"| {a:g} | {', '.join(f'{x:+.2f} %' for x in rel)} | {min(rel):+.2f} % | {max(rel):+.2f} % | "
+                       f"{min(runs)}–{max(runs)} |")
     marks["intermittent"] = len(out)
     if "intermittent_mechanisms" in study:
         out.append("")
@@ -410,6 +426,23 @@ def fill_document(template: str, study: dict) -> str:
                       ("TABLE_BOUND", "bound")):
         template = template.replace(name, t[key])
     return template
+
+
+def intermittent_seed_robustness(config: SteeringConfig, grid_optima: dict, seeds=(1, 2, 3, 4, 5),
+                                 eval_runs: int = 200, eval_seed: int = 4242) -> list:
+    """Repeat the (k, K, W_vis) surrogate search with other search seeds; each optimum against the grid
+    optimum ({α: optimum}) on the same fresh runs."""
+    fresh = run_seeds(eval_seed, eval_runs)
+    rows = []
+    for a, gopt in grid_optima.items():
+        c = config.replace(alpha=float(a))
+        Jg = simulate(c, seeds=fresh, **gopt).J_tot.mean()
+        for sd in seeds:
+            r = surrogate_optimise(config, ("k", "K_s", "W_vis"), alpha=float(a), seed=sd)
+            Js = simulate(c, seeds=fresh, **r.optimum).J_tot.mean()
+            rows.append({"alpha": float(a), "search_seed": sd, "optimum": r.optimum, "n_simulated_runs": r.n_simulated_runs,
+                         "fresh_J": float(Js), "grid_fresh_J": float(Jg), "relative": float(Js / Jg - 1)})
+    return rows
 
 
 if __name__ == "__main__":
