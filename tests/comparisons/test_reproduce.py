@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from vvsteer.io import json_ready
 from vvsteer.comparisons import reproduce as R
 from vvsteer.comparisons.reproduce import (FIGURES, ReproduceSettings, default_config, evaluate_claims,
                                            interpolated_argmin, path_phase, reproduce, shape_deviation,
@@ -38,7 +39,7 @@ def test_tiny_protocol_structure(tiny):
     w = {k: v["none"][0]["W_vis"] for k, v in res["studies"]["sigma_ves"].items()}
     assert w["0.5"] == pytest.approx(0.5) and w["1"] == pytest.approx(0.8) and w["1.5"] == pytest.approx(0.9)
     # claims recomputed from the stored results give the same verdicts (rules depend on numbers only)
-    again = evaluate_claims(json.loads(json.dumps(R._finite(res))))
+    again = evaluate_claims(json.loads(json.dumps(json_ready(res))))
     assert [c["holds"] for c in again] == [c["holds"] for c in tiny.claims]
 
 

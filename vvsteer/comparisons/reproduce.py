@@ -837,7 +837,7 @@ class Reproduction:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from ..io import atomic_savefig, atomic_write_json, atomic_write_text
+        from ..io import atomic_savefig, atomic_write_json, atomic_write_text, json_ready
 
         out = Path(out_dir)
         paths = {}
@@ -846,8 +846,8 @@ class Reproduction:
             paths[name] = str(atomic_savefig(fig, out / f"{name}.png"))
             plt.close(fig)
         results = dict(self.results, figure_timeseries=self.timeseries)
-        paths["results"] = str(atomic_write_json(out / "results.json", _finite(results)))
-        paths["claims"] = str(atomic_write_json(out / "claims.json", _finite(
+        paths["results"] = str(atomic_write_json(out / "results.json", json_ready(results)))
+        paths["claims"] = str(atomic_write_json(out / "claims.json", json_ready(
             [{k: c[k] for k in ("id", "statement", "measured", "holds", "rule")} for c in self.claims])))
         paths["report"] = str(atomic_write_text(out / "report.md", self.report()))
         return paths
@@ -902,19 +902,6 @@ class Reproduction:
         return "\n".join(lines)
 
 
-def _finite(obj):
-    """Replace NaN/inf by None recursively so the JSON is strict."""
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.ndarray):
-        return _finite(obj.tolist())
-    return obj
-
-
 # ------------------------------------------------------------------------------------- calibration
 #: Option combinations of the calibration study (changes to ``SteeringConfig()``), docs/reproduction.md.
 CALIBRATION_COMBINATIONS: list = (
@@ -957,7 +944,7 @@ def calibration_study(combinations: list[dict], settings: ReproduceSettings | No
     the α = 1 optimum and which claims hold. Rows are appended to ``out_path`` (JSON) as they finish."""
     from tqdm.auto import tqdm
 
-    from ..io import atomic_write_json
+    from ..io import atomic_write_json, json_ready
 
     settings = settings or calibration_settings()
     rows = []
@@ -979,7 +966,7 @@ def calibration_study(combinations: list[dict], settings: ReproduceSettings | No
                      "measured": {c["id"]: c["measured"] for c in rep.claims},
                      "seconds": time.perf_counter() - t, "settings": settings.to_dict()})
         if out_path is not None:
-            atomic_write_json(out_path, _finite(rows))
+            atomic_write_json(out_path, json_ready(rows))
     return rows
 
 
