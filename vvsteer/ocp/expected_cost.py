@@ -304,7 +304,11 @@ class ExpectedCost:
         unknown = set(values) - set(PARAMS)
         if unknown:
             raise ValueError(f"unknown parameter(s) {sorted(unknown)}; expected some of {PARAMS}")
-        return np.array([float(values.get(name, getattr(self.config, name))) for name in PARAMS])
+        p = np.array([float(values.get(name, getattr(self.config, name))) for name in PARAMS])
+        if self.loop.rescale and p[PARAMS.index("alpha")] == 0.0:
+            raise ValueError("alpha=0 with vestibular_rescaling: the rescaled cue is undefined (the simulator "
+                             "switches to W_vis=1, B_alpha0); give alpha > 0 or W_vis=1 without rescaling")
+        return p
 
     def __call__(self, **values) -> dict:
         out = self.function(p=self.p(**values))
