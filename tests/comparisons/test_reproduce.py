@@ -153,16 +153,19 @@ NOT_REPRODUCED_QUICK = NOT_REPRODUCED_FULL | {"C13"}
 
 
 def _check(rep, cid, not_reproduced):
+    """The claim's verdict equals the documented one: the claims listed as not reproduced must still
+    fail (else the docs are stale), every other claim must hold, by the rule of claims.json."""
     c = next(c for c in rep.claims if c["id"] == cid)
     if cid in not_reproduced:
-        pytest.xfail(f"{cid} does not reproduce with the default options: {c['measured']}")
-    assert c["holds"], c["measured"]
+        assert not c["holds"], f"{cid} now holds: update NOT_REPRODUCED_* and docs/reproduction.md ({c['measured']})"
+    else:
+        assert c["holds"], c["measured"]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("cid", IDS)
 def test_claims_at_quick_size(quick, cid):
-    """Each claim at reduced size under the rule of claims.json; known failures are xfail."""
+    """Each claim at reduced size under the rule of claims.json, against its documented verdict."""
     _check(quick, cid, NOT_REPRODUCED_QUICK)
 
 
