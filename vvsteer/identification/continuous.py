@@ -127,13 +127,9 @@ def plot_fit(fit: FitResult, path=None, title=None):
     ax.set_ylabel("count")
     fig.tight_layout()
     if path is not None:
-        import io
+        from ..io import atomic_savefig
 
-        from ..io import atomic_write_bytes
-
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=100)
-        atomic_write_bytes(path, buf.getvalue())
+        atomic_savefig(fig, path, dpi=100)
         plt.close(fig)
     return fig
 

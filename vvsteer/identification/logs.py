@@ -17,15 +17,17 @@ by how much, or, only when ``resample=True``, linear interpolation onto a unifor
 """
 from __future__ import annotations
 
+import io
 import math
 import os
-import tempfile
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
+
+from ..io import atomic_write_bytes
 
 REQUIRED_COLUMNS = ("t_s", "x_m", "y_m", "psi_rad", "yaw_rate_rad_s", "steering_wheel_angle_rad")
 CUE_COLUMNS = ("omega_vis_rad_s", "omega_ves_rad_s", "omega_hat_rad_s", "omega_star_rad_s")
@@ -394,17 +396,10 @@ def write_log(log: LabLog, path: str | os.PathLike) -> Path:
     suffix = path.suffix.lower()
     if suffix not in (".csv", ".parquet", ".pq"):
         raise ValueError(f"output {str(path)!r}: expected a .csv or .parquet file name")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        if suffix == ".csv":
-            frame.to_csv(tmp, index=False, float_format="%.17g")
-        else:
-            frame.to_parquet(tmp, index=False)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-    return path
+    if suffix == ".csv":
+        data = frame.to_csv(index=False, float_format="%.17g").encode("utf-8")
+    else:
+        buf = io.BytesIO()
+        frame.to_parquet(buf, index=False)
+        data = buf.getvalue()
+    return atomic_write_bytes(path, data)

@@ -128,6 +128,23 @@ def _hessian(f, x, step):
     return H
 
 
+def _values_and_stderr(f, xhat, step):
+    """Parameters (k, σ, t0) from θ = (log k, log σ, t0) and their standard errors from the inverse
+    numerical Hessian of the negative log-likelihood (delta method for the log-parameters; NaN when
+    the Hessian is not positive definite)."""
+    k, s = math.exp(xhat[0]), math.exp(xhat[1])
+    values = {"k_per_rad_s": k, "sigma_per_sqrt_s": s, "t0_s": float(xhat[2])}
+    se = {p: float("nan") for p in PARAMS}
+    try:
+        cov = np.linalg.inv(_hessian(f, xhat, step=step))
+        if np.all(np.isfinite(cov)) and np.all(np.diag(cov) > 0):
+            se = {"k_per_rad_s": k * math.sqrt(cov[0, 0]), "sigma_per_sqrt_s": s * math.sqrt(cov[1, 1]),
+                  "t0_s": math.sqrt(cov[2, 2])}
+    except np.linalg.LinAlgError:
+        pass
+    return values, se
+
+
 def fit_wald(heading_rad, onset_s, bin_s: float = 1 / 60, group: str = "pooled") -> OnsetFit:
     """Maximum-likelihood (k, σ, t0) of the shifted-Wald accumulator for trials (h_i, T_i)."""
     h = np.asarray(heading_rad, float).reshape(-1)
@@ -154,17 +171,7 @@ def fit_wald(heading_rad, onset_s, bin_s: float = 1 / 60, group: str = "pooled")
     xhat = res2.x if res2.fun <= res.fun and bounds[2][0] <= res2.x[2] <= t0_max else res.x
     at_bound = bool(xhat[2] > t0_max - 1e-4 or xhat[2] < 1e-4)
     step = np.array([1e-3, 1e-3, min(1e-3, max(1e-5, (t0_max - xhat[2]) / 4))])
-    se = {p: float("nan") for p in PARAMS}
-    try:
-        Hm = _hessian(f, xhat, step=step)
-        cov = np.linalg.inv(Hm)
-        if np.all(np.isfinite(cov)) and np.all(np.diag(cov) > 0):
-            k, s = math.exp(xhat[0]), math.exp(xhat[1])
-            se = {"k_per_rad_s": k * math.sqrt(cov[0, 0]), "sigma_per_sqrt_s": s * math.sqrt(cov[1, 1]),
-                  "t0_s": math.sqrt(cov[2, 2])}
-    except np.linalg.LinAlgError:
-        pass
-    values = {"k_per_rad_s": math.exp(xhat[0]), "sigma_per_sqrt_s": math.exp(xhat[1]), "t0_s": float(xhat[2])}
+    values, se = _values_and_stderr(f, xhat, step)
     return OnsetFit(values=values, stderr=se, neg_log_likelihood=float(f(xhat)), n_trials=int(t.size),
                     converged=bool(res.success or res2.success), t0_at_bound=at_bound, bin_s=bin_s, group=group)
 
@@ -377,17 +384,7 @@ def fit_accumulator(data: OnsetData, inputs_t_s, inputs: dict, bin_s: float = 1 
         best = res2
     xhat = np.clip(best.x, [b[0] for b in bounds], [b[1] for b in bounds])
     res2 = best
-    se = {p: float("nan") for p in PARAMS}
-    try:
-        step = np.array([2e-3, 2e-3, min(4e-3, max(1e-5, (t0_max - xhat[2]) / 4))])
-        cov = np.linalg.inv(_hessian(f, xhat, step))
-        if np.all(np.diag(cov) > 0):
-            k, s = math.exp(xhat[0]), math.exp(xhat[1])
-            se = {"k_per_rad_s": k * math.sqrt(cov[0, 0]), "sigma_per_sqrt_s": s * math.sqrt(cov[1, 1]),
-                  "t0_s": math.sqrt(cov[2, 2])}
-    except np.linalg.LinAlgError:
-        pass
-    values = {"k_per_rad_s": math.exp(xhat[0]), "sigma_per_sqrt_s": math.exp(xhat[1]), "t0_s": float(xhat[2])}
+    values, se = _values_and_stderr(f, xhat, np.array([2e-3, 2e-3, min(4e-3, max(1e-5, (t0_max - xhat[2]) / 4))]))
     fit = OnsetFit(values=values, stderr=se, neg_log_likelihood=float(f(xhat)), n_trials=int(data.onset_s.size),
                    converged=bool(res.success or res2.success), t0_at_bound=bool(xhat[2] > t0_max - 1e-4),
                    bin_s=bin_s, group=group)
@@ -436,12 +433,8 @@ def plot_cdf_comparison(data: OnsetData, curves: dict, path=None, title: str | N
         fig.suptitle(title)
     fig.tight_layout()
     if path is not None:
-        import io as _io
+        from ..io import atomic_savefig
 
-        from ..io import atomic_write_bytes
-
-        buf = _io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110)
-        atomic_write_bytes(path, buf.getvalue())
+        atomic_savefig(fig, path, dpi=110)
         plt.close(fig)
     return fig
