@@ -1,12 +1,12 @@
 """The compiled loop: task → vehicle → perception → controller → costs (spec §6.6).
 
 ``run_kernel`` only composes the small compiled functions of the model modules; each equation
-lives in its own module. One call simulates a chunk of up to ``LANES`` runs, one after the other (so the
+lives in its own module. One call simulates a chunk of up to ``CHUNK`` runs, one after the other (so the
 per-call overhead is shared); every run has its own parameters (rows of ``prm``/``iprm``, slots
 named below), its own buffers and its own standard-normal numbers, drawn beforehand from the run's numpy ``Generator``
 (see ``simulator.draw_noise``): a sensory block consumed in a fixed order (per step ν_vis, ν_ves,
 [ν_star], [n_acc]) and a motor block (one number per adjustment). A run's numbers are therefore the
-same whichever lane or batch it is simulated in. A run that would need more numbers than its blocks
+same whichever chunk or batch it is simulated in. A run that would need more numbers than its blocks
 hold stops with ``O_EXHAUSTED`` set, and the caller repeats it with larger blocks.
 """
 from __future__ import annotations
@@ -88,7 +88,7 @@ def _rotate(c, s, h):
     return c * ch - s * sh, s * ch + c * sh
 
 
-LANES = 32  # runs per kernel call
+CHUNK = 32  # runs per kernel call
 
 
 @njit(cache=True)

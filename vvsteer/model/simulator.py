@@ -302,9 +302,9 @@ def _run_params(prep: Prepared, values: dict, i: int):
 
 
 def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, blocks):
-    """Run up to LANES runs in one kernel call; returns per-lane outputs, adjustments, time series."""
+    """Run up to CHUNK runs in one kernel call; returns per-run outputs, adjustments, time series."""
     c = prep.config
-    L = E.LANES
+    L = E.CHUNK
     m = len(idx)
     n_max = int(prep.iprm[E.I_NMAX])
     prm = np.tile(prep.prm, (L, 1))
@@ -321,7 +321,7 @@ def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, block
         H[j] = prep.H_normalised if c.H_scaling == "normalised" else _scaled_H(prep, K)
         ests.append(_estimator_for(prep, float(values["alpha"][i])))
         draw_noise(seeds[i], blocks[0], blocks[1], noise_s[j], noise_m[j])
-    ests += [ests[0]] * (L - m)  # idle lanes
+    ests += [ests[0]] * (L - m)  # unused rows of the last chunk
     est = [np.ascontiguousarray(np.stack([e[q] for e in ests])) for q in range(5)]
     recording = any(i < n_rec for i in idx)
     rec = np.zeros((L, n_max if recording else 1, E.N_SIG))
@@ -356,7 +356,7 @@ def _scaled_H(prep: Prepared, K: float):
 
 
 def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False) -> SimulationResult:
-    """Simulate the runs ``seeds`` with per-run ``values`` (see ``per_run_values``), LANES at a time."""
+    """Simulate the runs ``seeds`` with per-run ``values`` (see ``per_run_values``), CHUNK at a time."""
     c = prep.config
     n_runs = len(seeds)
     n_rec = n_runs if record is True else int(record)
@@ -364,7 +364,7 @@ def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False
     adjustments: list = [None] * n_runs
     timeseries: list = [None] * n_rec
     W_vis_used = np.array(values["W_vis"], float)
-    chunks = [list(range(s, min(s + E.LANES, n_runs))) for s in range(0, n_runs, E.LANES)]
+    chunks = [list(range(s, min(s + E.CHUNK, n_runs))) for s in range(0, n_runs, E.CHUNK)]
     blocks = noise_block_sizes(prep)
     while chunks:
         retry = []
