@@ -5,7 +5,7 @@ lives in its own module. One call simulates a chunk of up to ``CHUNK`` runs, one
 per-call overhead is shared); every run has its own parameters (rows of ``prm``/``iprm``, slots
 named below), its own buffers and its own standard-normal numbers, drawn beforehand from the run's numpy ``Generator``
 (see ``simulator.draw_noise``): a sensory block consumed in a fixed order (per step ν_vis, ν_ves,
-[ν_star], [n_acc]) and a motor block (one number per adjustment). A run's numbers are therefore the
+[ν_star], [ν_oto], [n_acc]) and a motor block (one number per adjustment). A run's numbers are therefore the
 same whichever chunk or batch it is simulated in. A run that would need more numbers than its blocks
 hold stops with ``O_EXHAUSTED`` set, and the caller repeats it with larger blocks.
 """
