@@ -62,3 +62,14 @@ def test_simulate_washout_and_manoeuvre(tmp_path):
 def test_simulate_bad_cueing_is_a_clear_error(tmp_path, capsys, args):
     assert main(["simulate", "--out", str(tmp_path)] + args) == 2
     assert "washout" in capsys.readouterr().err
+
+
+def test_simulate_then_fit_recovers_the_cue_weight(tmp_path):
+    """Round trip: a simulated log fitted with its known α gives back W_vis (derived from c)."""
+    assert main(["simulate", "--model", "continuous", "--alpha", "0.6", "--seed", "3",
+                 "--out", str(tmp_path / "sim")]) == 0
+    assert main(["fit", str(tmp_path / "sim" / "timeseries.csv"), "--model", "continuous", "--alpha", "0.6",
+                 "--out", str(tmp_path / "fit")]) == 0
+    fit = json.loads((tmp_path / "fit" / "fit.json").read_text())
+    assert fit["parameters"]["c"]["value"] == pytest.approx(0.8, rel=0.02)
+    assert fit["config"]["alpha"] == 0.6

@@ -18,6 +18,8 @@ def register(subparsers) -> None:
     p.add_argument("--columns", default=None,
                    help="column map TARGET=SOURCE[,...], units from the source suffix (e.g. "
                         "steering_wheel_angle_rad=SWA_deg) or TARGET=SOURCE:unit")
+    p.add_argument("--alpha", type=float, default=None,
+                   help="motion scaling α of the drive, when the log has no alpha column (default 1)")
     p.add_argument("--config", default=None, help="JSON file with SteeringConfig fields (fixed parameter values)")
     p.add_argument("--path", choices=("auto", "log", "slalom"), default="auto",
                    help="desired path: the log's y_target_m, the config's slalom, or auto (log if present)")
@@ -49,9 +51,9 @@ def _config(args):
             raise ValueError(f"--config {str(path)!r} must hold a JSON object of SteeringConfig fields")
         base = dict(base.get("config", base))
     base["driver"] = args.model
-    if hasattr(SteeringConfig, "from_dict"):
-        return SteeringConfig.from_dict(base)
-    return SteeringConfig(**base)
+    if args.alpha is not None:
+        base["alpha"] = args.alpha
+    return SteeringConfig.from_dict(base)
 
 
 def run(args: argparse.Namespace) -> int:

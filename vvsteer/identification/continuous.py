@@ -403,7 +403,8 @@ def fit_continuous(log: LabLog, free=("K", "T_P", "c"), config=None, initial: di
         i = free.index("c")
         derived["W_vis"] = ((phat[i] - alpha) / (1 - alpha), se[i] / abs(1 - alpha))
     elif "c" in free:
-        notes.append("alpha = 1: c = W_vis + W_ves = 1 for any W_vis, so W_vis is not identifiable")
+        notes.append("alpha = 1 (from the log's alpha column, or --alpha/--config, default 1): c = W_vis + W_ves = 1 "
+                     "for any W_vis, so W_vis is not identifiable")
     # open-loop angle reconstruction from the first used sample, for a second quality figure
     ang = delta[use[0]] + np.concatenate(([0.0], np.cumsum(pr[:-1] * np.diff(t[use]))))
     quality = {"vaf_rate": vaf(rate[use], pr), "vaf_angle_open_loop": vaf(delta[use], ang),

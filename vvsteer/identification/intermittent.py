@@ -248,7 +248,8 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
         i = free.index("c")
         derived["W_vis"] = ((sol.x[i] - alpha) / (1 - alpha), se[i] / abs(1 - alpha))
     elif "c" in free:
-        notes.append("alpha = 1: c = 1 for any W_vis, so W_vis is not identifiable")
+        notes.append("alpha = 1 (from the log's alpha column, or --alpha/--config, default 1): c = W_vis + W_ves = 1 "
+                     "for any W_vis, so W_vis is not identifiable")
     pred = model_dd(d, idx)
     duration = float(t[-1] - t[0])
     per_s = onsets.size / duration
