@@ -199,8 +199,8 @@ def test_casadi_optimiser_missing_is_a_clear_error(monkeypatch, tmp_path, capsys
 
 
 @pytest.mark.slow
-def test_casadi_optimiser_continuous_searches():
-    """--optimiser casadi: the continuous driver's K searches by ipopt (about 2-3 min)."""
+def test_casadi_optimiser_searches():
+    """--optimiser casadi: continuous K searches by ipopt, intermittent C, D, E, F by the surrogate."""
     from dataclasses import replace
 
     rep = reproduce(default_config(), replace(TINY, optimiser="casadi"), progress=False)
@@ -211,6 +211,14 @@ def test_casadi_optimiser_continuous_searches():
     assert K_C[1.0] == pytest.approx(rep.results["continuous_initial"]["K_s"])
     assert K_C[0.0] > K_C[1.0]  # (C) compensates the underestimation by a larger K
     assert all(r["W_vis"] > 0.9 for r in cont["E"] if r["alpha"] <= 0.4)  # reweighting inside E
+    # intermittent C, D, E, F by the ocp surrogate: reported with the optimum it found
+    main = rep.results["studies"]["main"]["-"]
+    for m, key in (("C", "K_s"), ("D", "k"), ("F", "W_vis")):
+        for r in main[m]:
+            opt = cas[f"intermittent {m}@{r['alpha']:g}"]["optimum"]
+            assert r[key] == pytest.approx(opt[key]) and r["mechanism"] == m
+    assert main["D"][0]["k"] > main["D"][-1]["k"]  # more frequent adjustments when alpha = 0 than at 1
+    assert all(r["W_vis"] > 0.9 for r in main["E"] if r["alpha"] <= 0.4)
 
 
 def test_independent_noise_option_and_calibration_rows(tiny, tmp_path):

@@ -16,8 +16,10 @@ def register(subparsers) -> None:
     p.add_argument("--jobs", type=int, default=1, help="parallel joblib workers (default 1; -1 = all cores)")
     p.add_argument("--out", default="reproduction", help="output folder (default ./reproduction)")
     p.add_argument("--optimiser", choices=("grid", "casadi"), default="grid",
-                   help="grid: exhaustive grids over simulations (the paper's method); casadi: ipopt on the "
-                        "exact expected cost for the continuous driver's K searches (intermittent stays grid)")
+                   help="grid: exhaustive grids over simulations (the paper's method); casadi: vvsteer.ocp — "
+                        "ipopt on the exact expected cost for the continuous driver's K searches, the "
+                        "trust-region surrogate for the intermittent mechanisms C, D, E, F (the alpha=1 "
+                        "initial gains stay a grid)")
     p.add_argument("--seed", type=int, default=2018, help="root seed of the experiment (default 2018)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
@@ -30,6 +32,7 @@ def run(args) -> int:
         raise ValueError(f"--jobs must be >= 1 or -1 (all cores), got {args.jobs}")
     if args.optimiser == "casadi":
         try:
+            from vvsteer.ocp.mechanisms import optimise_mechanism  # noqa: F401
             from vvsteer.ocp.optimise import optimise_continuous  # noqa: F401
         except ImportError as exc:
             raise ValueError("--optimiser casadi needs vvsteer.ocp.optimise.optimise_continuous, which is not "

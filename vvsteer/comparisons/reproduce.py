@@ -133,13 +133,14 @@ _TS_KEEP = ("t_s", "x_m", "y_m", "y_target_m", "yaw_rate_rad_s", "omega_vis_rad_
             "omega_hat_rad_s", "omega_star_rad_s", "steering_wheel_angle_rad")
 
 
-def _mechanism_task(config, mechanism, alpha, n_runs, seed, k0, K0, grids, n_conv, keep_timeseries, study):
+def _mechanism_task(config, mechanism, alpha, n_runs, seed, k0, K0, grids, n_conv, keep_timeseries, study,
+                    W0=None):
     """One (study, mechanism, α) condition: summary, path phase of every reported run, first run's signals."""
     if mechanism == "B" and alpha == 0.0 and config.B_alpha0 == "skip":
         res = run_mechanism(config, mechanism, alpha, n_runs, seed, k0=k0, K0=K0, grids=grids,
                             n_convergence_runs=n_conv)
         return {"study": study, "summary": res.summary()}
-    res = run_mechanism(config, mechanism, alpha, n_runs, seed, k0=k0, K0=K0, grids=grids,
+    res = run_mechanism(config, mechanism, alpha, n_runs, seed, k0=k0, K0=K0, W0=W0, grids=grids,
                         n_convergence_runs=n_conv, record=n_runs)
     out = {"study": study, "summary": res.summary()}
     phases = [path_phase(ts, config.cone_spacing_m, config.speed_m_s) for ts in res.runs.timeseries]
@@ -162,6 +163,16 @@ def _casadi_task(config, alpha, params, reweighting):
     except ImportError as exc:  # pragma: no cover - depends on the ocp package
         raise ValueError(f"--optimiser casadi needs vvsteer.ocp.optimise.optimise_continuous ({exc})") from exc
     return optimise_continuous(config, params=params, alpha=alpha, reweighting=reweighting).to_dict()
+
+
+def _casadi_mechanism(config, mechanism, alpha, seed):
+    """Adapted parameters of an intermittent mechanism by ``vvsteer.ocp.optimise_mechanism`` (surrogate)."""
+    from ..ocp.mechanisms import optimise_mechanism
+
+    optimum, result = optimise_mechanism(config, mechanism, alpha, seed=seed, return_result=True)
+    info = result.to_dict() if hasattr(result, "to_dict") else {}
+    info["optimum"] = {k: float(v) for k, v in optimum.items()}
+    return info
 
 
 def _study_seed(root: SeedSequence, study: int, index: int, crn: bool) -> SeedSequence:
@@ -225,7 +236,10 @@ def reproduce(config: SteeringConfig | None = None, settings: ReproduceSettings 
                           seed=_study_seed(root, STUDIES[study], index, crn), k0=k_, K0=K_, grids=grids,
                           n_conv=settings.n_convergence_runs, keep_timeseries=keep, study=study))
 
+    searched = ("C", "D", "E", "F") if settings.optimiser == "casadi" else ()
     for m in settings.mechanisms:
+        if m in searched:  # found by vvsteer.ocp below instead of the grids
+            continue
         for a in settings.alphas:
             add("main", base, m, a, k0, K0, keep=(m, a) in FIG_CONDITIONS)
     for D in settings.cone_spacings_m:
@@ -293,6 +307,23 @@ def reproduce(config: SteeringConfig | None = None, settings: ReproduceSettings 
                 rows.append(s)
             studies["continuous"]["-"][m] = rows
         timings["casadi_s"] = time.perf_counter() - t
+
+    if searched:  # intermittent C, D, E, F: casadi surrogate optimum, then the reported runs with it
+        t = time.perf_counter()
+        for m in (m for m in settings.mechanisms if m in searched):
+            rows = []
+            for a in settings.alphas:
+                opt = _casadi_mechanism(base, m, a, settings.seed)
+                casadi_info[f"intermittent {m}@{a:g}"] = opt
+                p = opt["optimum"]
+                o = _mechanism_task(base, "A" if m == "E" else "none", a, settings.n_runs,
+                                    _study_seed(root, STUDIES["main"], 0, crn), p.get("k", k0), p.get("K_s", K0),
+                                    grids, settings.n_convergence_runs, False, "main",
+                                    W0=p["W_vis"] if m == "F" else None)
+                o["summary"]["mechanism"] = m
+                rows.append(o["summary"])
+            studies["main"]["-"][m] = rows
+        timings["casadi_intermittent_s"] = time.perf_counter() - t
 
     timings["total_s"] = time.perf_counter() - t0
     results = {
