@@ -184,3 +184,17 @@ def test_continuous_small_angle_mode_and_slalom_path():
     # the wrong ω* formula fits worse on the same data
     wrong = fit_continuous(log, "K,T_P,c", config=cfg.replace(omega_star_mode="arc"), path="auto")
     assert wrong.quality["residual_std_rad_s"] >= fit.quality["residual_std_rad_s"]
+
+
+@pytest.mark.parametrize("sigma_n", [0.5, 2.0])
+def test_intermittent_recovers_accumulator_noise(tmp_path_factory, sigma_n):
+    """With accumulator noise enabled, the moment estimate of σ_n from the timing recovers it (25 %)."""
+    cfg, _, path = _simulated_log(tmp_path_factory, dict(INTER, sigma_n=sigma_n), seed=3)
+    fit = fit_intermittent(read_log(path), ("K", "c"), config=cfg)
+    assert fit.values["sigma_n"] == pytest.approx(sigma_n, rel=0.25)
+    assert 0 < fit.stderr["sigma_n"] < 0.3 * sigma_n
+
+
+def test_intermittent_without_accumulator_noise_reports_none(intermittent_log):
+    cfg, _, path = intermittent_log
+    assert "sigma_n" not in fit_intermittent(read_log(path), ("K", "c"), config=cfg).values

@@ -19,8 +19,13 @@ Known biases (measured on vvsteer simulations, see ``docs/lab_logs.md``): adjust
 sensory noise pushes the accumulator over the threshold, so the noise at onsets is not zero-mean; this biases
 K up by a few percent and k down by 10–20 %.
 
-Supports ``k_acts_on="delta_error"`` and ``H_scaling="normalised"`` (the spec defaults); accumulator noise
-σ_n is not estimated (it is absorbed into the spread of |S_j|).
+4. **Accumulator noise** (when ``config.sigma_n > 0``). At each onset k·S_j + σ_n W_j + (sensory-noise
+   evidence) = ±1 with W_j a Wiener increment over the interval T_j, so the threshold residuals
+   u_j = k|S_j| − 1 (k = 1/mean|S|, threshold units) have variance ≈ (σ_n² + (kKσ_eff)²Δt)·T_j,
+   σ_eff² = W_vis²σ_vis² + W_ves²σ_ves² (per-sample cue noise): σ̂_n² = Var(u)/mean(T) − (kKσ_eff)²Δt, a
+   moment estimate with a bootstrap standard error (``accumulator_noise``).
+
+Supports ``k_acts_on="delta_error"`` and ``H_scaling="normalised"`` (the spec defaults).
 """
 from __future__ import annotations
 
@@ -34,6 +39,30 @@ from .continuous import (FitResult, PathModel, gauss_newton_stderr, log_speed, o
 from .logs import LabLog
 
 INTERMITTENT_FREE = ("K", "c", "T_P")
+
+
+def accumulator_noise(evidence, T_s, K, W_vis, config, n_boot: int = 500, seed: int = 0):
+    """Moment estimate of the accumulator noise σ_n (per √s) and its bootstrap standard error.
+
+    evidence: the reconstructed |S_j| of the intervals ending at adjustments; T_s: their durations.
+    In threshold units (k|S_j| ≈ 1 on average, k = 1/mean|S|) the relative spread u = |S|/mean|S| − 1
+    has variance ≈ (σ_n² + (kKσ_eff)²Δt)·T; the sensory noise's share is subtracted (clipped at 0).
+    """
+    from vvsteer.model.perception import per_sample_std
+
+    S, T_s = np.asarray(evidence, float), np.asarray(T_s, float)
+    s_vis = per_sample_std(config.sigma_vis_rad_s, config.dt_s, config.noise_mode)
+    s_ves = per_sample_std(config.sigma_ves_rad_s, config.dt_s, config.noise_mode)
+    s_eff2 = W_vis ** 2 * s_vis ** 2 + (1 - W_vis) ** 2 * s_ves ** 2
+
+    def est(SS, tt):
+        k = 1.0 / float(np.mean(SS))
+        sens = (k * K) ** 2 * s_eff2 * config.dt_s
+        return math.sqrt(max(float(np.var(SS * k - 1.0)) / float(np.mean(tt)) - sens, 0.0))
+
+    rng = np.random.default_rng(seed)
+    boot = [est(S[i], T_s[i]) for i in (rng.integers(0, S.size, S.size) for _ in range(n_boot))]
+    return est(S, T_s), float(np.std(boot, ddof=1))
 
 
 def default_config():
@@ -250,6 +279,11 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
     elif "c" in free:
         notes.append("alpha = 1 (from the log's alpha column, or --alpha/--config, default 1): c = W_vis + W_ves = 1 "
                      "for any W_vis, so W_vis is not identifiable")
+    if config.sigma_n > 0:  # accumulator noise enabled: estimate σ_n from the spread of the threshold residuals
+        W_vis = derived["W_vis"][0] if "W_vis" in derived else config.W_vis
+        T_int = (t[bnd[1:]] - t[bnd[:-1]])[use]
+        sn, sn_se = accumulator_noise(evid, T_int, d["K"], W_vis, config)
+        values["sigma_n"], stderr["sigma_n"] = sn, sn_se
     pred = model_dd(d, idx)
     duration = float(t[-1] - t[0])
     per_s = onsets.size / duration
