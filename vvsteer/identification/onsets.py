@@ -234,12 +234,9 @@ def plot_fit(data: OnsetData, pooled: OnsetFit, per: list[OnsetFit] | None = Non
     fig.suptitle("Shifted-Wald accumulator fitted to Goodridge et al. (2022) first-steering times")
     fig.tight_layout()
     if path is not None:
-        from ..io import atomic_write_bytes
-        import io as _io
+        from ..io import atomic_savefig
 
-        buf = _io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110)
-        atomic_write_bytes(path, buf.getvalue())
+        atomic_savefig(fig, path, dpi=110)
     return fig
 
 
