@@ -60,6 +60,13 @@ def _linear_filter_step(x, u, A, B, C, D):
 
 
 @njit(cache=True)
+def accumulate_run_sums(sum_e2, ssq_vis, ssq_ves, sum_r2, peak_r, e, om_vis, om_ves, r):
+    """Per-step sums behind J_path (Σe²), Eq. 4's reliabilities (Σ(ω̂_cue − ω)²), Σω² and the peak |ω|."""
+    return (sum_e2 + e * e, ssq_vis + (om_vis - r) * (om_vis - r), ssq_ves + (om_ves - r) * (om_ves - r),
+            sum_r2 + r * r, max(peak_r, abs(r)))
+
+
+@njit(cache=True)
 def tilt_command(a_lowpass, g_acc):
     """Tilt-coordination command θ_cmd = asin(G_a L(s) a_y / g), clipped to ±90°."""
     x = a_lowpass / g_acc
@@ -304,12 +311,8 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
             ddot[i] = continuous_rate(P[idx], delta_T) if idx >= 0 else 0.0
             steer += ddot[i] * ddot[i]
         # --- bookkeeping for costs and reweighting -------------------------------------------------
-        sum_e2 += e * e
-        ssq_vis += (om_vis - r) * (om_vis - r)
-        ssq_ves += (om_ves - r) * (om_ves - r)
-        sum_r2 += r * r
-        if abs(r) > peak_r:
-            peak_r = abs(r)
+        sum_e2, ssq_vis, ssq_ves, sum_r2, peak_r = accumulate_run_sums(sum_e2, ssq_vis, ssq_ves, sum_r2, peak_r,
+                                                                       e, om_vis, om_ves, r)
         if do_record:
             rec = record[i]
             rec[0] = i * dt

@@ -27,7 +27,7 @@ from numba import njit
 
 from .config import SteeringConfig
 from .costs import J_tot as J_total
-from .engine import _linear_filter_step
+from .engine import _linear_filter_step, accumulate_run_sums
 from .perception import per_sample_std, vestibular_cue
 from .simulator import SimulationResult, prepare, run_generators, run_seeds, seed_record
 from .task import PATH_SINE, path_y
@@ -262,12 +262,8 @@ def lqg_kernel(prm, iprm, rng_sense, table, vesA, vesB, vesC, vesD, estF, estG, 
         else:
             rate = u
         steer += rate * rate
-        sum_e2 += e * e
-        ssq_vis += (om_vis - r) * (om_vis - r)
-        ssq_ves += (om_ves - r) * (om_ves - r)
-        sum_r2 += r * r
-        if abs(r) > peak_r:
-            peak_r = abs(r)
+        sum_e2, ssq_vis, ssq_ves, sum_r2, peak_r = accumulate_run_sums(sum_e2, ssq_vis, ssq_ves, sum_r2, peak_r,
+                                                                       e, om_vis, om_ves, r)
         if do_record:
             rec = record[i]
             rec[0] = i * dt
