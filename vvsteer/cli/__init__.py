@@ -17,6 +17,30 @@ COMMANDS = [
 ]
 
 
+def load_config(path, **changes):
+    """``SteeringConfig`` from a ``--config`` JSON file (its fields, or a result file's ``"config"``),
+    with ``changes`` applied; a missing file, bad JSON or unknown field is a ValueError naming --config."""
+    import json
+    from pathlib import Path
+
+    from ..model import SteeringConfig
+
+    fields = {}
+    if path:
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"--config {str(path)!r} does not exist")
+        try:
+            fields = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"--config {str(path)!r} is not valid JSON: {exc}") from None
+        if not isinstance(fields, dict):
+            raise ValueError(f"--config {str(path)!r} must hold a JSON object of SteeringConfig fields")
+        fields = dict(fields.get("config", fields))
+    fields.update(changes)
+    return SteeringConfig.from_dict(fields)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="vvsteer", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)

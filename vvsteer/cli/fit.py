@@ -36,24 +36,12 @@ def register(subparsers) -> None:
 
 
 def _config(args):
-    from vvsteer.model import SteeringConfig
+    from vvsteer.cli import load_config
 
-    base = {}
-    if args.config:
-        path = Path(args.config)
-        if not path.exists():
-            raise ValueError(f"--config {str(path)!r} does not exist")
-        try:
-            base = json.loads(path.read_text())
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"--config {str(path)!r} is not valid JSON: {exc}") from None
-        if not isinstance(base, dict):
-            raise ValueError(f"--config {str(path)!r} must hold a JSON object of SteeringConfig fields")
-        base = dict(base.get("config", base))
-    base["driver"] = args.model
+    changes = {"driver": args.model}
     if args.alpha is not None:
-        base["alpha"] = args.alpha
-    return SteeringConfig.from_dict(base)
+        changes["alpha"] = args.alpha
+    return load_config(args.config, **changes)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -46,18 +46,9 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from vvsteer.comparisons.frequency import frequency_study
-    from vvsteer.model.config import SteeringConfig
+    from vvsteer.cli import load_config
 
-    if args.config:
-        path = Path(args.config)
-        if not path.exists():
-            raise ValueError(f"--config file {str(path)!r} does not exist")
-        try:
-            config = SteeringConfig.from_json(path.read_text())
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"--config {str(path)!r} is not valid JSON: {exc}") from None
-    else:
-        config = SteeringConfig()
+    config = load_config(args.config)
     if args.vehicle:
         config = config.replace(vehicle_model=args.vehicle)
     if args.W_vis is not None and not (0.0 <= args.W_vis <= 1.0):

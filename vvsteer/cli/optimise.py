@@ -104,12 +104,9 @@ def run(args) -> int:
     from vvsteer.model import SteeringConfig
 
     params = parse_params(args.params, args.model)
-    config = None
-    if args.config:
-        path = Path(args.config)
-        if not path.is_file():
-            raise ValueError(f"--config: no such file {path}")
-        config = SteeringConfig.from_json(path.read_text())
+    from vvsteer.cli import load_config
+
+    config = load_config(args.config) if args.config else None
     if args.small_angle:
         config = (config or SteeringConfig()).replace(kinematics="small_angle", omega_star_mode="arc_small_angle")
     out = optimise_command(args.model, params, args.alpha, config, grid=not args.no_grid,

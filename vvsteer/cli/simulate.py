@@ -36,7 +36,9 @@ def register(sub):
 
 
 def build_config(args) -> SteeringConfig:
-    base = SteeringConfig.from_json(args.config.read_text()) if args.config else SteeringConfig()
+    from . import load_config
+
+    base = load_config(args.config)
     changes = {"driver": args.model}
     if args.alpha is not None:
         changes["alpha"] = args.alpha
