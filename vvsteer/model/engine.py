@@ -79,6 +79,18 @@ def tilt_step_limited(theta, theta_cmd, max_step):
     return theta + min(max_step, max(-max_step, theta_cmd - theta))
 
 
+ROTATE_SERIES_MAX = 0.05  # |h| below which _rotate uses the Taylor series
+
+
+@njit(cache=True, inline="always")
+def _rotate_series(c, s, h):
+    """(cos(θ+h), sin(θ+h)) from (cos θ, sin θ) with the Taylor series of sin h, cos h (|h| < 0.05)."""
+    h2 = h * h
+    sh = h * (1.0 - h2 * (1.0 / 6.0) * (1.0 - h2 * (1.0 / 20.0) * (1.0 - h2 * (1.0 / 42.0))))
+    ch = 1.0 - h2 * 0.5 * (1.0 - h2 * (1.0 / 12.0) * (1.0 - h2 * (1.0 / 30.0) * (1.0 - h2 * (1.0 / 56.0))))
+    return c * ch - s * sh, s * ch + c * sh
+
+
 @njit(cache=True)
 def _rotate(c, s, h):
     """(cos(θ+h), sin(θ+h)) from (cos θ, sin θ): angle addition, with a Taylor series for small h.
@@ -86,13 +98,22 @@ def _rotate(c, s, h):
     The loop keeps cos/sin of the heading and of the slalom phase πX/D up to date this way
     instead of calling sin/cos several times per step (the series is exact to ~1e-18 for |h| < 0.05).
     """
-    if abs(h) < 0.05:
-        h2 = h * h
-        sh = h * (1.0 - h2 * (1.0 / 6.0) * (1.0 - h2 * (1.0 / 20.0) * (1.0 - h2 * (1.0 / 42.0))))
-        ch = 1.0 - h2 * 0.5 * (1.0 - h2 * (1.0 / 12.0) * (1.0 - h2 * (1.0 / 30.0) * (1.0 - h2 * (1.0 / 56.0))))
-    else:
-        sh, ch = math.sin(h), math.cos(h)
+    if abs(h) < ROTATE_SERIES_MAX:
+        return _rotate_series(c, s, h)
+    sh, ch = math.sin(h), math.cos(h)
     return c * ch - s * sh, s * ch + c * sh
+
+
+@njit(cache=True)
+def superpose(out, start, amp, kernel):
+    """out[start + q] += amp·kernel[q]: one primitive added to a buffer from its onset ``start``.
+
+    The indices are unsigned, which spares numba's negative-index wrap-around and lets LLVM
+    vectorise the loop.
+    """
+    s = np.uint64(start)
+    for q in range(np.uint64(kernel.size)):
+        out[s + q] += amp * kernel[q]
 
 
 CHUNK = 32  # runs per kernel call
@@ -302,10 +323,8 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
                     n_adj += 1
                     amp = K_code * eps if planned else g
                     steer += amp * amp
-                    for q in range(nG):
-                        ddot[i + n_m + q] += g * Gdot[q]
-                    for q in range(nH):
-                        Pp[i + n_s + n_m + q] += eps_t * H[q]
+                    superpose(ddot, i + n_m, g, Gdot)
+                    superpose(Pp, i + n_s + n_m, eps_t, H)
         else:
             idx = i - d - n_m
             ddot[i] = continuous_rate(P[idx], delta_T) if idx >= 0 else 0.0

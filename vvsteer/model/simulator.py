@@ -14,6 +14,7 @@ import numpy as np
 from numpy.random import Generator, PCG64, SeedSequence
 
 from . import engine as E
+from .lockstep import run_lockstep
 from .config import SteeringConfig
 from .costs import J_tot
 from .perception import per_sample_std, reliabilities
@@ -87,6 +88,7 @@ class Prepared:
     lateral: tuple = ()
     lat_prm: np.ndarray = None  # type: ignore[assignment]
     estimators: dict = field(default_factory=dict)  # perception matrices per alpha (Kalman)
+    lockstep: bool = False  # runs may go through lockstep.run_lockstep (no filters, estimator, lateral channel)
 
 
 def prepare(config: SteeringConfig, path=None) -> Prepared:
@@ -138,8 +140,9 @@ def prepare(config: SteeringConfig, path=None) -> Prepared:
         lateral, lat_prm = lateral_channel(c, c.speed_m_s)
     else:
         lateral, lat_prm = _NO_LATERAL
+    lockstep = c.perception == "cue_integration" and ves[0].shape[0] == 0 and lat_prm[E.L_ON] == 0
     return Prepared(c, prm, iprm, Gdot, Hn, steady_state_yaw_gain(veh), table, ves, n_nominal, path, F, g,
-                    lateral, lat_prm)
+                    lateral, lat_prm, lockstep=lockstep)
 
 
 def per_run_values(config: SteeringConfig, n_runs: int, overrides: dict) -> dict:
@@ -321,17 +324,22 @@ def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, block
         H[j] = prep.H_normalised if c.H_scaling == "normalised" else _scaled_H(prep, K)
         ests.append(_estimator_for(prep, float(values["alpha"][i])))
         draw_noise(seeds[i], blocks[0], blocks[1], noise_s[j], noise_m[j])
-    ests += [ests[0]] * (L - m)  # unused rows of the last chunk
-    est = [np.ascontiguousarray(np.stack([e[q] for e in ests])) for q in range(5)]
     recording = any(i < n_rec for i in idx)
-    rec = np.zeros((L, n_max if recording else 1, E.N_SIG))
     cap = n_max
     adj_t = np.empty((L, cap))
     adj_amp = np.empty((L, cap))
     out = np.zeros((L, E.N_OUT))
-    vesA, vesB, vesC, vesD = prep.ves_filter
-    E.run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, vesA, vesB, vesC, vesD,
-                 prep.lateral, prep.lat_prm, est[0], est[1], est[2], est[3], est[4], rec, adj_t, adj_amp, out)
+    rec = None
+    if prep.lockstep and not recording:
+        run_lockstep(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, adj_t, adj_amp, out)
+    else:
+        ests += [ests[0]] * (L - m)  # unused rows of the last chunk
+        est = [np.ascontiguousarray(np.stack([e[q] for e in ests])) for q in range(5)]
+        rec = np.zeros((L, n_max if recording else 1, E.N_SIG))
+        vesA, vesB, vesC, vesD = prep.ves_filter
+        E.run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, vesA, vesB, vesC, vesD,
+                     prep.lateral, prep.lat_prm, est[0], est[1], est[2], est[3], est[4], rec, adj_t, adj_amp,
+                     out)
     adj, ts = [], []
     for j, i in enumerate(idx):
         n_adj = min(int(out[j, E.O_NADJ]), cap)

@@ -113,13 +113,27 @@ def desired_yaw_rate(X, Y, cos_psi, sin_psi, y_target, v, T_P, mode):
     the target, ω* = 2vΔy/(Δx²+Δy²); 1 "arc_small_angle": 2[(y_t − Y) − vT_P ψ]/(vT_P²);
     2 "bearing": atan2(Δy, Δx)/T_P (spec §4).
     """
+    if mode == 0:
+        dx, dy = preview_offset(Y, cos_psi, sin_psi, y_target, v, T_P)
+        return arc_yaw_rate(dx, dy, v)
     dxw = v * T_P
     dyw = y_target - Y
-    dx = cos_psi * dxw + sin_psi * dyw
-    dy = -sin_psi * dxw + cos_psi * dyw
-    if mode == 0:
-        return 2.0 * v * dy / (dx * dx + dy * dy)
     if mode == 1:
         psi = math.atan2(sin_psi, cos_psi)
         return 2.0 * (dyw - dxw * psi) / (v * T_P * T_P)
+    dx, dy = preview_offset(Y, cos_psi, sin_psi, y_target, v, T_P)
     return math.atan2(dy, dx) / T_P
+
+
+@njit(cache=True)
+def preview_offset(Y, cos_psi, sin_psi, y_target, v, T_P):
+    """(Δx, Δy): the preview target (X + vT_P, y*(X + vT_P)) in the vehicle's frame (m)."""
+    dxw = v * T_P
+    dyw = y_target - Y
+    return cos_psi * dxw + sin_psi * dyw, -sin_psi * dxw + cos_psi * dyw
+
+
+@njit(cache=True)
+def arc_yaw_rate(dx, dy, v):
+    """ω* of the circular arc tangent to the heading through the target (Δx, Δy): 2vΔy/(Δx²+Δy²)."""
+    return 2.0 * v * dy / (dx * dx + dy * dy)

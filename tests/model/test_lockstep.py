@@ -1,0 +1,60 @@
+"""The lock-step kernel gives the scalar kernel's numbers exactly, for every option it covers."""
+import numpy as np
+import pytest
+
+from vvsteer.model import SteeringConfig, prepare, simulate
+
+CASES = [
+    {},
+    {"driver": "continuous"},
+    {"omega_star_noise": True, "sigma_n": 0.8, "leak": 0.5, "gating": 0.05},
+    {"tau_s_s": 0.05, "tau_m_s": 0.1, "refractory_s": 0.3},
+    {"driver": "continuous", "tau_s_s": 0.03, "tau_m_s": 0.05},
+    {"sideslip": True, "omega_star_mode": "bearing", "steer_cost_amplitude": "planned"},
+    {"kinematics": "small_angle", "omega_star_mode": "arc_small_angle", "noise_mode": "density"},
+    {"k_acts_on": "yaw_rate_error", "H_scaling": "scaled_K_Gss"},
+    {"manoeuvre": "lane_change"},
+    {"driver": "continuous", "manoeuvre": "double_lane_change"},
+]
+
+
+def _config(kw):
+    kw = dict(kw)
+    for short, name in (("tau_s_s", "tau_s"), ("tau_m_s", "tau_m")):
+        if short in kw:
+            kw[name] = kw.pop(short)
+    return SteeringConfig(**kw)
+
+
+@pytest.mark.parametrize("kw", CASES, ids=[",".join(sorted(c)) or "defaults" for c in CASES])
+def test_lockstep_equals_scalar_kernel(kw):
+    c = _config(kw)
+    assert prepare(c).lockstep
+    n = 40  # more than one chunk, the second one partly filled
+    per_run = {"alpha": np.linspace(0.0, 1.0, n), "W_vis": np.linspace(0.3, 1.0, n),
+               "vestibular_rescaling": np.arange(n) % 3 == 0, "K_s": np.linspace(1.0, 3.0, n)}
+    fast = simulate(c, n, seed=11, **per_run)
+    scalar = simulate(c, n, seed=11, record=True, **per_run)  # time series: scalar kernel
+    for name in ("J_path", "J_steer", "n_adjustments", "diverged", "n_samples", "ssq_vis", "ssq_ves",
+                 "sum_r2", "peak_yaw_rate_rad_s"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(scalar, name), err_msg=name)
+    for (t1, a1), (t2, a2) in zip(fast.adjustments, scalar.adjustments):
+        np.testing.assert_array_equal(t1, t2)
+        np.testing.assert_array_equal(a1, a2)
+
+
+def test_lockstep_handles_diverging_and_exhausted_runs():
+    # continuous driver at alpha=0 with W_vis=0.5 is unstable; a huge k makes the intermittent driver
+    # adjust every step and use up its motor block (the run is then repeated with larger blocks)
+    for c, kw in ((SteeringConfig(driver="continuous", max_lateral_error_m=3.0), {"alpha": 0.0, "W_vis": 0.5}),
+                  (SteeringConfig(), {"k": 5e4})):
+        fast = simulate(c, 8, seed=2, **kw)
+        scalar = simulate(c, 8, seed=2, record=True, **kw)
+        np.testing.assert_array_equal(fast.J_tot, scalar.J_tot)
+        np.testing.assert_array_equal(fast.diverged, scalar.diverged)
+    assert fast.n_adjustments.max() > 512
+
+
+def test_configurations_outside_lockstep_use_scalar_kernel():
+    assert not prepare(SteeringConfig(perception="kalman")).lockstep
+    assert not prepare(SteeringConfig(cueing={"washout_break_hz": 0.1, "washout_order": 1})).lockstep

@@ -1,0 +1,290 @@
+"""The compiled loop in lock-step: all runs of a chunk advance one time step together.
+
+``run_lockstep`` computes exactly what ``engine.run_kernel`` computes (same functions, same order of
+floating-point operations, so the same numbers to the last bit), but turned inside out: each step
+is a handful of loops over the runs of the chunk. Without branches in those loops LLVM vectorises
+them across runs, which is where the speed comes from (docs/benchmarks.md). What happens rarely, an
+adjustment onset (the superposition of G and H) and the end of a run, is done run by run after the
+vectorised part of the step. A run that has ended keeps being stepped (its numbers are unused) and
+contributes nothing more to its sums.
+
+It covers the configurations the studies run in bulk: cue integration (``perception=
+"cue_integration"``) without a motion-cueing/canal filter or lateral channel, and no time series.
+``simulator`` sends everything else to ``run_kernel``.
+
+Buffers are per run: the sensory noise block is a row of ``noise_sense`` (read one column per step),
+the primitive superpositions live in rings of a power-of-two length per run.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .controllers import accumulator_step, continuous_rate, needed_adjustment
+from .engine import (CHUNK, I_DRIVER, I_NDELAY, I_NM, I_NMAX, I_NS, I_OMODE, I_PATHKIND, I_PLANNED, I_RESCALE,
+                     I_SIDESLIP, I_SMALLANGLE, I_STARNOISE, O_DIVERGED, O_DIVERGED_AT, O_EXHAUSTED, O_N,
+                     O_NADJ, O_PEAK_R, O_SSQ_VES, O_SSQ_VIS, O_STEER, O_SUM_E2, O_SUM_R2, P_ALPHA, P_DELTAT,
+                     P_DT, P_EMAX, P_GATE, P_K, P_KACC, P_KCODE, P_LEAK, P_LENGTH, P_PATHA, P_PATHD, P_PATHDX,
+                     P_PSI0, P_REFR, P_SIGM, P_SIGN, P_SIGSTAR, P_SIGVES, P_SIGVIS, P_STEERFAC, P_THRESH, P_TP,
+                     P_V, P_WVES, P_WVIS, P_X0, P_Y0, ROTATE_SERIES_MAX, _rotate, _rotate_series,
+                     accumulate_run_sums)
+from .perception import integrate_cues, vestibular_cue
+from .task import PATH_SINE, arc_yaw_rate, desired_yaw_rate, path_y, preview_offset
+from .vehicle import kinematics_step, vehicle_step
+
+
+_N_ROWS = 53  # rows of W named in run_lockstep
+
+
+@njit(cache=True)
+def _ring_add(ring, j, R, start, amp, kernel, jk):
+    """ring[j, (start + q) mod R] += amp·kernel[jk, q] (R a power of two), as two contiguous loops.
+
+    Unsigned indices (see ``engine.superpose``) let LLVM vectorise both loops.
+    """
+    ju, jku = np.uint64(j), np.uint64(jk)
+    s = np.uint64(start & (R - 1))
+    n = np.uint64(kernel.shape[1])
+    n1 = min(n, np.uint64(R) - s)
+    for q in range(n1):
+        ring[ju, s + q] += amp * kernel[jku, q]
+    for q in range(n1, n):
+        ring[ju, q - n1] += amp * kernel[jku, q]
+
+
+@njit(cache=True, error_model="numpy")
+def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, adj_t, adj_amp, out):
+    """Simulate runs 0 … n_active−1 of a chunk in lock-step (arguments as in ``engine.run_kernel``)."""
+    L = CHUNK  # every loop runs over the whole chunk (a constant trip count vectorises best)
+    p, ip = prm[0], iprm[0]  # options shared by all runs of a chunk
+    dt, v = p[P_DT], p[P_V]
+    sig_star, sig_m, sig_n_step = p[P_SIGSTAR], p[P_SIGM], p[P_SIGN] * math.sqrt(dt)
+    leak, gating, thresh, delta_T = p[P_LEAK], p[P_GATE], p[P_THRESH], p[P_DELTAT]
+    intermittent = ip[I_DRIVER] == 0
+    star_noise = ip[I_STARNOISE] != 0
+    acc_noise = p[P_SIGN] > 0.0
+    sideslip = ip[I_SIDESLIP] != 0
+    small_angle = ip[I_SMALLANGLE] != 0
+    omode = ip[I_OMODE]
+    planned = ip[I_PLANNED] != 0
+    a11, a12, a21, a22, b1, b2 = p[24], p[25], p[26], p[27], p[28], p[29]
+    n_max, n_s, n_m, d = ip[I_NMAX], ip[I_NS], ip[I_NM], ip[I_NDELAY]
+    nG, nH = Gdot.size, H.shape[1]
+    sine_path = ip[I_PATHKIND] == PATH_SINE
+    path_kind = ip[I_PATHKIND]
+    pA, pD, pdx = p[P_PATHA], p[P_PATHD], p[P_PATHDX]
+    length, e_max = p[P_LENGTH], p[P_EMAX]
+    refractory_steps = int(round(p[P_REFR] / dt))
+    cap = adj_t.shape[1]
+    n_sense, n_motor = noise_sense.shape[1], noise_motor.shape[1]
+    kp = math.pi / pD
+
+    # Every per-run number the vectorised loops touch is a row of one array, W: LLVM vectorises a
+    # loop over runs only when it can rule out overlap between the arrays written, which it can for
+    # rows of one array but not for two dozen separate arrays.
+    n_ring_s, n_ring_d = n_s + 1, d + n_m + 1
+    W = np.zeros((_N_ROWS + n_ring_s + n_ring_d, L))
+    (X, Y, psi, cps, sps, cX, sX, X_new, Y_new, psi_new, vy, r, delta, ddot_prev, A, eps_now, Pp_now, nu_vis,
+     nu_ves, nu_star, nu_acc, last_adj, km, fire, alive, n_end, diverged, diverged_at, exhausted, sum_e2,
+     steer, ssq_vis, ssq_ves, sum_r2, peak_r, alpha, W_vis, W_ves, K, k, K_code, T_P, sig_vis, sig_ves, rescale,
+     cP, sP, y_star, y_t, om_star, om_vis, om_ves, P_now) = W[:_N_ROWS]
+    for j in range(L):
+        alpha[j], W_vis[j], W_ves[j] = prm[j, P_ALPHA], prm[j, P_WVIS], prm[j, P_WVES]
+        K[j], k[j], K_code[j], T_P[j] = prm[j, P_K], prm[j, P_KACC], prm[j, P_KCODE], prm[j, P_TP]
+        sig_vis[j], sig_ves[j] = prm[j, P_SIGVIS], prm[j, P_SIGVES]
+        rescale[j] = 1.0 if iprm[j, I_RESCALE] != 0 else 0.0
+        cP[j], sP[j] = math.cos(kp * v * T_P[j]), math.sin(kp * v * T_P[j])
+        X[j], Y[j], psi[j] = p[P_X0], p[P_Y0], p[P_PSI0]
+        cps[j], sps[j] = math.cos(p[P_PSI0]), math.sin(p[P_PSI0])
+        cX[j], sX[j] = math.cos(kp * p[P_X0]), math.sin(kp * p[P_X0])
+        last_adj[j] = -1e9
+        alive[j] = 1.0 if j < n_active else 0.0  # rows past n_active are unused
+        n_end[j] = n_max
+        diverged_at[j] = -1.0
+    n_adj = np.zeros(L, np.int64)
+
+    # rings: ΔΔδ̇ superposition (G) and predicted Δδ (H) per run; sensory and continuous delays as rows
+    RG = 1
+    while RG < nG + n_m + 2:
+        RG *= 2
+    RH = 1
+    while RH < nH + n_s + n_m + 2:
+        RH *= 2
+    Gdot2 = Gdot.reshape((1, nG))
+    ddot_ring = np.zeros((L, RG + 8))  # padded: rows 2^n doubles apart would share L1 cache sets
+    Pp_ring = np.zeros((L, RH + 8))
+    ks = 0
+    n_alive = L
+    for i in range(n_max):
+        # --- vehicle: explicit Euler, inputs from step i-1 -----------------------------------------
+        if i > 0:
+            if intermittent:  # ddot of step i−1 from the ring; its slot is free from now on
+                slot = (i - 1) & (RG - 1)
+                for j in range(L):
+                    ddot_prev[j] = ddot_ring[j, slot]
+                    ddot_ring[j, slot] = 0.0
+            n_big = 0
+            for j in range(L):
+                X_new[j], Y_new[j], psi_new[j] = kinematics_step(X[j], Y[j], psi[j], cps[j], sps[j], v, vy[j],
+                                                                 r[j], dt, sideslip, small_angle)
+                n_big += (abs(kp * (X_new[j] - X[j])) >= ROTATE_SERIES_MAX) + \
+                    (abs(psi_new[j] - psi[j]) >= ROTATE_SERIES_MAX)
+            if n_big == 0:
+                if sine_path:
+                    for j in range(L):
+                        cX[j], sX[j] = _rotate_series(cX[j], sX[j], kp * (X_new[j] - X[j]))
+                for j in range(L):
+                    cps[j], sps[j] = _rotate_series(cps[j], sps[j], psi_new[j] - psi[j])
+            else:
+                for j in range(L):
+                    if sine_path:
+                        cX[j], sX[j] = _rotate(cX[j], sX[j], kp * (X_new[j] - X[j]))
+                    cps[j], sps[j] = _rotate(cps[j], sps[j], psi_new[j] - psi[j])
+            if (i & 255) == 0:  # remove the rounding drift of the recurrences
+                for j in range(L):
+                    nrm = math.sqrt(cps[j] * cps[j] + sps[j] * sps[j])
+                    cps[j], sps[j] = cps[j] / nrm, sps[j] / nrm
+                    nrm = math.sqrt(cX[j] * cX[j] + sX[j] * sX[j])
+                    cX[j], sX[j] = cX[j] / nrm, sX[j] / nrm
+            for j in range(L):
+                X[j], Y[j], psi[j] = X_new[j], Y_new[j], psi_new[j]
+                d_prev = delta[j]
+                vy[j], r[j] = vehicle_step(vy[j], r[j], d_prev, a11, a12, a21, a22, b1, b2, dt)
+                delta[j] = d_prev + ddot_prev[j] * dt
+        # --- task: the path at X and at the preview point X + vT_P ---------------------------------
+        if sine_path:
+            for j in range(L):
+                y_star[j] = pA * sX[j]
+                y_t[j] = pA * (sX[j] * cP[j] + cX[j] * sP[j])
+        else:
+            for j in range(L):
+                y_star[j] = path_y(X[j], path_kind, pA, pD, pdx, table)
+                y_t[j] = path_y(X[j] + v * T_P[j], path_kind, pA, pD, pdx, table)
+        # --- ends: track finished, diverged, noise used up (in this order of priority) --------------
+        out_of_noise = ks + 5 > n_sense
+        n_alive = 0
+        for j in range(L):
+            on = alive[j] != 0.0
+            done = X[j] >= length
+            bad = (not abs(Y[j] - y_star[j]) <= e_max) | (cps[j] <= 0.0) | (not math.isfinite(delta[j]))
+            dry = out_of_noise | (km[j] >= n_motor)
+            stop = on & (done | bad | dry)
+            div = on & (not done) & bad
+            n_end[j] = float(i) if stop else n_end[j]
+            diverged[j] = 1.0 if div else diverged[j]
+            diverged_at[j] = float(i) if div else diverged_at[j]
+            exhausted[j] = 1.0 if on & (not done) & (not bad) & dry else exhausted[j]
+            alive[j] = 0.0 if stop else alive[j]
+            n_alive += on & (not stop)
+        if n_alive == 0:
+            break
+        # --- this step's noise (the same positions of every run's block) ---------------------------
+        for j in range(L):
+            nu_vis[j] = noise_sense[j, ks]
+            nu_ves[j] = noise_sense[j, ks + 1]
+        ks += 2
+        if star_noise:
+            for j in range(L):
+                nu_star[j] = noise_sense[j, ks]
+            ks += 1
+        if intermittent and i > 0:
+            if acc_noise:
+                for j in range(L):
+                    nu_acc[j] = noise_sense[j, ks]
+                ks += 1
+            slot = i & (RH - 1)  # predicted Δδ at step i; the slot of step i−1 is free
+            for j in range(L):
+                Pp_now[j] = Pp_ring[j, slot]
+                Pp_ring[j, (i - 1) & (RH - 1)] = 0.0
+        # --- task: desired yaw rate ----------------------------------------------------------------
+        if omode == 0:
+            for j in range(L):
+                dx, dy = preview_offset(Y[j], cps[j], sps[j], y_t[j], v, T_P[j])
+                om_star[j] = arc_yaw_rate(dx, dy, v)
+        else:
+            for j in range(L):
+                om_star[j] = desired_yaw_rate(X[j], Y[j], cps[j], sps[j], y_t[j], v, T_P[j], omode)
+        if star_noise:
+            for j in range(L):
+                om_star[j] += sig_star * nu_star[j]
+        # --- perception and Eq. 1 ------------------------------------------------------------------
+        for j in range(L):
+            om_vis[j] = r[j] + sig_vis[j] * nu_vis[j]
+            om_ves[j] = vestibular_cue(r[j], alpha[j], sig_ves[j] * nu_ves[j], rescale[j] != 0.0)
+            om_hat = integrate_cues(om_vis[j], om_ves[j], W_vis[j], W_ves[j])
+            P_now[j] = needed_adjustment(om_hat, om_star[j], K[j])
+        if n_s > 0:  # sensory delay: the controller sees Δδ of n_s steps ago
+            P_raw_w, P_raw_r = W[_N_ROWS + i % n_ring_s], W[_N_ROWS + (i - n_s) % n_ring_s]
+            for j in range(L):
+                P_raw_w[j] = P_now[j]
+                P_now[j] = P_raw_r[j] if i >= n_s else 0.0
+        # --- controller ----------------------------------------------------------------------------
+        n_fire = 0
+        if intermittent:
+            if i > 0:
+                for j in range(L):
+                    eps = P_now[j] - Pp_now[j]
+                    noise = sig_n_step * nu_acc[j] if acc_noise else 0.0
+                    A_j = accumulator_step(A[j], eps, k[j], leak, gating, noise, dt)
+                    f = (alive[j] != 0.0) & (abs(A_j) >= thresh) & (i - last_adj[j] >= refractory_steps)
+                    A[j] = A_j
+                    eps_now[j] = eps
+                    fire[j] = 1.0 if f else 0.0
+                    n_fire += f
+        else:
+            P_del_w = W[_N_ROWS + n_ring_s + i % n_ring_d]
+            P_del_r = W[_N_ROWS + n_ring_s + (i - d - n_m) % n_ring_d]
+            started = i >= d + n_m
+            for j in range(L):
+                P_del_w[j] = P_now[j]
+                rate = continuous_rate(P_del_r[j], delta_T) if started else 0.0
+                ddot_prev[j] = rate
+                steer[j] = steer[j] + rate * rate if alive[j] != 0.0 else steer[j]
+        # --- sums behind the costs and the reliabilities -------------------------------------------
+        for j in range(L):
+            s_e2, s_vis, s_ves, s_r2, pk = accumulate_run_sums(sum_e2[j], ssq_vis[j], ssq_ves[j], sum_r2[j],
+                                                               peak_r[j], Y[j] - y_star[j], om_vis[j], om_ves[j],
+                                                               r[j])
+            on = alive[j] != 0.0
+            sum_e2[j] = s_e2 if on else sum_e2[j]
+            ssq_vis[j] = s_vis if on else ssq_vis[j]
+            ssq_ves[j] = s_ves if on else ssq_ves[j]
+            sum_r2[j] = s_r2 if on else sum_r2[j]
+            peak_r[j] = pk if on else peak_r[j]
+        # --- adjustment onsets, run by run ---------------------------------------------------------
+        if n_fire:
+            for j in range(L):
+                if fire[j] != 0.0:
+                    A[j] = 0.0
+                    last_adj[j] = i
+                    eps = eps_now[j]
+                    eps_t = (1.0 + sig_m * noise_motor[j, int(km[j])]) * eps
+                    km[j] += 1.0
+                    g = K_code[j] * eps_t
+                    if n_adj[j] < cap:
+                        adj_t[j, n_adj[j]] = i * dt
+                        adj_amp[j, n_adj[j]] = g
+                    n_adj[j] += 1
+                    amp = K_code[j] * eps if planned else g
+                    steer[j] += amp * amp
+                    _ring_add(ddot_ring, j, RG, i + n_m, g, Gdot2, 0)
+                    _ring_add(Pp_ring, j, RH, i + n_s + n_m, eps_t, H, j)
+    for j in range(n_active):
+        o = out[j]
+        if alive[j] != 0.0:
+            n_end[j] = n_max
+            diverged[j] = 1.0  # never reached the end of the track
+            diverged_at[j] = n_max
+        o[O_N] = n_end[j]
+        o[O_SUM_E2] = sum_e2[j]
+        o[O_STEER] = steer[j] * prm[j, P_STEERFAC]
+        o[O_NADJ] = n_adj[j]
+        o[O_DIVERGED] = diverged[j]
+        o[O_SSQ_VIS] = ssq_vis[j]
+        o[O_SSQ_VES] = ssq_ves[j]
+        o[O_SUM_R2] = sum_r2[j]
+        o[O_PEAK_R] = peak_r[j]
+        o[O_DIVERGED_AT] = diverged_at[j]
+        o[O_EXHAUSTED] = exhausted[j]
