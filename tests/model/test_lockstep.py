@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from vvsteer.model import SteeringConfig, prepare, simulate
+from vvsteer.model.simulator import MOTOR_BLOCK
 
 CASES = [
     {},
@@ -52,7 +53,7 @@ def test_lockstep_handles_diverging_and_exhausted_runs():
         scalar = simulate(c, 8, seed=2, record=True, **kw)
         np.testing.assert_array_equal(fast.J_tot, scalar.J_tot)
         np.testing.assert_array_equal(fast.diverged, scalar.diverged)
-    assert fast.n_adjustments.max() > 512
+    assert fast.n_adjustments.max() > MOTOR_BLOCK
 
 
 def test_configurations_outside_lockstep_use_scalar_kernel():

@@ -1,7 +1,7 @@
 """The compiled loop: task → vehicle → perception → controller → costs (spec §6.6).
 
 ``run_kernel`` only composes the small compiled functions of the model modules; each equation
-lives in its own module. One call simulates a chunk of up to ``CHUNK`` runs, one after the other (so the
+lives in its own module. One call simulates a chunk of up to ``lockstep.CHUNK`` runs, one after the other (so the
 per-call overhead is shared); every run has its own parameters (rows of ``prm``/``iprm``, slots
 named below), its own buffers and its own standard-normal numbers, drawn beforehand from the run's numpy ``Generator``
 (see ``simulator.draw_noise``): a sensory block consumed in a fixed order (per step ν_vis, ν_ves,
@@ -114,9 +114,6 @@ def superpose(out, start, amp, kernel):
     s = np.uint64(start)
     for q in range(np.uint64(kernel.size)):
         out[s + q] += amp * kernel[q]
-
-
-CHUNK = 32  # runs per kernel call
 
 
 @njit(cache=True)

@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from .controllers import accumulator_step, continuous_rate, needed_adjustment
-from .engine import (CHUNK, I_DRIVER, I_NDELAY, I_NM, I_NMAX, I_NS, I_OMODE, I_PATHKIND, I_PLANNED, I_RESCALE,
+from .engine import (I_DRIVER, I_NDELAY, I_NM, I_NMAX, I_NS, I_OMODE, I_PATHKIND, I_PLANNED, I_RESCALE,
                      I_SIDESLIP, I_SMALLANGLE, I_STARNOISE, O_DIVERGED, O_DIVERGED_AT, O_EXHAUSTED, O_N,
                      O_NADJ, O_PEAK_R, O_SSQ_VES, O_SSQ_VIS, O_STEER, O_SUM_E2, O_SUM_R2, P_ALPHA, P_DELTAT,
                      P_DT, P_EMAX, P_GATE, P_K, P_KACC, P_KCODE, P_LEAK, P_LENGTH, P_PATHA, P_PATHD, P_PATHDX,
@@ -35,7 +35,10 @@ from .task import PATH_SINE, arc_yaw_rate, desired_yaw_rate, path_y, preview_off
 from .vehicle import kinematics_step, vehicle_step
 
 
-_N_ROWS = 53  # rows of W named in run_lockstep
+#: Runs per chunk (per kernel call). A compile-time constant here, in the module that compiles the
+#: loops over it: numba's cache does not see changes to globals imported from other modules.
+CHUNK = 32
+_N_ROWS = 56  # rows of W named in run_lockstep
 
 
 @njit(cache=True)
@@ -86,7 +89,7 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
     # rows of one array but not for two dozen separate arrays.
     n_ring_s, n_ring_d = n_s + 1, d + n_m + 1
     W = np.zeros((_N_ROWS + n_ring_s + n_ring_d, L))
-    (X, Y, psi, cps, sps, cX, sX, X_new, Y_new, psi_new, vy, r, delta, ddot_prev, A, eps_now, Pp_now, nu_vis,
+    (X, Y, psi, cps, sps, cX, sX, cX_old, sX_old, cps_old, sps_old, h_X, h_psi, vy, r, delta, ddot_prev, A, eps_now, Pp_now, nu_vis,
      nu_ves, nu_star, nu_acc, last_adj, km, fire, alive, n_end, diverged, diverged_at, exhausted, sum_e2,
      steer, ssq_vis, ssq_ves, sum_r2, peak_r, alpha, W_vis, W_ves, K, k, K_code, T_P, sig_vis, sig_ves, rescale,
      cP, sP, y_star, y_t, om_star, om_vis, om_ves, P_now) = W[:_N_ROWS]
@@ -104,6 +107,10 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
         n_end[j] = n_max
         diverged_at[j] = -1.0
     n_adj = np.zeros(L, np.int64)
+    any_rescale = False
+    for j in range(n_active):
+        any_rescale |= rescale[j] != 0.0
+    fired = np.zeros(L + 1, np.int64)
 
     # rings: ΔΔδ̇ superposition (G) and predicted Δδ (H) per run; sensory and continuous delays as rows
     RG = 1
@@ -126,33 +133,31 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
                     ddot_prev[j] = ddot_ring[j, slot]
                     ddot_ring[j, slot] = 0.0
             n_big = 0
-            for j in range(L):
-                X_new[j], Y_new[j], psi_new[j] = kinematics_step(X[j], Y[j], psi[j], cps[j], sps[j], v, vy[j],
-                                                                 r[j], dt, sideslip, small_angle)
-                n_big += (abs(kp * (X_new[j] - X[j])) >= ROTATE_SERIES_MAX) + \
-                    (abs(psi_new[j] - psi[j]) >= ROTATE_SERIES_MAX)
-            if n_big == 0:
-                if sine_path:
-                    for j in range(L):
-                        cX[j], sX[j] = _rotate_series(cX[j], sX[j], kp * (X_new[j] - X[j]))
-                for j in range(L):
-                    cps[j], sps[j] = _rotate_series(cps[j], sps[j], psi_new[j] - psi[j])
-            else:
+            for j in range(L):  # position, heading and their cos/sin, then the vehicle's states
+                cX_old[j], sX_old[j], cps_old[j], sps_old[j] = cX[j], sX[j], cps[j], sps[j]
+                X_n, Y[j], psi_n = kinematics_step(X[j], Y[j], psi[j], cps[j], sps[j], v, vy[j], r[j], dt,
+                                                   sideslip, small_angle)
+                hX = kp * (X_n - X[j]) if sine_path else 0.0
+                hP = psi_n - psi[j]
+                n_big += (abs(hX) >= ROTATE_SERIES_MAX) + (abs(hP) >= ROTATE_SERIES_MAX)
+                cX[j], sX[j] = _rotate_series(cX[j], sX[j], hX)
+                cps[j], sps[j] = _rotate_series(cps[j], sps[j], hP)
+                h_X[j], h_psi[j] = hX, hP
+                X[j], psi[j] = X_n, psi_n
+                d_prev = delta[j]
+                vy[j], r[j] = vehicle_step(vy[j], r[j], d_prev, a11, a12, a21, a22, b1, b2, dt)
+                delta[j] = d_prev + ddot_prev[j] * dt
+            if n_big:  # a step too large for the series somewhere: those runs again, exactly
                 for j in range(L):
                     if sine_path:
-                        cX[j], sX[j] = _rotate(cX[j], sX[j], kp * (X_new[j] - X[j]))
-                    cps[j], sps[j] = _rotate(cps[j], sps[j], psi_new[j] - psi[j])
+                        cX[j], sX[j] = _rotate(cX_old[j], sX_old[j], h_X[j])
+                    cps[j], sps[j] = _rotate(cps_old[j], sps_old[j], h_psi[j])
             if (i & 255) == 0:  # remove the rounding drift of the recurrences
                 for j in range(L):
                     nrm = math.sqrt(cps[j] * cps[j] + sps[j] * sps[j])
                     cps[j], sps[j] = cps[j] / nrm, sps[j] / nrm
                     nrm = math.sqrt(cX[j] * cX[j] + sX[j] * sX[j])
                     cX[j], sX[j] = cX[j] / nrm, sX[j] / nrm
-            for j in range(L):
-                X[j], Y[j], psi[j] = X_new[j], Y_new[j], psi_new[j]
-                d_prev = delta[j]
-                vy[j], r[j] = vehicle_step(vy[j], r[j], d_prev, a11, a12, a21, a22, b1, b2, dt)
-                delta[j] = d_prev + ddot_prev[j] * dt
         # --- task: the path at X and at the preview point X + vT_P ---------------------------------
         if sine_path:
             for j in range(L):
@@ -210,9 +215,9 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
             for j in range(L):
                 om_star[j] += sig_star * nu_star[j]
         # --- perception and Eq. 1 ------------------------------------------------------------------
-        for j in range(L):
+        for j in range(L):  # (without the division of the rescaling when no run of the chunk uses it)
             om_vis[j] = r[j] + sig_vis[j] * nu_vis[j]
-            om_ves[j] = vestibular_cue(r[j], alpha[j], sig_ves[j] * nu_ves[j], rescale[j] != 0.0)
+            om_ves[j] = vestibular_cue(r[j], alpha[j], sig_ves[j] * nu_ves[j], any_rescale and rescale[j] != 0.0)
             om_hat = integrate_cues(om_vis[j], om_ves[j], W_vis[j], W_ves[j])
             P_now[j] = needed_adjustment(om_hat, om_star[j], K[j])
         if n_s > 0:  # sensory delay: the controller sees Δδ of n_s steps ago
@@ -255,22 +260,26 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
             peak_r[j] = pk if on else peak_r[j]
         # --- adjustment onsets, run by run ---------------------------------------------------------
         if n_fire:
-            for j in range(L):
-                if fire[j] != 0.0:
-                    A[j] = 0.0
-                    last_adj[j] = i
-                    eps = eps_now[j]
-                    eps_t = (1.0 + sig_m * noise_motor[j, int(km[j])]) * eps
-                    km[j] += 1.0
-                    g = K_code[j] * eps_t
-                    if n_adj[j] < cap:
-                        adj_t[j, n_adj[j]] = i * dt
-                        adj_amp[j, n_adj[j]] = g
-                    n_adj[j] += 1
-                    amp = K_code[j] * eps if planned else g
-                    steer[j] += amp * amp
-                    _ring_add(ddot_ring, j, RG, i + n_m, g, Gdot2, 0)
-                    _ring_add(Pp_ring, j, RH, i + n_s + n_m, eps_t, H, j)
+            n_fire = 0
+            for j in range(L):  # indices of the runs that fire, without a branch per run
+                fired[n_fire] = j
+                n_fire += fire[j] != 0.0
+            for f in range(n_fire):
+                j = fired[f]
+                A[j] = 0.0
+                last_adj[j] = i
+                eps = eps_now[j]
+                eps_t = (1.0 + sig_m * noise_motor[j, int(km[j])]) * eps
+                km[j] += 1.0
+                g = K_code[j] * eps_t
+                if n_adj[j] < cap:
+                    adj_t[j, n_adj[j]] = i * dt
+                    adj_amp[j, n_adj[j]] = g
+                n_adj[j] += 1
+                amp = K_code[j] * eps if planned else g
+                steer[j] += amp * amp
+                _ring_add(ddot_ring, j, RG, i + n_m, g, Gdot2, 0)
+                _ring_add(Pp_ring, j, RH, i + n_s + n_m, eps_t, H, j)
     for j in range(n_active):
         o = out[j]
         if alive[j] != 0.0:

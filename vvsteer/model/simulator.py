@@ -14,7 +14,7 @@ import numpy as np
 from numpy.random import Generator, PCG64, SeedSequence
 
 from . import engine as E
-from .lockstep import run_lockstep
+from .lockstep import CHUNK, run_lockstep
 from .config import SteeringConfig
 from .costs import J_tot
 from .perception import per_sample_std, reliabilities
@@ -48,19 +48,38 @@ def run_generators(ss: SeedSequence):
     return run_generator(ss), None
 
 
+#: Motor numbers drawn per intermittent run (one per adjustment): the default driver makes about
+#: 120 adjustments on the 10-cone slalom, 180 at k = 500. A run that needs more is repeated with
+#: the large blocks (``noise_block_sizes(..., extra=True)``).
+MOTOR_BLOCK = 256
+
+
 def noise_block_sizes(prep, extra: bool = False) -> tuple[int, int]:
-    """(sensory, motor) numbers drawn per run: enough for a nominal run, or (``extra``) for the longest."""
+    """(sensory, motor) numbers drawn per run: enough for a nominal run, or (``extra``) for the longest.
+
+    The continuous driver has no motor noise; it still gets one motor number (never used).
+    """
     c = prep.config
     per_step = 2 + int(c.omega_star_noise) + int(c.sigma_n > 0) + int(prep.lat_prm[E.L_ON] != 0)
     n_steps = int(prep.iprm[E.I_NMAX]) if extra else prep.n_nominal + 64
-    return per_step * n_steps, (n_steps if extra else 512)
+    if c.driver == "continuous":
+        return per_step * n_steps, 1
+    return per_step * n_steps, (n_steps if extra else MOTOR_BLOCK)
 
 
-def draw_noise(ss: SeedSequence, n_sense: int, n_motor: int, out_sense=None, out_motor=None):
-    """The run's standard-normal numbers: first the sensory block, then the motor block, from one stream."""
+def draw_noise(ss: SeedSequence, n_sense: int, n_motor: int, out_sense=None, out_motor=None, rng=None):
+    """The run's standard-normal numbers: first the sensory block, then the motor block, from one stream.
+
+    The stream is ``run_generator(ss)``'s. ``rng``: a Generator to reuse for it (its bit generator's
+    state is replaced by the run's), which spares building and unboxing a new one for every run.
+    """
     out_sense = np.empty(n_sense) if out_sense is None else out_sense
     out_motor = np.empty(n_motor) if out_motor is None else out_motor
-    E.fill_standard_normal(run_generator(ss), out_sense, out_motor)
+    if rng is None:
+        rng = run_generator(ss)
+    else:
+        rng.bit_generator.state = PCG64(ss).state
+    E.fill_standard_normal(rng, out_sense, out_motor)
     return out_sense, out_motor
 
 
@@ -279,74 +298,88 @@ _NO_LATERAL = ((np.zeros((0, 0)), np.zeros(0), np.zeros(0), np.ones(1)) * 3, np.
 _NO_ESTIMATOR = (np.zeros((0, 0)), np.zeros(0), np.zeros((2, 0)), np.zeros((0, 2)), np.zeros(0))
 
 
-def _run_params(prep: Prepared, values: dict, i: int):
-    """Kernel parameter rows (prm, iprm) of run i."""
+def _chunk_params(prep: Prepared, values: dict, idx: list, prm, iprm, H):
+    """Fill the kernel parameter rows (prm, iprm, H) of the runs ``idx``; returns the W_vis used."""
     c = prep.config
-    prm = prep.prm.copy()
-    iprm = prep.iprm.copy()
-    alpha = float(values["alpha"][i])
-    W_vis = float(values["W_vis"][i])
-    rescale = bool(values["vestibular_rescaling"][i])
-    if rescale and alpha == 0.0:
+    m = len(idx)
+    sel = np.asarray(idx)
+    alpha = values["alpha"][sel]
+    W_vis = np.array(values["W_vis"][sel], float)
+    rescale = np.asarray(values["vestibular_rescaling"][sel], bool)
+    at_zero = rescale & (alpha == 0.0)
+    if np.any(at_zero):
         if c.B_alpha0 == "skip":
             raise ValueError("vestibular_rescaling at alpha=0 is undefined (B_alpha0='skip')")
-        W_vis = 1.0  # B_alpha0 = "vis_only": W_ves = 0
-    K = float(values["K_s"][i])
+        W_vis[at_zero] = 1.0  # B_alpha0 = "vis_only": W_ves = 0
+    K = values["K_s"][sel]
     delta_error = c.k_acts_on == "delta_error" or c.driver == "continuous"
-    prm[E.P_ALPHA], prm[E.P_WVIS], prm[E.P_WVES] = alpha, W_vis, 1.0 - W_vis
-    prm[E.P_K] = K if delta_error else 1.0  # P = Δδ = −K(ω̂ − ω̂*), or −(ω̂ − ω̂*) for yaw_rate_error
-    prm[E.P_KCODE] = 1.0 if delta_error else K
-    prm[E.P_KACC] = values["k"][i]
-    prm[E.P_TP] = values["T_P_s"][i]
-    prm[E.P_SIGVIS] = per_sample_std(values["sigma_vis_rad_s"][i], c.dt_s, c.noise_mode)
-    prm[E.P_SIGVES] = per_sample_std(values["sigma_ves_rad_s"][i], c.dt_s, c.noise_mode)
-    iprm[E.I_RESCALE] = int(rescale)
-    return prm, iprm, W_vis
+    prm[:m] = prep.prm
+    iprm[:m] = prep.iprm
+    prm[:m, E.P_ALPHA], prm[:m, E.P_WVIS], prm[:m, E.P_WVES] = alpha, W_vis, 1.0 - W_vis
+    prm[:m, E.P_K] = K if delta_error else 1.0  # P = Δδ = −K(ω̂ − ω̂*), or −(ω̂ − ω̂*) for yaw_rate_error
+    prm[:m, E.P_KCODE] = 1.0 if delta_error else K
+    prm[:m, E.P_KACC] = values["k"][sel]
+    prm[:m, E.P_TP] = values["T_P_s"][sel]
+    prm[:m, E.P_SIGVIS] = per_sample_std(values["sigma_vis_rad_s"][sel], c.dt_s, c.noise_mode)
+    prm[:m, E.P_SIGVES] = per_sample_std(values["sigma_ves_rad_s"][sel], c.dt_s, c.noise_mode)
+    iprm[:m, E.I_RESCALE] = rescale
+    if c.H_scaling == "normalised":
+        H[:m] = prep.H_normalised
+    else:
+        for j in range(m):
+            H[j] = _scaled_H(prep, float(K[j]))
+    return W_vis
 
 
-def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, blocks):
+class _ChunkBuffers:
+    """Kernel inputs and outputs of one chunk, allocated once per batch and reused chunk after chunk."""
+
+    def __init__(self, prep: Prepared, blocks):
+        L, n_max = CHUNK, int(prep.iprm[E.I_NMAX])
+        self.blocks = blocks
+        self.prm = np.tile(prep.prm, (L, 1))
+        self.iprm = np.tile(prep.iprm, (L, 1))
+        self.H = np.tile(prep.H_normalised, (L, 1))
+        self.noise_s = np.zeros((L, blocks[0]))
+        self.noise_m = np.zeros((L, blocks[1]))
+        self.adj_t = np.empty((L, n_max))
+        self.adj_amp = np.empty((L, n_max))
+        self.out = np.zeros((L, E.N_OUT))
+        self.rng = Generator(PCG64())  # reused for every run's stream (see draw_noise)
+
+
+def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, blocks, buf=None):
     """Run up to CHUNK runs in one kernel call; returns per-run outputs, adjustments, time series."""
-    c = prep.config
-    L = E.CHUNK
+    buf = _ChunkBuffers(prep, blocks) if buf is None or buf.blocks != blocks else buf
+    L = CHUNK
     m = len(idx)
     n_max = int(prep.iprm[E.I_NMAX])
-    prm = np.tile(prep.prm, (L, 1))
-    iprm = np.tile(prep.iprm, (L, 1))
-    H = np.zeros((L, prep.H_normalised.size))
-    noise_s = np.empty((L, blocks[0]))
-    noise_m = np.empty((L, blocks[1]))
-    ests, W_used = [], []
+    prm, iprm, H, noise_s, noise_m = buf.prm, buf.iprm, buf.H, buf.noise_s, buf.noise_m
+    adj_t, adj_amp, out = buf.adj_t, buf.adj_amp, buf.out
+    W_used = _chunk_params(prep, values, idx, prm, iprm, H)
     for j, i in enumerate(idx):
-        prm[j], iprm[j], W = _run_params(prep, values, i)
-        W_used.append(W)
         iprm[j, E.I_RECORD] = int(i < n_rec)
-        K = float(values["K_s"][i])
-        H[j] = prep.H_normalised if c.H_scaling == "normalised" else _scaled_H(prep, K)
-        ests.append(_estimator_for(prep, float(values["alpha"][i])))
-        draw_noise(seeds[i], blocks[0], blocks[1], noise_s[j], noise_m[j])
+        draw_noise(seeds[i], blocks[0], blocks[1], noise_s[j], noise_m[j], buf.rng)
     recording = any(i < n_rec for i in idx)
     cap = n_max
-    adj_t = np.empty((L, cap))
-    adj_amp = np.empty((L, cap))
-    out = np.zeros((L, E.N_OUT))
+    out[:] = 0.0
     rec = None
     if prep.lockstep and not recording:
         run_lockstep(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, adj_t, adj_amp, out)
     else:
+        ests = [_estimator_for(prep, float(values["alpha"][i])) for i in idx]
         ests += [ests[0]] * (L - m)  # unused rows of the last chunk
         est = [np.ascontiguousarray(np.stack([e[q] for e in ests])) for q in range(5)]
         rec = np.zeros((L, n_max if recording else 1, E.N_SIG))
-        vesA, vesB, vesC, vesD = prep.ves_filter
-        E.run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, vesA, vesB, vesC, vesD,
-                     prep.lateral, prep.lat_prm, est[0], est[1], est[2], est[3], est[4], rec, adj_t, adj_amp,
-                     out)
+        E.run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, *prep.ves_filter,
+                     prep.lateral, prep.lat_prm, *est, rec, adj_t, adj_amp, out)
     adj, ts = [], []
     for j, i in enumerate(idx):
         n_adj = min(int(out[j, E.O_NADJ]), cap)
         adj.append((adj_t[j, :n_adj].copy(), adj_amp[j, :n_adj].copy()))
         n = int(out[j, E.O_N])
         ts.append({name: rec[j, :n, q].copy() for q, name in enumerate(E.SIGNALS)} if i < n_rec else None)
-    return out[:m], adj, ts, W_used
+    return out[:m].copy(), adj, ts, W_used
 
 
 @lru_cache(maxsize=None)
@@ -372,12 +405,14 @@ def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False
     adjustments: list = [None] * n_runs
     timeseries: list = [None] * n_rec
     W_vis_used = np.array(values["W_vis"], float)
-    chunks = [list(range(s, min(s + E.CHUNK, n_runs))) for s in range(0, n_runs, E.CHUNK)]
+    chunks = [list(range(s, min(s + CHUNK, n_runs))) for s in range(0, n_runs, CHUNK)]
     blocks = noise_block_sizes(prep)
+    buf = None
     while chunks:
         retry = []
         for idx in chunks:
-            out, adj, ts, W_used = _run_chunk(prep, seeds, values, idx, n_rec, blocks)
+            buf = _ChunkBuffers(prep, blocks) if buf is None or buf.blocks != blocks else buf
+            out, adj, ts, W_used = _run_chunk(prep, seeds, values, idx, n_rec, blocks, buf)
             for j, i in enumerate(idx):
                 if out[j, E.O_EXHAUSTED]:
                     retry.append([i])
