@@ -114,7 +114,7 @@ def test_continuous_delay_is_exactly_0_2_s():
             b[:] = 0.0
         E.fill_standard_normal = fake_fill
         try:
-            out, adj, ts, _ = _run_chunk(prep, run_seeds(0, 1), vals, [0], 1, (n_s, n_m))
+            out, adj, ts = _run_chunk(prep, run_seeds(0, 1), vals, [0], 1, (n_s, n_m))
         finally:
             E.fill_standard_normal = orig
         ddots.append(ts[0]["steering_rate_rad_s"])

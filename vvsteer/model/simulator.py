@@ -298,37 +298,31 @@ _NO_LATERAL = ((np.zeros((0, 0)), np.zeros(0), np.zeros(0), np.ones(1)) * 3, np.
 _NO_ESTIMATOR = (np.zeros((0, 0)), np.zeros(0), np.zeros((2, 0)), np.zeros((0, 2)), np.zeros(0))
 
 
-def _chunk_params(prep: Prepared, values: dict, idx: list, prm, iprm, H):
-    """Fill the kernel parameter rows (prm, iprm, H) of the runs ``idx``; returns the W_vis used."""
+def _batch_params(prep: Prepared, values: dict):
+    """Kernel parameter rows (prm, iprm) of every run of a batch, and the W_vis each run uses."""
     c = prep.config
-    m = len(idx)
-    sel = np.asarray(idx)
-    alpha = values["alpha"][sel]
-    W_vis = np.array(values["W_vis"][sel], float)
-    rescale = np.asarray(values["vestibular_rescaling"][sel], bool)
+    n = len(values["alpha"])
+    alpha = values["alpha"]
+    W_vis = np.array(values["W_vis"], float)
+    rescale = np.asarray(values["vestibular_rescaling"], bool)
     at_zero = rescale & (alpha == 0.0)
     if np.any(at_zero):
         if c.B_alpha0 == "skip":
             raise ValueError("vestibular_rescaling at alpha=0 is undefined (B_alpha0='skip')")
         W_vis[at_zero] = 1.0  # B_alpha0 = "vis_only": W_ves = 0
-    K = values["K_s"][sel]
+    K = values["K_s"]
     delta_error = c.k_acts_on == "delta_error" or c.driver == "continuous"
-    prm[:m] = prep.prm
-    iprm[:m] = prep.iprm
-    prm[:m, E.P_ALPHA], prm[:m, E.P_WVIS], prm[:m, E.P_WVES] = alpha, W_vis, 1.0 - W_vis
-    prm[:m, E.P_K] = K if delta_error else 1.0  # P = Δδ = −K(ω̂ − ω̂*), or −(ω̂ − ω̂*) for yaw_rate_error
-    prm[:m, E.P_KCODE] = 1.0 if delta_error else K
-    prm[:m, E.P_KACC] = values["k"][sel]
-    prm[:m, E.P_TP] = values["T_P_s"][sel]
-    prm[:m, E.P_SIGVIS] = per_sample_std(values["sigma_vis_rad_s"][sel], c.dt_s, c.noise_mode)
-    prm[:m, E.P_SIGVES] = per_sample_std(values["sigma_ves_rad_s"][sel], c.dt_s, c.noise_mode)
-    iprm[:m, E.I_RESCALE] = rescale
-    if c.H_scaling == "normalised":
-        H[:m] = prep.H_normalised
-    else:
-        for j in range(m):
-            H[j] = _scaled_H(prep, float(K[j]))
-    return W_vis
+    prm = np.tile(prep.prm, (n, 1))
+    iprm = np.tile(prep.iprm, (n, 1))
+    prm[:, E.P_ALPHA], prm[:, E.P_WVIS], prm[:, E.P_WVES] = alpha, W_vis, 1.0 - W_vis
+    prm[:, E.P_K] = K if delta_error else 1.0  # P = Δδ = −K(ω̂ − ω̂*), or −(ω̂ − ω̂*) for yaw_rate_error
+    prm[:, E.P_KCODE] = 1.0 if delta_error else K
+    prm[:, E.P_KACC] = values["k"]
+    prm[:, E.P_TP] = values["T_P_s"]
+    prm[:, E.P_SIGVIS] = per_sample_std(values["sigma_vis_rad_s"], c.dt_s, c.noise_mode)
+    prm[:, E.P_SIGVES] = per_sample_std(values["sigma_ves_rad_s"], c.dt_s, c.noise_mode)
+    iprm[:, E.I_RESCALE] = rescale
+    return prm, iprm, W_vis
 
 
 class _ChunkBuffers:
@@ -348,19 +342,27 @@ class _ChunkBuffers:
         self.rng = Generator(PCG64())  # reused for every run's stream (see draw_noise)
 
 
-def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, blocks, buf=None):
-    """Run up to CHUNK runs in one kernel call; returns per-run outputs, adjustments, time series."""
+def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, blocks, buf=None, batch=None):
+    """Run up to CHUNK runs in one kernel call; returns per-run outputs, adjustments, time series.
+
+    ``batch``: ``_batch_params(prep, values)``, ``buf``: ``_ChunkBuffers``, built here when not given.
+    """
     buf = _ChunkBuffers(prep, blocks) if buf is None or buf.blocks != blocks else buf
+    batch = _batch_params(prep, values) if batch is None else batch
     L = CHUNK
     m = len(idx)
     n_max = int(prep.iprm[E.I_NMAX])
     prm, iprm, H, noise_s, noise_m = buf.prm, buf.iprm, buf.H, buf.noise_s, buf.noise_m
     adj_t, adj_amp, out = buf.adj_t, buf.adj_amp, buf.out
-    W_used = _chunk_params(prep, values, idx, prm, iprm, H)
+    prm[:m], iprm[:m] = batch[0][idx], batch[1][idx]
+    if prep.config.H_scaling != "normalised":
+        for j, i in enumerate(idx):
+            H[j] = _scaled_H(prep, float(values["K_s"][i]))
+    record_rows = np.asarray(idx) < n_rec
+    iprm[:m, E.I_RECORD] = record_rows
     for j, i in enumerate(idx):
-        iprm[j, E.I_RECORD] = int(i < n_rec)
         draw_noise(seeds[i], blocks[0], blocks[1], noise_s[j], noise_m[j], buf.rng)
-    recording = any(i < n_rec for i in idx)
+    recording = bool(record_rows.any())
     cap = n_max
     out[:] = 0.0
     rec = None
@@ -373,13 +375,13 @@ def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, block
         rec = np.zeros((L, n_max if recording else 1, E.N_SIG))
         E.run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, *prep.ves_filter,
                      prep.lateral, prep.lat_prm, *est, rec, adj_t, adj_amp, out)
-    adj, ts = [], []
-    for j, i in enumerate(idx):
-        n_adj = min(int(out[j, E.O_NADJ]), cap)
-        adj.append((adj_t[j, :n_adj].copy(), adj_amp[j, :n_adj].copy()))
+    n_adj = np.minimum(out[:m, E.O_NADJ].astype(int), cap).tolist()
+    adj = [(adj_t[j, :k].copy(), adj_amp[j, :k].copy()) for j, k in enumerate(n_adj)]
+    ts = [None] * m
+    for j in np.flatnonzero(record_rows):
         n = int(out[j, E.O_N])
-        ts.append({name: rec[j, :n, q].copy() for q, name in enumerate(E.SIGNALS)} if i < n_rec else None)
-    return out[:m].copy(), adj, ts, W_used
+        ts[j] = {name: rec[j, :n, q].copy() for q, name in enumerate(E.SIGNALS)}
+    return out[:m].copy(), adj, ts
 
 
 @lru_cache(maxsize=None)
@@ -404,25 +406,27 @@ def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False
     outs = np.zeros((n_runs, E.N_OUT))
     adjustments: list = [None] * n_runs
     timeseries: list = [None] * n_rec
-    W_vis_used = np.array(values["W_vis"], float)
-    chunks = [list(range(s, min(s + CHUNK, n_runs))) for s in range(0, n_runs, CHUNK)]
+    pending = list(range(n_runs))
     blocks = noise_block_sizes(prep)
-    buf = None
-    while chunks:
+    batch = _batch_params(prep, values)
+    W_vis_used = batch[2]
+    while pending:
+        buf = _ChunkBuffers(prep, blocks)
         retry = []
-        for idx in chunks:
-            buf = _ChunkBuffers(prep, blocks) if buf is None or buf.blocks != blocks else buf
-            out, adj, ts, W_used = _run_chunk(prep, seeds, values, idx, n_rec, blocks, buf)
-            for j, i in enumerate(idx):
-                if out[j, E.O_EXHAUSTED]:
-                    retry.append([i])
-                    continue
-                outs[i], adjustments[i], W_vis_used[i] = out[j], adj[j], W_used[j]
-                if i < n_rec:
-                    timeseries[i] = ts[j]
+        for start in range(0, len(pending), CHUNK):
+            idx = pending[start:start + CHUNK]
+            out, adj, ts = _run_chunk(prep, seeds, values, idx, n_rec, blocks, buf, batch)
+            done = out[:, E.O_EXHAUSTED] == 0
+            sel = np.asarray(idx)[done]
+            outs[sel] = out[done]
+            for j in np.flatnonzero(done):
+                adjustments[idx[j]] = adj[j]
+                if idx[j] < n_rec:
+                    timeseries[idx[j]] = ts[j]
+            retry += [idx[j] for j in np.flatnonzero(~done)]
         if retry and blocks == noise_block_sizes(prep, extra=True):
             raise RuntimeError("noise blocks exhausted with the largest size; please report this")
-        chunks, blocks = retry, noise_block_sizes(prep, extra=True)
+        pending, blocks = retry, noise_block_sizes(prep, extra=True)
     timeseries = [t for t in timeseries if t is not None]
     n = outs[:, E.O_N]
     div = outs[:, E.O_DIVERGED] > 0
