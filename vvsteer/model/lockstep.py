@@ -25,7 +25,8 @@ from numba import njit
 from .controllers import accumulator_step, continuous_rate, needed_adjustment
 from .engine import (I_DRIVER, I_NDELAY, I_NM, I_NMAX, I_NS, I_OMODE, I_PATHKIND, I_PLANNED, I_RESCALE,
                      I_SIDESLIP, I_SMALLANGLE, I_STARNOISE, O_DIVERGED, O_DIVERGED_AT, O_EXHAUSTED, O_N,
-                     O_NADJ, O_PEAK_R, O_SSQ_VES, O_SSQ_VIS, O_STEER, O_SUM_E2, O_SUM_R2, P_ALPHA, P_DELTAT,
+                     O_NADJ, O_PEAK_R, O_SSQ_VES, O_SSQ_VIS, O_STEER, O_SUM_E2, O_SUM_R2, P_A11, P_A12,
+                     P_A21, P_A22, P_ALPHA, P_B1, P_B2, P_DELTAT,
                      P_DT, P_EMAX, P_GATE, P_K, P_KACC, P_KCODE, P_LEAK, P_LENGTH, P_PATHA, P_PATHD, P_PATHDX,
                      P_PSI0, P_REFR, P_SIGM, P_SIGN, P_SIGSTAR, P_SIGVES, P_SIGVIS, P_STEERFAC, P_THRESH, P_TP,
                      P_V, P_WVES, P_WVIS, P_X0, P_Y0, ROTATE_SERIES_MAX, _rotate, _rotate_series,
@@ -72,7 +73,7 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
     small_angle = ip[I_SMALLANGLE] != 0
     omode = ip[I_OMODE]
     planned = ip[I_PLANNED] != 0
-    a11, a12, a21, a22, b1, b2 = p[24], p[25], p[26], p[27], p[28], p[29]
+    a11, a12, a21, a22, b1, b2 = p[P_A11], p[P_A12], p[P_A21], p[P_A22], p[P_B1], p[P_B2]
     n_max, n_s, n_m, d = ip[I_NMAX], ip[I_NS], ip[I_NM], ip[I_NDELAY]
     nG, nH = Gdot.size, H.shape[1]
     sine_path = ip[I_PATHKIND] == PATH_SINE
@@ -89,10 +90,10 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
     # rows of one array but not for two dozen separate arrays.
     n_ring_s, n_ring_d = n_s + 1, d + n_m + 1
     W = np.zeros((_N_ROWS + n_ring_s + n_ring_d, L))
-    (X, Y, psi, cps, sps, cX, sX, cX_old, sX_old, cps_old, sps_old, h_X, h_psi, vy, r, delta, ddot_prev, A, eps_now, Pp_now, nu_vis,
-     nu_ves, nu_star, nu_acc, last_adj, km, fire, alive, n_end, diverged, diverged_at, exhausted, sum_e2,
-     steer, ssq_vis, ssq_ves, sum_r2, peak_r, alpha, W_vis, W_ves, K, k, K_code, T_P, sig_vis, sig_ves, rescale,
-     cP, sP, y_star, y_t, om_star, om_vis, om_ves, P_now) = W[:_N_ROWS]
+    (X, Y, psi, cps, sps, cX, sX, cX_old, sX_old, cps_old, sps_old, h_X, h_psi, vy, r, delta, ddot_prev, A,
+     eps_now, Pp_now, nu_vis, nu_ves, nu_star, nu_acc, last_adj, km, fire, alive, n_end, diverged, diverged_at,
+     exhausted, sum_e2, steer, ssq_vis, ssq_ves, sum_r2, peak_r, alpha, W_vis, W_ves, K, k, K_code, T_P, sig_vis,
+     sig_ves, rescale, cP, sP, y_star, y_t, om_star, om_vis, om_ves, P_now) = W[:_N_ROWS]
     for j in range(L):
         alpha[j], W_vis[j], W_ves[j] = prm[j, P_ALPHA], prm[j, P_WVIS], prm[j, P_WVES]
         K[j], k[j], K_code[j], T_P[j] = prm[j, P_K], prm[j, P_KACC], prm[j, P_KCODE], prm[j, P_TP]
@@ -112,7 +113,8 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
         any_rescale |= rescale[j] != 0.0
     fired = np.zeros(L + 1, np.int64)
 
-    # rings: ΔΔδ̇ superposition (G) and predicted Δδ (H) per run; sensory and continuous delays as rows
+    # rings per run for the superpositions of G (δ̇) and H (predicted Δδ): at least as long as the
+    # span of steps a primitive reaches ahead; the sensory and continuous delays are rows of W
     RG = 1
     while RG < nG + n_m + 2:
         RG *= 2
