@@ -339,7 +339,7 @@ class _ChunkBuffers:
         self.adj_t = np.empty((L, n_max))
         self.adj_amp = np.empty((L, n_max))
         self.out = np.zeros((L, E.N_OUT))
-        self.rng = Generator(PCG64())  # reused for every run's stream (see draw_noise)
+        self.rng = Generator(PCG64(0))  # a container: each run replaces its state (see draw_noise)
 
 
 def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, blocks, buf=None, batch=None):
