@@ -168,6 +168,11 @@ def test_numba_fill_matches_numpy_generator():
     a, b = draw_noise(ss, 1000, 50)
     ref = run_generator(ss).standard_normal(1050)
     np.testing.assert_array_equal(np.concatenate([a, b]), ref)
+    # a reused Generator (as the simulator uses it) gives each run's own numbers, whatever came before
+    reused = run_generator(SeedSequence(5))
+    reused.standard_normal(7)
+    a2, b2 = draw_noise(ss, 1000, 50, rng=reused)
+    np.testing.assert_array_equal(np.concatenate([a2, b2]), ref)
 
 
 @pytest.mark.parametrize("mode,scale", [("per_sample", 1.0), ("density", 10.0), ("evidence_step", 100.0)])
