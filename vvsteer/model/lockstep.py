@@ -125,7 +125,6 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
     ddot_ring = np.zeros((L, RG + 8))  # padded: rows 2^n doubles apart would share L1 cache sets
     Pp_ring = np.zeros((L, RH + 8))
     ks = 0
-    n_alive = L
     for i in range(n_max):
         # --- vehicle: explicit Euler, inputs from step i-1 -----------------------------------------
         if i > 0:
