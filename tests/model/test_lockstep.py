@@ -16,6 +16,7 @@ CASES = [
     {"k_acts_on": "yaw_rate_error", "H_scaling": "scaled_K_Gss"},
     {"manoeuvre": "lane_change"},
     {"driver": "continuous", "manoeuvre": "double_lane_change"},
+    {"speed_m_s": 30.0, "cone_spacing_m": 15.0},  # slalom phase step 0.063 rad: the exact rotation
 ]
 
 
