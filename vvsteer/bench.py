@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from .model import SteeringConfig, prepare, run_prepared, run_seeds, per_run_values
-from .model.simulator import draw_noise, noise_block_sizes
+from .model.simulator import _batch_params, _ChunkBuffers, CHUNK, draw_noise, noise_block_sizes, run_lockstep
 from .model.primitives import motor_primitive_rate, prediction_primitive
 from .model.vehicle import discretise, vehicle_from_config
 
@@ -104,6 +104,42 @@ def engine_runs_per_s(config: SteeringConfig, n_runs: int, repeat: int = 3) -> f
     return _runs_per_s(lambda: run_prepared(prep, seeds, values), n_runs, repeat)
 
 
+def engine_breakdown(config: SteeringConfig, n_runs: int = 256, repeat: int = 3) -> dict:
+    """µs per run spent drawing the runs' noise and in the compiled loop, each timed on its own.
+
+    The rest of an engine run (parameter rows, results) is the engine's time per run minus these.
+    """
+    prep = prepare(config)
+    seeds = run_seeds(12345, n_runs)
+    values = per_run_values(config, n_runs, {})
+    blocks = noise_block_sizes(prep)
+    buf = _ChunkBuffers(prep, blocks)
+    batch = _batch_params(prep, values)
+    chunks = [list(range(s, min(s + CHUNK, n_runs))) for s in range(0, n_runs, CHUNK)]
+
+    def draw_all():
+        for idx in chunks:
+            for j, i in enumerate(idx):
+                draw_noise(seeds[i], blocks[0], blocks[1], buf.noise_s[j], buf.noise_m[j], buf.rng)
+
+    inputs = []
+    for idx in chunks:  # each chunk's inputs, drawn once, for timing the loop alone
+        b = _ChunkBuffers(prep, blocks)
+        b.prm[:len(idx)], b.iprm[:len(idx)] = batch[0][idx], batch[1][idx]
+        for j, i in enumerate(idx):
+            draw_noise(seeds[i], blocks[0], blocks[1], b.noise_s[j], b.noise_m[j], b.rng)
+        inputs.append((len(idx), b))
+
+    def loop_all():
+        for m, b in inputs:
+            run_lockstep(b.prm, b.iprm, m, b.noise_s, b.noise_m, prep.Gdot, b.H, prep.table, b.adj_t, b.adj_amp,
+                         b.out)
+
+    loop_all()  # compile / warm up
+    return {"noise_us_per_run": 1e6 / _runs_per_s(draw_all, n_runs, repeat),
+            "loop_us_per_run": 1e6 / _runs_per_s(loop_all, n_runs, repeat)}
+
+
 def plain_runs_per_s(config: SteeringConfig, n_runs: int = 10) -> float:
     seeds = run_seeds(12345, n_runs)
     return _runs_per_s(lambda: [plain_run(config, s) for s in seeds], n_runs, repeat=1)
@@ -117,11 +153,15 @@ def benchmark(n_runs: int = 1000, n_plain: int = 10, scaling=(1, 4, 16), progres
     from tqdm import tqdm
 
     out: dict = {"n_runs": n_runs, "n_plain_runs": n_plain}
-    steps = [(drv, what) for drv in ("intermittent", "continuous") for what in ("engine", "plain", "scaling")]
+    steps = [(drv, what) for drv in ("intermittent", "continuous")
+             for what in ("engine", "breakdown", "plain", "scaling")]
     for drv, what in tqdm(steps, desc="bench", disable=not progress):
         cfg = SteeringConfig(driver=drv)
         if what == "engine":
             out[f"{drv}_runs_per_s"] = engine_runs_per_s(cfg, n_runs)
+        elif what == "breakdown":
+            for key, us in engine_breakdown(cfg, min(n_runs, 256)).items():
+                out[f"{drv}_{key}"] = us
         elif what == "plain":
             out[f"plain_{drv}_runs_per_s"] = plain_runs_per_s(cfg, n_plain)
         else:
@@ -140,6 +180,11 @@ def format_benchmark(b: dict) -> str:
     for drv in ("intermittent", "continuous"):
         lines.append(f"{drv:<14}{b[f'{drv}_runs_per_s']:>15.0f}{b[f'plain_{drv}_runs_per_s']:>14.1f}"
                      f"{b[f'speedup_{drv}']:>9.0f}x")
+    for drv in ("intermittent", "continuous"):
+        total = 1e6 / b[f"{drv}_runs_per_s"]
+        noise, loop = b[f"{drv}_noise_us_per_run"], b[f"{drv}_loop_us_per_run"]
+        lines.append(f"per {drv} run: {total:.0f} us = noise {noise:.0f} + compiled loop {loop:.0f} "
+                     f"+ rest {total - noise - loop:.0f} (parts timed on their own)")
     for drv in ("intermittent", "continuous"):
         sc = b[f"{drv}_scaling_wall_s"]
         base_n, base_t = next(iter(sc.items()))

@@ -42,7 +42,9 @@ def test_bench_smoke(capsys):
     assert main(["bench", "--runs", "8", "--plain-runs", "1", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     for key in ("intermittent_runs_per_s", "continuous_runs_per_s", "plain_intermittent_runs_per_s",
-                "plain_continuous_runs_per_s", "speedup_intermittent", "speedup_continuous"):
+                "plain_continuous_runs_per_s", "speedup_intermittent", "speedup_continuous",
+                "intermittent_noise_us_per_run", "intermittent_loop_us_per_run",
+                "continuous_noise_us_per_run", "continuous_loop_us_per_run"):
         assert out[key] > 0
 
 
