@@ -49,9 +49,10 @@ def run_generators(ss: SeedSequence):
 
 
 #: Motor numbers drawn per intermittent run (one per adjustment): the default driver makes about
-#: 120 adjustments on the 10-cone slalom, 180 at k = 500. A run that needs more is repeated with
-#: the large blocks (``noise_block_sizes(..., extra=True)``).
-MOTOR_BLOCK = 256
+#: 120 adjustments on the 10-cone slalom, 180 at k = 500 and 280 at k = 1000 (the reproduction's
+#: grids reach k = 2000). A run that needs more is repeated with the large blocks
+#: (``noise_block_sizes(..., extra=True)``).
+MOTOR_BLOCK = 512
 
 
 def noise_block_sizes(prep, extra: bool = False) -> tuple[int, int]:
