@@ -15,7 +15,8 @@ import time
 import numpy as np
 
 from .model import SteeringConfig, prepare, run_prepared, run_seeds, per_run_values
-from .model.simulator import _batch_params, _ChunkBuffers, CHUNK, draw_noise, noise_block_sizes, run_lockstep
+from .model.lockstep import CHUNK, run_lockstep
+from .model.simulator import _batch_params, _ChunkBuffers, _fill_chunk, draw_noise, noise_block_sizes
 from .model.primitives import motor_primitive_rate, prediction_primitive
 from .model.vehicle import discretise, vehicle_from_config
 
@@ -125,9 +126,7 @@ def engine_breakdown(config: SteeringConfig, n_runs: int = 256, repeat: int = 3)
     inputs = []
     for idx in chunks:  # each chunk's inputs, drawn once, for timing the loop alone
         b = _ChunkBuffers(prep, blocks)
-        b.prm[:len(idx)], b.iprm[:len(idx)] = batch[0][idx], batch[1][idx]
-        for j, i in enumerate(idx):
-            draw_noise(seeds[i], blocks[0], blocks[1], b.noise_s[j], b.noise_m[j], b.rng)
+        _fill_chunk(prep, seeds, values, idx, 0, b, batch)
         inputs.append((len(idx), b))
 
     def loop_all():

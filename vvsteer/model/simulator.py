@@ -343,6 +343,22 @@ class _ChunkBuffers:
         self.rng = Generator(PCG64(0))  # a container: each run replaces its state (see draw_noise)
 
 
+def _fill_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, buf: _ChunkBuffers, batch):
+    """Kernel inputs of the runs ``idx`` into ``buf``: parameter rows, H, noise; returns the recorded rows."""
+    m = len(idx)
+    buf.prm[:m], buf.iprm[:m] = batch[0][idx], batch[1][idx]
+    if prep.config.H_scaling != "normalised":
+        for j, i in enumerate(idx):
+            buf.H[j] = _scaled_H(prep, float(values["K_s"][i]))
+    record_rows = np.asarray(idx) < n_rec
+    buf.iprm[:m, E.I_RECORD] = record_rows
+    n_sense, n_motor = buf.blocks
+    for j, i in enumerate(idx):
+        draw_noise(seeds[i], n_sense, n_motor, buf.noise_s[j], buf.noise_m[j], buf.rng)
+    buf.out[:] = 0.0
+    return record_rows
+
+
 def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, blocks, buf=None, batch=None):
     """Run up to CHUNK runs in one kernel call; returns per-run outputs, adjustments, time series.
 
@@ -350,30 +366,20 @@ def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, block
     """
     buf = _ChunkBuffers(prep, blocks) if buf is None or buf.blocks != blocks else buf
     batch = _batch_params(prep, values) if batch is None else batch
-    L = CHUNK
     m = len(idx)
-    n_max = int(prep.iprm[E.I_NMAX])
+    cap = n_max = int(prep.iprm[E.I_NMAX])
+    record_rows = _fill_chunk(prep, seeds, values, idx, n_rec, buf, batch)
+    recording = bool(record_rows.any())
     prm, iprm, H, noise_s, noise_m = buf.prm, buf.iprm, buf.H, buf.noise_s, buf.noise_m
     adj_t, adj_amp, out = buf.adj_t, buf.adj_amp, buf.out
-    prm[:m], iprm[:m] = batch[0][idx], batch[1][idx]
-    if prep.config.H_scaling != "normalised":
-        for j, i in enumerate(idx):
-            H[j] = _scaled_H(prep, float(values["K_s"][i]))
-    record_rows = np.asarray(idx) < n_rec
-    iprm[:m, E.I_RECORD] = record_rows
-    for j, i in enumerate(idx):
-        draw_noise(seeds[i], blocks[0], blocks[1], noise_s[j], noise_m[j], buf.rng)
-    recording = bool(record_rows.any())
-    cap = n_max
-    out[:] = 0.0
     rec = None
     if prep.lockstep and not recording:
         run_lockstep(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, adj_t, adj_amp, out)
     else:
         ests = [_estimator_for(prep, float(values["alpha"][i])) for i in idx]
-        ests += [ests[0]] * (L - m)  # unused rows of the last chunk
+        ests += [ests[0]] * (CHUNK - m)  # unused rows of the last chunk
         est = [np.ascontiguousarray(np.stack([e[q] for e in ests])) for q in range(5)]
-        rec = np.zeros((L, n_max if recording else 1, E.N_SIG))
+        rec = np.zeros((CHUNK, n_max if recording else 1, E.N_SIG))
         E.run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, *prep.ves_filter,
                      prep.lateral, prep.lat_prm, *est, rec, adj_t, adj_amp, out)
     n_adj = np.minimum(out[:m, E.O_NADJ].astype(int), cap).tolist()
