@@ -16,7 +16,8 @@ import numpy as np
 
 from .model import SteeringConfig, prepare, run_prepared, run_seeds, per_run_values
 from .model.lockstep import CHUNK, run_lockstep
-from .model.simulator import _batch_params, _ChunkBuffers, _fill_chunk, draw_noise, noise_block_sizes
+from .model.simulator import _batch_params, _ChunkBuffers, _fill_chunk, noise_block_sizes
+from .model.streams import RunStreams, draw_noise
 from .model.primitives import motor_primitive_rate, prediction_primitive
 from .model.vehicle import discretise, vehicle_from_config
 
@@ -120,8 +121,7 @@ def engine_breakdown(config: SteeringConfig, n_runs: int = 256, repeat: int = 3)
 
     def draw_all():
         for idx in chunks:
-            for j, i in enumerate(idx):
-                draw_noise(seeds[i], blocks[0], blocks[1], buf.noise_s[j], buf.noise_m[j], buf.rng)
+            buf.streams.fill([seeds[i] for i in idx], buf.noise_s, buf.noise_m)
 
     inputs = []
     for idx in chunks:  # each chunk's inputs, drawn once, for timing the loop alone
@@ -139,9 +139,10 @@ def engine_breakdown(config: SteeringConfig, n_runs: int = 256, repeat: int = 3)
             "loop_us_per_run": 1e6 / _runs_per_s(loop_all, n_runs, repeat)}
 
 
-def plain_runs_per_s(config: SteeringConfig, n_runs: int = 10) -> float:
+def plain_runs_per_s(config: SteeringConfig, n_runs: int = 10, repeat: int = 3) -> float:
+    """Best of ``repeat``, as for the engine."""
     seeds = run_seeds(12345, n_runs)
-    return _runs_per_s(lambda: [plain_run(config, s) for s in seeds], n_runs, repeat=1)
+    return _runs_per_s(lambda: [plain_run(config, s) for s in seeds], n_runs, repeat)
 
 
 def benchmark(n_runs: int = 1000, n_plain: int = 10, scaling=(1, 4, 16), progress: bool = True) -> dict:
@@ -151,7 +152,7 @@ def benchmark(n_runs: int = 1000, n_plain: int = 10, scaling=(1, 4, 16), progres
     """
     from tqdm import tqdm
 
-    out: dict = {"n_runs": n_runs, "n_plain_runs": n_plain}
+    out: dict = {"n_runs": n_runs, "n_plain_runs": n_plain, "noise_fast_path": RunStreams().fast}
     steps = [(drv, what) for drv in ("intermittent", "continuous")
              for what in ("engine", "breakdown", "plain", "scaling")]
     for drv, what in tqdm(steps, desc="bench", disable=not progress):
@@ -189,4 +190,6 @@ def format_benchmark(b: dict) -> str:
         base_n, base_t = next(iter(sc.items()))
         ratios = ", ".join(f"{n} runs: {t:.3f} s ({t / base_t:.1f}x)" for n, t in sc.items())
         lines.append(f"linear cost, {drv}: {ratios}")
+    if not b["noise_fast_path"]:
+        lines.append("noise: numpy's PCG64 layout was not recognised; runs use the slower state setter")
     return "\n".join(lines)

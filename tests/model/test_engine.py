@@ -10,7 +10,8 @@ from vvsteer.bench import plain_run
 from vvsteer.model import DEG, SteeringConfig, prepare, run_seeds, simulate
 from vvsteer.model import engine as E
 from vvsteer.model.primitives import motor_primitive, motor_primitive_rate, prediction_primitive
-from vvsteer.model.simulator import _run_chunk, draw_noise, noise_block_sizes, per_run_values, run_generator
+from vvsteer.model.simulator import _run_chunk, noise_block_sizes, per_run_values
+from vvsteer.model.streams import RunStreams
 from vvsteer.model.task import desired_yaw_rate, slalom_path
 from vvsteer.model.vehicle import (discretise, fitted_2state, single_track, steady_state_yaw_gain)
 
@@ -82,6 +83,25 @@ def test_desired_yaw_rate_forms_agree_for_small_angles():
     assert bearing == pytest.approx(arc / 2, rel=1e-2)  # the bearing form is half as aggressive
 
 
+def test_compiled_divisions_follow_numpy_semantics():
+    """The kernels' helpers never raise on 0/0, whichever caller compiled them first.
+
+    numba's default error model raises ZeroDivisionError; a helper first compiled from Python and
+    cached that way once made the lock-step kernel fail on its unused rows.
+    """
+    from vvsteer.model.controllers import continuous_rate
+    from vvsteer.model.perception import vestibular_cue
+    from vvsteer.model.task import arc_yaw_rate
+
+    with np.errstate(all="ignore"):
+        assert math.isnan(arc_yaw_rate(0.0, 0.0, 19.4))
+        assert math.isnan(desired_yaw_rate(0.0, 0.0, 1.0, 0.0, 0.0, 19.4, 0.0, 1))
+        assert math.isinf(continuous_rate(1.0, 0.0))
+        assert vestibular_cue(1.0, 0.0, 0.0, True) == 0.0
+    single = simulate(SteeringConfig(), n_runs=1, seed=3)  # 31 unused rows in the chunk
+    assert np.isfinite(single.J_tot).all()
+
+
 # ----------------------------------------------------------------------------- closed loop
 def test_noise_free_run_tracks_path():
     cfg = SteeringConfig(sigma_vis_rad_s=0.0, sigma_ves_rad_s=0.0, sigma_m=0.0)
@@ -107,16 +127,16 @@ def test_continuous_delay_is_exactly_0_2_s():
     for impulse in (0.0, 1e-3):
         ns = np.zeros(n_s)
         ns[2 * j] = impulse  # ν_vis of step j (sensory numbers are drawn vis, ves per step)
-        orig = E.fill_standard_normal
+        orig = RunStreams.fill
 
-        def fake_fill(rng, a, b, ns=ns):
-            a[:] = ns
-            b[:] = 0.0
-        E.fill_standard_normal = fake_fill
+        def fake_fill(self, seeds, a, b, ns=ns):
+            a[0] = ns
+            b[0] = 0.0
+        RunStreams.fill = fake_fill
         try:
             out, adj, ts = _run_chunk(prep, run_seeds(0, 1), vals, [0], 1, (n_s, n_m))
         finally:
-            E.fill_standard_normal = orig
+            RunStreams.fill = orig
         ddots.append(ts[0]["steering_rate_rad_s"])
     diff = np.flatnonzero(np.abs(ddots[1] - ddots[0]) > 0)
     assert diff[0] == j + 20
@@ -161,18 +181,6 @@ def test_same_seed_same_numbers_and_different_seeds_differ():
     np.testing.assert_array_equal(a.J_tot, b.J_tot)
     assert not np.any(a.J_tot == c.J_tot)
     assert a.seeds[2] == {"entropy": 1, "spawn_key": [2]}
-
-
-def test_numba_fill_matches_numpy_generator():
-    ss = SeedSequence(99)
-    a, b = draw_noise(ss, 1000, 50)
-    ref = run_generator(ss).standard_normal(1050)
-    np.testing.assert_array_equal(np.concatenate([a, b]), ref)
-    # a reused Generator (as the simulator uses it) gives each run's own numbers, whatever came before
-    reused = run_generator(SeedSequence(5))
-    reused.standard_normal(7)
-    a2, b2 = draw_noise(ss, 1000, 50, rng=reused)
-    np.testing.assert_array_equal(np.concatenate([a2, b2]), ref)
 
 
 @pytest.mark.parametrize("mode,scale", [("per_sample", 1.0), ("density", 10.0), ("evidence_step", 100.0)])

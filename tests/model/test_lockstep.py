@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from vvsteer.model import SteeringConfig, prepare, simulate
-from vvsteer.model.simulator import MOTOR_BLOCK
+from vvsteer.model.simulator import MOTOR_BLOCK, MOTOR_FIRST
 
 CASES = [
     {},
@@ -55,6 +55,22 @@ def test_lockstep_handles_diverging_and_exhausted_runs():
         np.testing.assert_array_equal(fast.J_tot, scalar.J_tot)
         np.testing.assert_array_equal(fast.diverged, scalar.diverged)
     assert fast.n_adjustments.max() > MOTOR_BLOCK
+
+
+def test_first_motor_draw_does_not_change_results(monkeypatch):
+    """Runs with more than MOTOR_FIRST adjustments are repeated with the whole motor block: the same
+    numbers as when the whole block is drawn at once."""
+    import vvsteer.model.simulator as S
+
+    c = SteeringConfig()
+    k = np.repeat([300.0, 1200.0, 3000.0], 4)  # about 120, 300 and 600 adjustments per run
+    staged = simulate(c, k.size, seed=4, k=k)
+    assert (staged.n_adjustments > MOTOR_FIRST).sum() >= 4 and (staged.n_adjustments > MOTOR_BLOCK).any()
+    monkeypatch.setattr(S, "MOTOR_FIRST", MOTOR_BLOCK)
+    assert len(S.noise_block_tiers(prepare(c))) == 2
+    whole = simulate(c, k.size, seed=4, k=k)
+    for name in ("J_tot", "n_adjustments", "n_samples", "ssq_vis"):
+        np.testing.assert_array_equal(getattr(staged, name), getattr(whole, name), err_msg=name)
 
 
 def test_configurations_outside_lockstep_use_scalar_kernel():

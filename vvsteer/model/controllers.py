@@ -24,7 +24,7 @@ def accumulator_step(A, eps, k, leak, gating, noise, dt):
     return A + (drive - leak * A) * dt + noise
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def continuous_rate(delta_error_delayed, delta_T):
     """Continuous driver: δ̇(t) = (1/ΔT)·Δδ(t − ΔT/2)."""
     return delta_error_delayed / delta_T

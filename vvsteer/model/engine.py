@@ -4,7 +4,7 @@
 lives in its own module. One call simulates a chunk of up to ``lockstep.CHUNK`` runs, one after the other (so the
 per-call overhead is shared); every run has its own parameters (rows of ``prm``/``iprm``, slots
 named below), its own buffers and its own standard-normal numbers, drawn beforehand from the run's numpy ``Generator``
-(see ``simulator.draw_noise``): a sensory block consumed in a fixed order (per step ν_vis, ν_ves,
+(see ``streams.draw_noise``): a sensory block consumed in a fixed order (per step ν_vis, ν_ves,
 [ν_star], [ν_oto], [n_acc]) and a motor block (one number per adjustment). A run's numbers are therefore the
 same whichever chunk or batch it is simulated in. A run that would need more numbers than its blocks
 hold stops with ``O_EXHAUSTED`` set, and the caller repeats it with larger blocks.
@@ -117,16 +117,14 @@ def superpose(out, start, amp, kernel):
 
 
 @njit(cache=True)
-def fill_standard_normal(rng, out_a, out_b):
-    """Fill ``out_a`` then ``out_b`` with ``rng.standard_normal()`` draws, in order.
-
-    numba's Generator reproduces numpy's numbers exactly (checked in the tests) and fills about
-    twice as fast as ``Generator.standard_normal(out=…)`` here.
-    """
-    for i in range(out_a.size):
-        out_a[i] = rng.standard_normal()
-    for i in range(out_b.size):
-        out_b[i] = rng.standard_normal()
+def row_prefixes(a, n):
+    """The first n[j] entries of each row j of ``a``, one after the other in one new array."""
+    out = np.empty(n.sum())
+    s = 0
+    for j in range(n.size):
+        out[s:s + n[j]] = a[j, :n[j]]
+        s += n[j]
+    return out
 
 
 @njit(cache=True, error_model="numpy")

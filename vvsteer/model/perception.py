@@ -27,7 +27,7 @@ def per_sample_std(sigma_rad_s: float, dt_s: float, noise_mode: str) -> float:
     raise ValueError(f"noise_mode={noise_mode!r}; expected one of {NOISE_MODES}")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def vestibular_cue(omega, alpha, nu_ves, rescale):
     """ω̂_ves = α ω + ν_ves; with rescaling (mechanism B) (α ω + ν_ves)/α (0 at α = 0)."""
     z = alpha * omega + nu_ves

@@ -1,8 +1,9 @@
 """Batched simulation front end: ``simulate(config, n_runs, seed, **per_run) -> SimulationResult``.
 
-Each run draws its noise from its own ``SeedSequence`` (children 0: sensory, 1: motor), so a run
-gives the same numbers alone or in a batch of any size or order. Parameters that may differ per run
-(``PER_RUN``) are passed as scalars or arrays of length ``n_runs``.
+Each run draws its noise from the PCG64 stream of its own ``SeedSequence`` (a sensory block, then a
+motor block: ``draw_noise``), so a run gives the same numbers alone or in a batch of any size or
+order. Parameters that may differ per run (``PER_RUN``) are passed as scalars or arrays of length
+``n_runs``.
 """
 from __future__ import annotations
 
@@ -11,10 +12,11 @@ from functools import lru_cache
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.random import Generator, PCG64, SeedSequence
+from numpy.random import SeedSequence
 
 from . import engine as E
 from .lockstep import CHUNK, run_lockstep
+from .streams import RunStreams, run_generator
 from .config import SteeringConfig
 from .costs import J_tot
 from .perception import per_sample_std, reliabilities
@@ -38,25 +40,23 @@ def run_seeds(seed: int | SeedSequence, n_runs: int, offset: int = 0) -> list[Se
             for i in range(n_runs)]
 
 
-def run_generator(ss: SeedSequence) -> Generator:
-    """The run's numpy Generator (PCG64 seeded by the run's SeedSequence)."""
-    return Generator(PCG64(ss))
-
-
 def run_generators(ss: SeedSequence):
     """(generator, None): for stand-alone loops (e.g. the LQG driver) that draw from the run's stream."""
     return run_generator(ss), None
 
 
-#: Motor numbers drawn per intermittent run (one per adjustment): the default driver makes about
-#: 120 adjustments on the 10-cone slalom, 180 at k = 500 and 280 at k = 1000 (the reproduction's
-#: grids reach k = 2000). A run that needs more is repeated with the large blocks
+#: Motor numbers per intermittent run (one per adjustment): the default driver makes about 120
+#: adjustments on the 10-cone slalom, 180 at k = 500 and 280 at k = 1000 (the reproduction's grids
+#: reach k = 2000). A run that needs more is repeated with the large blocks
 #: (``noise_block_sizes(..., extra=True)``).
 MOTOR_BLOCK = 512
+#: Motor numbers drawn at first: the first ones of the run's MOTOR_BLOCK. A run that makes more
+#: adjustments is repeated with the whole block, which gives it the same numbers it would have had.
+MOTOR_FIRST = 256
 
 
 def noise_block_sizes(prep, extra: bool = False) -> tuple[int, int]:
-    """(sensory, motor) numbers drawn per run: enough for a nominal run, or (``extra``) for the longest.
+    """(sensory, motor) numbers of a run's stream: enough for a nominal run, or (``extra``) for the longest.
 
     The continuous driver has no motor noise; it still gets one motor number (never used).
     """
@@ -68,20 +68,12 @@ def noise_block_sizes(prep, extra: bool = False) -> tuple[int, int]:
     return per_step * n_steps, (n_steps if extra else MOTOR_BLOCK)
 
 
-def draw_noise(ss: SeedSequence, n_sense: int, n_motor: int, out_sense=None, out_motor=None, rng=None):
-    """The run's standard-normal numbers: first the sensory block, then the motor block, from one stream.
-
-    The stream is ``run_generator(ss)``'s. ``rng``: a Generator to reuse for it (its bit generator's
-    state is replaced by the run's), which spares building and unboxing a new one for every run.
-    """
-    out_sense = np.empty(n_sense) if out_sense is None else out_sense
-    out_motor = np.empty(n_motor) if out_motor is None else out_motor
-    if rng is None:
-        rng = run_generator(ss)
-    else:
-        rng.bit_generator.state = PCG64(ss).state
-    E.fill_standard_normal(rng, out_sense, out_motor)
-    return out_sense, out_motor
+def noise_block_tiers(prep) -> list[tuple[int, int]]:
+    """The block sizes a run is tried with in turn, each a prefix-preserving extension of the one before
+    (same sensory block, longer motor block) until the last, ``noise_block_sizes(prep, extra=True)``."""
+    s, m = noise_block_sizes(prep)
+    tiers = [(s, MOTOR_FIRST), (s, m)] if m > MOTOR_FIRST else [(s, m)]
+    return tiers + [noise_block_sizes(prep, extra=True)]
 
 
 def seed_record(ss: SeedSequence) -> dict:
@@ -340,21 +332,20 @@ class _ChunkBuffers:
         self.adj_t = np.empty((L, n_max))
         self.adj_amp = np.empty((L, n_max))
         self.out = np.zeros((L, E.N_OUT))
-        self.rng = Generator(PCG64(0))  # a container: each run replaces its state (see draw_noise)
+        self.streams = RunStreams()
 
 
 def _fill_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, buf: _ChunkBuffers, batch):
     """Kernel inputs of the runs ``idx`` into ``buf``: parameter rows, H, noise; returns the recorded rows."""
     m = len(idx)
     buf.prm[:m], buf.iprm[:m] = batch[0][idx], batch[1][idx]
+    buf.prm[m:], buf.iprm[m:] = buf.prm[0], buf.iprm[0]  # the lock-step kernel also steps unused rows
     if prep.config.H_scaling != "normalised":
         for j, i in enumerate(idx):
             buf.H[j] = _scaled_H(prep, float(values["K_s"][i]))
     record_rows = np.asarray(idx) < n_rec
     buf.iprm[:m, E.I_RECORD] = record_rows
-    n_sense, n_motor = buf.blocks
-    for j, i in enumerate(idx):
-        draw_noise(seeds[i], n_sense, n_motor, buf.noise_s[j], buf.noise_m[j], buf.rng)
+    buf.streams.fill([seeds[i] for i in idx], buf.noise_s, buf.noise_m)
     buf.out[:] = 0.0
     return record_rows
 
@@ -382,8 +373,10 @@ def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, block
         rec = np.zeros((CHUNK, n_max if recording else 1, E.N_SIG))
         E.run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, *prep.ves_filter,
                      prep.lateral, prep.lat_prm, *est, rec, adj_t, adj_amp, out)
-    n_adj = np.minimum(out[:m, E.O_NADJ].astype(int), cap).tolist()
-    adj = [(adj_t[j, :k].copy(), adj_amp[j, :k].copy()) for j, k in enumerate(n_adj)]
+    n_adj = np.minimum(out[:m, E.O_NADJ].astype(np.int64), cap)
+    ends = np.cumsum(n_adj).tolist()
+    flat_t, flat_amp = E.row_prefixes(adj_t, n_adj), E.row_prefixes(adj_amp, n_adj)
+    adj = [(flat_t[e - k:e], flat_amp[e - k:e]) for e, k in zip(ends, n_adj.tolist())]
     ts = [None] * m
     for j in np.flatnonzero(record_rows):
         n = int(out[j, E.O_N])
@@ -413,15 +406,16 @@ def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False
     outs = np.zeros((n_runs, E.N_OUT))
     adjustments: list = [None] * n_runs
     timeseries: list = [None] * n_rec
-    pending = list(range(n_runs))
-    blocks = noise_block_sizes(prep)
+    tiers = noise_block_tiers(prep)
+    queue = [list(range(n_runs))] + [[] for _ in tiers[1:]]  # runs to simulate with each tier's blocks
     batch = _batch_params(prep, values)
     W_vis_used = batch[2]
-    while pending:
+    for tier, blocks in enumerate(tiers):
+        if not queue[tier]:
+            continue
         buf = _ChunkBuffers(prep, blocks)
-        retry = []
-        for start in range(0, len(pending), CHUNK):
-            idx = pending[start:start + CHUNK]
+        for start in range(0, len(queue[tier]), CHUNK):
+            idx = queue[tier][start:start + CHUNK]
             out, adj, ts = _run_chunk(prep, seeds, values, idx, n_rec, blocks, buf, batch)
             done = out[:, E.O_EXHAUSTED] == 0
             sel = np.asarray(idx)[done]
@@ -430,10 +424,11 @@ def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False
                 adjustments[idx[j]] = adj[j]
                 if idx[j] < n_rec:
                     timeseries[idx[j]] = ts[j]
-            retry += [idx[j] for j in np.flatnonzero(~done)]
-        if retry and blocks == noise_block_sizes(prep, extra=True):
-            raise RuntimeError("noise blocks exhausted with the largest size; please report this")
-        pending, blocks = retry, noise_block_sizes(prep, extra=True)
+            for j in np.flatnonzero(~done):
+                if tier + 1 == len(tiers):
+                    raise RuntimeError("noise blocks exhausted with the largest size; please report this")
+                motor_only = out[j, E.O_NADJ] >= blocks[1] and tiers[tier + 1][0] == blocks[0]
+                queue[tier + 1 if motor_only else -1].append(idx[j])
     timeseries = [t for t in timeseries if t is not None]
     n = outs[:, E.O_N]
     div = outs[:, E.O_DIVERGED] > 0

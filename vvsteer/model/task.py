@@ -90,7 +90,7 @@ def path_from_config(config) -> DesiredPath:
     return manoeuvre_path(config)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def path_y(x, kind, amplitude, half_wavelength, dx, table):
     """y*(x) in m (compiled)."""
     if kind == PATH_SINE:
@@ -105,7 +105,7 @@ def path_y(x, kind, amplitude, half_wavelength, dx, table):
     return table[i] * (1.0 - f) + table[i + 1] * f
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def desired_yaw_rate(X, Y, cos_psi, sin_psi, y_target, v, T_P, mode):
     """ω̂* (rad/s): the yaw rate that takes the vehicle back to the path in preview time T_P.
 
@@ -133,7 +133,7 @@ def preview_offset(Y, cos_psi, sin_psi, y_target, v, T_P):
     return cos_psi * dxw + sin_psi * dyw, -sin_psi * dxw + cos_psi * dyw
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def arc_yaw_rate(dx, dy, v):
     """ω* of the circular arc tangent to the heading through the target (Δx, Δy): 2vΔy/(Δx²+Δy²)."""
     return 2.0 * v * dy / (dx * dx + dy * dy)
