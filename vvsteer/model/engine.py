@@ -117,12 +117,14 @@ def superpose(out, start, amp, kernel):
 
 
 @njit(cache=True)
-def row_prefixes(a, n):
-    """The first n[j] entries of each row j of ``a``, one after the other in one new array."""
-    out = np.empty(n.sum())
+def row_prefixes(a, b, n):
+    """(2, Σn) array: the first n[j] entries of each row j of ``a`` (row 0) and of ``b`` (row 1), one run after the other."""
+    out = np.empty((2, n.sum()))
     s = 0
     for j in range(n.size):
-        out[s:s + n[j]] = a[j, :n[j]]
+        for q in range(n[j]):
+            out[0, s + q] = a[j, q]
+            out[1, s + q] = b[j, q]
         s += n[j]
     return out
 

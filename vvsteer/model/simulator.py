@@ -375,7 +375,7 @@ def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, block
                      prep.lateral, prep.lat_prm, *est, rec, adj_t, adj_amp, out)
     n_adj = np.minimum(out[:m, E.O_NADJ].astype(np.int64), cap)
     ends = np.cumsum(n_adj).tolist()
-    flat_t, flat_amp = E.row_prefixes(adj_t, n_adj), E.row_prefixes(adj_amp, n_adj)
+    flat_t, flat_amp = E.row_prefixes(adj_t, adj_amp, n_adj)
     adj = [(flat_t[e - k:e], flat_amp[e - k:e]) for e, k in zip(ends, n_adj.tolist())]
     ts = [None] * m
     for j in np.flatnonzero(record_rows):
