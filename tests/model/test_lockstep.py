@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from vvsteer.model import SteeringConfig, prepare, simulate
-from vvsteer.model.simulator import MOTOR_BLOCK, MOTOR_FIRST
+from vvsteer.model.simulator import LOCKSTEP_MIN_RUNS, MOTOR_BLOCK, MOTOR_FIRST
 
 CASES = [
     {},
@@ -32,7 +32,7 @@ def _config(kw):
 def test_lockstep_equals_scalar_kernel(kw):
     c = _config(kw)
     assert prepare(c).lockstep
-    n = 40  # more than one chunk, the second one partly filled
+    n = 52  # more than one chunk, the second one partly filled (20 of 32 rows)
     per_run = {"alpha": np.linspace(0.0, 1.0, n), "W_vis": np.linspace(0.3, 1.0, n),
                "vestibular_rescaling": np.arange(n) % 3 == 0, "K_s": np.linspace(1.0, 3.0, n)}
     fast = simulate(c, n, seed=11, **per_run)
@@ -50,8 +50,8 @@ def test_lockstep_handles_diverging_and_exhausted_runs():
     # adjust every step and use up its motor block (the run is then repeated with larger blocks)
     for c, kw in ((SteeringConfig(driver="continuous", max_lateral_error_m=3.0), {"alpha": 0.0, "W_vis": 0.5}),
                   (SteeringConfig(), {"k": 5e4})):
-        fast = simulate(c, 8, seed=2, **kw)
-        scalar = simulate(c, 8, seed=2, record=True, **kw)
+        fast = simulate(c, LOCKSTEP_MIN_RUNS, seed=2, **kw)
+        scalar = simulate(c, LOCKSTEP_MIN_RUNS, seed=2, record=True, **kw)
         np.testing.assert_array_equal(fast.J_tot, scalar.J_tot)
         np.testing.assert_array_equal(fast.diverged, scalar.diverged)
     assert fast.n_adjustments.max() > MOTOR_BLOCK
@@ -63,7 +63,7 @@ def test_first_motor_draw_does_not_change_results(monkeypatch):
     import vvsteer.model.simulator as S
 
     c = SteeringConfig()
-    k = np.repeat([300.0, 1200.0, 3000.0], 4)  # about 120, 300 and 600 adjustments per run
+    k = np.repeat([300.0, 1200.0, 3000.0], 6)  # about 120, 300 and 600 adjustments per run
     staged = simulate(c, k.size, seed=4, k=k)
     assert (staged.n_adjustments > MOTOR_FIRST).sum() >= 4 and (staged.n_adjustments > MOTOR_BLOCK).any()
     monkeypatch.setattr(S, "MOTOR_FIRST", MOTOR_BLOCK)
@@ -76,3 +76,15 @@ def test_first_motor_draw_does_not_change_results(monkeypatch):
 def test_configurations_outside_lockstep_use_scalar_kernel():
     assert not prepare(SteeringConfig(perception="kalman")).lockstep
     assert not prepare(SteeringConfig(cueing={"washout_break_hz": 0.1, "washout_order": 1})).lockstep
+
+
+def test_chunks_choose_the_kernel_by_their_number_of_runs(monkeypatch):
+    """Chunks of at least LOCKSTEP_MIN_RUNS runs go through the lock-step kernel, smaller ones do not."""
+    import vvsteer.model.simulator as S
+
+    calls = []
+    real = S.run_lockstep
+    monkeypatch.setattr(S, "run_lockstep", lambda *a: calls.append(a[2]) or real(*a))
+    simulate(SteeringConfig(), 32 + LOCKSTEP_MIN_RUNS, seed=1)
+    simulate(SteeringConfig(), LOCKSTEP_MIN_RUNS - 1, seed=1)
+    assert calls == [32, LOCKSTEP_MIN_RUNS]

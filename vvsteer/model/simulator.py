@@ -8,6 +8,7 @@ order. Parameters that may differ per run (``PER_RUN``) are passed as scalars or
 from __future__ import annotations
 
 import math
+import threading
 from functools import lru_cache
 from dataclasses import dataclass, field
 
@@ -318,21 +319,37 @@ def _batch_params(prep: Prepared, values: dict):
     return prm, iprm, W_vis
 
 
+#: Fewest runs a chunk sends through the lock-step kernel, which always steps all CHUNK rows (about
+#: 1.2 ms); the scalar kernel, at about 80 µs per run, is faster below this. Both give the same numbers.
+LOCKSTEP_MIN_RUNS = 16
+
+
 class _ChunkBuffers:
     """Kernel inputs and outputs of one chunk, allocated once per batch and reused chunk after chunk."""
 
-    def __init__(self, prep: Prepared, blocks):
-        L, n_max = CHUNK, int(prep.iprm[E.I_NMAX])
+    def __init__(self, prep: Prepared, blocks, rows: int = CHUNK):
+        L, n_max = rows, int(prep.iprm[E.I_NMAX])
         self.blocks = blocks
         self.prm = np.tile(prep.prm, (L, 1))
         self.iprm = np.tile(prep.iprm, (L, 1))
         self.H = np.tile(prep.H_normalised, (L, 1))
-        self.noise_s = np.zeros((L, blocks[0]))
-        self.noise_m = np.zeros((L, blocks[1]))
-        self.adj_t = np.empty((L, n_max))
-        self.adj_amp = np.empty((L, n_max))
         self.out = np.zeros((L, E.N_OUT))
-        self.streams = RunStreams()
+        # the large buffers (a few MB): those ``release``d by the thread's last batch, if the same
+        # sizes; every row a chunk uses is overwritten before it is read
+        self._key = (L, blocks, n_max)
+        spare = getattr(_spare, "buffers", None)
+        _spare.buffers = None
+        if spare is None or spare[0] != self._key:
+            spare = (self._key, (np.zeros((L, blocks[0])), np.zeros((L, blocks[1])), np.empty((L, n_max)),
+                                 np.empty((L, n_max)), RunStreams()))
+        self.noise_s, self.noise_m, self.adj_t, self.adj_amp, self.streams = spare[1]
+
+    def release(self) -> None:
+        """Hand the large buffers to the thread's next batch (do not use this object afterwards)."""
+        _spare.buffers = (self._key, (self.noise_s, self.noise_m, self.adj_t, self.adj_amp, self.streams))
+
+
+_spare = threading.local()  # per thread: one set of released large buffers
 
 
 def _fill_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, buf: _ChunkBuffers, batch):
@@ -364,13 +381,12 @@ def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, block
     prm, iprm, H, noise_s, noise_m = buf.prm, buf.iprm, buf.H, buf.noise_s, buf.noise_m
     adj_t, adj_amp, out = buf.adj_t, buf.adj_amp, buf.out
     rec = None
-    if prep.lockstep and not recording:
+    if prep.lockstep and not recording and m >= LOCKSTEP_MIN_RUNS and len(buf.out) == CHUNK:
         run_lockstep(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, adj_t, adj_amp, out)
     else:
         ests = [_estimator_for(prep, float(values["alpha"][i])) for i in idx]
-        ests += [ests[0]] * (CHUNK - m)  # unused rows of the last chunk
         est = [np.ascontiguousarray(np.stack([e[q] for e in ests])) for q in range(5)]
-        rec = np.zeros((CHUNK, n_max if recording else 1, E.N_SIG))
+        rec = np.zeros((m, n_max if recording else 1, E.N_SIG))
         E.run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, *prep.ves_filter,
                      prep.lateral, prep.lat_prm, *est, rec, adj_t, adj_amp, out)
     n_adj = np.minimum(out[:m, E.O_NADJ].astype(np.int64), cap)
@@ -413,8 +429,9 @@ def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False
     for tier, blocks in enumerate(tiers):
         if not queue[tier]:
             continue
-        buf = _ChunkBuffers(prep, blocks)
-        for start in range(0, len(queue[tier]), CHUNK):
+        n = len(queue[tier])  # a batch too small for the lock-step kernel needs only n rows
+        buf = _ChunkBuffers(prep, blocks, CHUNK if n >= LOCKSTEP_MIN_RUNS else n)
+        for start in range(0, n, CHUNK):
             idx = queue[tier][start:start + CHUNK]
             out, adj, ts = _run_chunk(prep, seeds, values, idx, n_rec, blocks, buf, batch)
             done = out[:, E.O_EXHAUSTED] == 0
@@ -429,6 +446,7 @@ def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False
                     raise RuntimeError("noise blocks exhausted with the largest size; please report this")
                 motor_only = out[j, E.O_NADJ] >= blocks[1] and tiers[tier + 1][0] == blocks[0]
                 queue[tier + 1 if motor_only else -1].append(idx[j])
+        buf.release()
     timeseries = [t for t in timeseries if t is not None]
     n = outs[:, E.O_N]
     div = outs[:, E.O_DIVERGED] > 0
