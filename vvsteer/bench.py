@@ -16,7 +16,7 @@ import numpy as np
 
 from .model import SteeringConfig, prepare, run_prepared, run_seeds, per_run_values
 from .model.lockstep import CHUNK, run_lockstep
-from .model.simulator import _batch_params, _ChunkBuffers, _fill_chunk, noise_block_sizes
+from .model.simulator import _batch_params, _ChunkBuffers, _fill_chunk, noise_block_sizes, noise_block_tiers
 from .model.streams import RunStreams, draw_noise
 from .model.primitives import motor_primitive_rate, prediction_primitive
 from .model.vehicle import discretise, vehicle_from_config
@@ -107,36 +107,29 @@ def engine_runs_per_s(config: SteeringConfig, n_runs: int, repeat: int = 3) -> f
 
 
 def engine_breakdown(config: SteeringConfig, n_runs: int = 256, repeat: int = 3) -> dict:
-    """µs per run spent drawing the runs' noise and in the compiled loop, each timed on its own.
+    """µs per run spent filling the chunks' inputs (the runs' noise, parameter rows) and in the compiled
+    loop, timed chunk by chunk in one pass as ``run_prepared`` makes it; best pass of ``repeat``.
 
-    The rest of an engine run (parameter rows, results) is the engine's time per run minus these.
+    The rest of an engine run (results, Python) is the engine's time per run minus these.
     """
     prep = prepare(config)
     seeds = run_seeds(12345, n_runs)
     values = per_run_values(config, n_runs, {})
-    blocks = noise_block_sizes(prep)
-    buf = _ChunkBuffers(prep, blocks)
+    buf = _ChunkBuffers(prep, noise_block_tiers(prep)[0])
     batch = _batch_params(prep, values)
     chunks = [list(range(s, min(s + CHUNK, n_runs))) for s in range(0, n_runs, CHUNK)]
-
-    def draw_all():
+    best = (math.inf, math.inf)
+    for _ in range(repeat + 1):  # the first pass compiles / warms up
+        t_fill = t_loop = 0.0
         for idx in chunks:
-            buf.streams.fill([seeds[i] for i in idx], buf.noise_s, buf.noise_m)
-
-    inputs = []
-    for idx in chunks:  # each chunk's inputs, drawn once, for timing the loop alone
-        b = _ChunkBuffers(prep, blocks)
-        _fill_chunk(prep, seeds, values, idx, 0, b, batch)
-        inputs.append((len(idx), b))
-
-    def loop_all():
-        for m, b in inputs:
-            run_lockstep(b.prm, b.iprm, m, b.noise_s, b.noise_m, prep.Gdot, b.H, prep.table, b.adj_t, b.adj_amp,
-                         b.out)
-
-    loop_all()  # compile / warm up
-    return {"noise_us_per_run": 1e6 / _runs_per_s(draw_all, n_runs, repeat),
-            "loop_us_per_run": 1e6 / _runs_per_s(loop_all, n_runs, repeat)}
+            t0 = time.perf_counter()
+            _fill_chunk(prep, seeds, values, idx, 0, buf, batch)
+            t1 = time.perf_counter()
+            run_lockstep(buf.prm, buf.iprm, len(idx), buf.noise_s, buf.noise_m, prep.Gdot, buf.H, prep.table,
+                         buf.adj_t, buf.adj_amp, buf.out)
+            t_fill, t_loop = t_fill + t1 - t0, t_loop + time.perf_counter() - t1
+        best = min(best, (t_fill, t_loop), key=sum)
+    return {"noise_us_per_run": 1e6 * best[0] / n_runs, "loop_us_per_run": 1e6 * best[1] / n_runs}
 
 
 def plain_runs_per_s(config: SteeringConfig, n_runs: int = 10, repeat: int = 3) -> float:
@@ -183,8 +176,8 @@ def format_benchmark(b: dict) -> str:
     for drv in ("intermittent", "continuous"):
         total = 1e6 / b[f"{drv}_runs_per_s"]
         noise, loop = b[f"{drv}_noise_us_per_run"], b[f"{drv}_loop_us_per_run"]
-        lines.append(f"per {drv} run: {total:.0f} us = noise {noise:.0f} + compiled loop {loop:.0f} "
-                     f"+ rest {total - noise - loop:.0f} (parts timed on their own)")
+        lines.append(f"per {drv} run: {total:.0f} us = noise and inputs {noise:.0f} + compiled loop {loop:.0f} "
+                     f"+ rest {total - noise - loop:.0f}")
     for drv in ("intermittent", "continuous"):
         sc = b[f"{drv}_scaling_wall_s"]
         base_n, base_t = next(iter(sc.items()))
