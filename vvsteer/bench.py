@@ -3,8 +3,8 @@
 ``plain_run`` is an independent, straightforward transcription of the spec's per-step algorithm
 (model.md §6.6), written the way a one-off research script would be (numpy state vectors, slices
 for the primitive superposition). It lives here, not in the library: it is the reference the
-engine is checked against (tests/model/test_engine_reference.py) and the baseline of the speed-up.
-It supports the default options (exact kinematics, no sideslip, arc ω*, per-sample noise,
+engine is checked against (tests/model/test_engine.py::test_engine_equals_plain_loop) and the
+baseline of the speed-up. It supports the default options (exact kinematics, no sideslip, arc ω*, per-sample noise,
 ``k_acts_on="delta_error"``, normalised H, no leak/gating/accumulator noise/delays).
 """
 from __future__ import annotations
@@ -89,21 +89,33 @@ def plain_run(config: SteeringConfig, seed_sequence) -> dict:
             "n_samples": n, "adjustments": adjustments, "delta": np.array(delta_log)}
 
 
-def _runs_per_s(fn, n_runs, repeat=3):
-    best = math.inf
+def _best_times(fns, repeat: int = 3) -> list[float]:
+    """Best wall time of each function over ``repeat`` rounds, the functions taking turns in each round
+    (so a change in the machine's load affects them alike)."""
+    best = [math.inf] * len(fns)
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return n_runs / best
+        for q, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            fn()
+            best[q] = min(best[q], time.perf_counter() - t0)
+    return best
 
 
-def engine_runs_per_s(config: SteeringConfig, n_runs: int, repeat: int = 3) -> float:
+def _engine_batch(config: SteeringConfig, n_runs: int):
+    """A function simulating ``n_runs`` runs through the engine (compiled and warmed up here)."""
     prep = prepare(config)
     seeds = run_seeds(12345, n_runs)
     values = per_run_values(config, n_runs, {})
-    run_prepared(prep, seeds[:2], per_run_values(config, 2, {}))  # compile / warm up
-    return _runs_per_s(lambda: run_prepared(prep, seeds, values), n_runs, repeat)
+    run_prepared(prep, seeds[:2], per_run_values(config, 2, {}))
+    return lambda: run_prepared(prep, seeds, values)
+
+
+def runs_per_s(config: SteeringConfig, n_runs: int = 1000, n_plain: int = 10, repeat: int = 3):
+    """(engine, plain loop) runs per second, best of ``repeat`` rounds in which the two take turns."""
+    seeds = run_seeds(12345, n_plain)
+    t_engine, t_plain = _best_times([_engine_batch(config, n_runs),
+                                     lambda: [plain_run(config, s) for s in seeds]], repeat)
+    return n_runs / t_engine, n_plain / t_plain
 
 
 def engine_breakdown(config: SteeringConfig, n_runs: int = 256, repeat: int = 3) -> dict:
@@ -132,12 +144,6 @@ def engine_breakdown(config: SteeringConfig, n_runs: int = 256, repeat: int = 3)
     return {"noise_us_per_run": 1e6 * best[0] / n_runs, "loop_us_per_run": 1e6 * best[1] / n_runs}
 
 
-def plain_runs_per_s(config: SteeringConfig, n_runs: int = 10, repeat: int = 3) -> float:
-    """Best of ``repeat``, as for the engine."""
-    seeds = run_seeds(12345, n_runs)
-    return _runs_per_s(lambda: [plain_run(config, s) for s in seeds], n_runs, repeat)
-
-
 def benchmark(n_runs: int = 1000, n_plain: int = 10, scaling=(1, 4, 16), progress: bool = True) -> dict:
     """Runs per second of the engine and of the plain loop, both drivers, in this process.
 
@@ -146,23 +152,18 @@ def benchmark(n_runs: int = 1000, n_plain: int = 10, scaling=(1, 4, 16), progres
     from tqdm import tqdm
 
     out: dict = {"n_runs": n_runs, "n_plain_runs": n_plain, "noise_fast_path": RunStreams().fast}
-    steps = [(drv, what) for drv in ("intermittent", "continuous")
-             for what in ("engine", "breakdown", "plain", "scaling")]
+    steps = [(drv, what) for drv in ("intermittent", "continuous") for what in ("speed", "breakdown", "scaling")]
     for drv, what in tqdm(steps, desc="bench", disable=not progress):
         cfg = SteeringConfig(driver=drv)
-        if what == "engine":
-            out[f"{drv}_runs_per_s"] = engine_runs_per_s(cfg, n_runs)
+        if what == "speed":
+            out[f"{drv}_runs_per_s"], out[f"plain_{drv}_runs_per_s"] = runs_per_s(cfg, n_runs, n_plain)
         elif what == "breakdown":
             for key, us in engine_breakdown(cfg, min(n_runs, 256)).items():
                 out[f"{drv}_{key}"] = us
-        elif what == "plain":
-            out[f"plain_{drv}_runs_per_s"] = plain_runs_per_s(cfg, n_plain)
         else:
-            times = {}
-            for m in scaling:
-                n = 100 * m
-                times[str(n)] = n / engine_runs_per_s(cfg, n, repeat=2)
-            out[f"{drv}_scaling_wall_s"] = times
+            sizes = [100 * m for m in scaling]
+            times = _best_times([_engine_batch(cfg, n) for n in sizes], repeat=2)
+            out[f"{drv}_scaling_wall_s"] = {str(n): t for n, t in zip(sizes, times)}
     for drv in ("intermittent", "continuous"):
         out[f"speedup_{drv}"] = out[f"{drv}_runs_per_s"] / out[f"plain_{drv}_runs_per_s"]
     return out
@@ -180,7 +181,7 @@ def format_benchmark(b: dict) -> str:
                      f"+ rest {total - noise - loop:.0f}")
     for drv in ("intermittent", "continuous"):
         sc = b[f"{drv}_scaling_wall_s"]
-        base_n, base_t = next(iter(sc.items()))
+        base_t = next(iter(sc.values()))
         ratios = ", ".join(f"{n} runs: {t:.3f} s ({t / base_t:.1f}x)" for n, t in sc.items())
         lines.append(f"linear cost, {drv}: {ratios}")
     if not b["noise_fast_path"]:
