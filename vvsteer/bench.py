@@ -110,7 +110,7 @@ def _engine_batch(config: SteeringConfig, n_runs: int):
     return lambda: run_prepared(prep, seeds, values)
 
 
-def runs_per_s(config: SteeringConfig, n_runs: int = 1000, n_plain: int = 10, repeat: int = 3):
+def runs_per_s(config: SteeringConfig, n_runs: int = 1000, n_plain: int = 10, repeat: int = 5):
     """(engine, plain loop) runs per second, best of ``repeat`` rounds in which the two take turns."""
     seeds = run_seeds(12345, n_plain)
     t_engine, t_plain = _best_times([_engine_batch(config, n_runs),
