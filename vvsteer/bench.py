@@ -4,8 +4,8 @@
 (model.md §6.6), written the way a one-off research script would be (numpy state vectors, slices
 for the primitive superposition). It lives here, not in the library: it is the reference the
 engine is checked against (tests/model/test_engine.py::test_engine_equals_plain_loop) and the
-baseline of the speed-up. It supports the default options (exact kinematics, no sideslip, arc ω*, per-sample noise,
-``k_acts_on="delta_error"``, normalised H, no leak/gating/accumulator noise/delays).
+baseline of the speed-up. It supports the default options (exact kinematics, no sideslip, arc ω*,
+per-sample noise, ``k_acts_on="delta_error"``, normalised H, no leak/gating/accumulator noise/delays).
 """
 from __future__ import annotations
 
@@ -185,5 +185,6 @@ def format_benchmark(b: dict) -> str:
         ratios = ", ".join(f"{n} runs: {t:.3f} s ({t / base_t:.1f}x)" for n, t in sc.items())
         lines.append(f"linear cost, {drv}: {ratios}")
     if not b["noise_fast_path"]:
-        lines.append("noise: numpy's PCG64 layout was not recognised; runs use the slower state setter")
+        lines.append("noise: numpy's PCG64 seeding or state layout was not recognised; each run used the "
+                     "public (slower) state setter")
     return "\n".join(lines)

@@ -4,11 +4,9 @@ import math
 
 import numpy as np
 import pytest
-from numpy.random import SeedSequence
 
 from vvsteer.bench import plain_run
 from vvsteer.model import DEG, SteeringConfig, prepare, run_seeds, simulate
-from vvsteer.model import engine as E
 from vvsteer.model.primitives import motor_primitive, motor_primitive_rate, prediction_primitive
 from vvsteer.model.simulator import _run_chunk, noise_block_sizes, per_run_values
 from vvsteer.model.streams import RunStreams
@@ -98,8 +96,8 @@ def test_compiled_divisions_follow_numpy_semantics():
         assert math.isnan(desired_yaw_rate(0.0, 0.0, 1.0, 0.0, 0.0, 19.4, 0.0, 1))
         assert math.isinf(continuous_rate(1.0, 0.0))
         assert vestibular_cue(1.0, 0.0, 0.0, True) == 0.0
-    single = simulate(SteeringConfig(), n_runs=1, seed=3)  # 31 unused rows in the chunk
-    assert np.isfinite(single.J_tot).all()
+    few = simulate(SteeringConfig(), n_runs=17, seed=3)  # lock-step kernel with 15 unused rows
+    assert np.isfinite(few.J_tot).all()
 
 
 # ----------------------------------------------------------------------------- closed loop

@@ -138,7 +138,7 @@ class EmpiricalResponse:
         return plot_frf([self], fig=fig)
 
     def save(self, out_dir) -> dict:
-        from ..io import atomic_savefig, atomic_write_json, json_ready
+        from ..io import atomic_savefig, atomic_write_json
 
         out = Path(out_dir)
         fig = self.plot()

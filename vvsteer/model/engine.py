@@ -118,7 +118,7 @@ def superpose(out, start, amp, kernel):
 
 @njit(cache=True)
 def row_prefixes(a, b, n):
-    """(2, Σn) array: the first n[j] entries of each row j of ``a`` (row 0) and of ``b`` (row 1), one run after the other."""
+    """(2, Σn): the first n[j] entries of each row j of ``a`` (row 0) and ``b`` (row 1), run after run."""
     out = np.empty((2, n.sum()))
     s = 0
     for j in range(n.size):

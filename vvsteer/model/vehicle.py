@@ -5,7 +5,6 @@ outputs [v_y, r, a_y] with a_y = v̇_y + u r (lateral acceleration, m/s²).
 """
 from __future__ import annotations
 
-import math
 
 import control as ct
 import numpy as np
