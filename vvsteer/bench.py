@@ -89,7 +89,7 @@ def plain_run(config: SteeringConfig, seed_sequence) -> dict:
             "n_samples": n, "adjustments": adjustments, "delta": np.array(delta_log)}
 
 
-def _best_times(fns, repeat: int = 3) -> list[float]:
+def _best_times(fns, repeat: int = 3, after_round=None) -> list[float]:
     """Best wall time of each function over ``repeat`` rounds, the functions taking turns in each round
     (so a change in the machine's load affects them alike)."""
     best = [math.inf] * len(fns)
@@ -98,6 +98,8 @@ def _best_times(fns, repeat: int = 3) -> list[float]:
             t0 = time.perf_counter()
             fn()
             best[q] = min(best[q], time.perf_counter() - t0)
+        if after_round is not None:
+            after_round()
     return best
 
 
@@ -108,14 +110,6 @@ def _engine_batch(config: SteeringConfig, n_runs: int):
     values = per_run_values(config, n_runs, {})
     run_prepared(prep, seeds[:2], per_run_values(config, 2, {}))
     return lambda: run_prepared(prep, seeds, values)
-
-
-def runs_per_s(config: SteeringConfig, n_runs: int = 1000, n_plain: int = 10, repeat: int = 5):
-    """(engine, plain loop) runs per second, best of ``repeat`` rounds in which the two take turns."""
-    seeds = run_seeds(12345, n_plain)
-    t_engine, t_plain = _best_times([_engine_batch(config, n_runs),
-                                     lambda: [plain_run(config, s) for s in seeds]], repeat)
-    return n_runs / t_engine, n_plain / t_plain
 
 
 def engine_breakdown(config: SteeringConfig, n_runs: int = 256, repeat: int = 3) -> dict:
@@ -144,42 +138,57 @@ def engine_breakdown(config: SteeringConfig, n_runs: int = 256, repeat: int = 3)
     return {"noise_us_per_run": 1e6 * best[0] / n_runs, "loop_us_per_run": 1e6 * best[1] / n_runs}
 
 
+#: Rounds of the engine/plain-loop comparison; in each, both drivers' engine batch and plain loop run
+#: in turn, so the rounds spread over several seconds and a slow phase of a shared host is unlikely to
+#: cover all of them.
+SPEED_ROUNDS = 5
+DRIVERS = ("intermittent", "continuous")
+
+
 def benchmark(n_runs: int = 1000, n_plain: int = 10, scaling=(1, 4, 16), progress: bool = True) -> dict:
-    """Runs per second of the engine and of the plain loop, both drivers, in this process.
+    """Runs per second of the engine and of the plain loop, both drivers, in this process (best round).
 
     ``scaling`` reports the engine's wall time for ``n × 100`` runs to check linear cost.
     """
     from tqdm import tqdm
 
-    out: dict = {"n_runs": n_runs, "n_plain_runs": n_plain, "noise_fast_path": RunStreams().fast}
-    steps = [(drv, what) for drv in ("intermittent", "continuous") for what in ("speed", "breakdown", "scaling")]
-    for drv, what in tqdm(steps, desc="bench", disable=not progress):
+    out: dict = {"n_runs": n_runs, "n_plain_runs": n_plain, "speed_rounds": SPEED_ROUNDS,
+                 "noise_fast_path": RunStreams().fast}
+    plain_seeds = run_seeds(12345, n_plain)
+    fns = []
+    for drv in DRIVERS:
         cfg = SteeringConfig(driver=drv)
-        if what == "speed":
-            out[f"{drv}_runs_per_s"], out[f"plain_{drv}_runs_per_s"] = runs_per_s(cfg, n_runs, n_plain)
-        elif what == "breakdown":
+        fns += [_engine_batch(cfg, n_runs), lambda cfg=cfg: [plain_run(cfg, s) for s in plain_seeds]]
+    with tqdm(total=SPEED_ROUNDS + 2 * len(DRIVERS), desc="bench", disable=not progress) as bar:
+        times = _best_times(fns, SPEED_ROUNDS, after_round=bar.update)
+        for q, drv in enumerate(DRIVERS):
+            out[f"{drv}_runs_per_s"] = n_runs / times[2 * q]
+            out[f"plain_{drv}_runs_per_s"] = n_plain / times[2 * q + 1]
+        for drv in DRIVERS:
+            cfg = SteeringConfig(driver=drv)
             for key, us in engine_breakdown(cfg, min(n_runs, 256)).items():
                 out[f"{drv}_{key}"] = us
-        else:
+            bar.update()
             sizes = [100 * m for m in scaling]
-            times = _best_times([_engine_batch(cfg, n) for n in sizes], repeat=2)
-            out[f"{drv}_scaling_wall_s"] = {str(n): t for n, t in zip(sizes, times)}
-    for drv in ("intermittent", "continuous"):
+            wall = _best_times([_engine_batch(cfg, n) for n in sizes], repeat=2)
+            out[f"{drv}_scaling_wall_s"] = {str(n): t for n, t in zip(sizes, wall)}
+            bar.update()
+    for drv in DRIVERS:
         out[f"speedup_{drv}"] = out[f"{drv}_runs_per_s"] / out[f"plain_{drv}_runs_per_s"]
     return out
 
 
 def format_benchmark(b: dict) -> str:
     lines = [f"{'driver':<14}{'engine runs/s':>15}{'plain runs/s':>14}{'speed-up':>10}"]
-    for drv in ("intermittent", "continuous"):
+    for drv in DRIVERS:
         lines.append(f"{drv:<14}{b[f'{drv}_runs_per_s']:>15.0f}{b[f'plain_{drv}_runs_per_s']:>14.1f}"
                      f"{b[f'speedup_{drv}']:>9.0f}x")
-    for drv in ("intermittent", "continuous"):
+    for drv in DRIVERS:
         total = 1e6 / b[f"{drv}_runs_per_s"]
         noise, loop = b[f"{drv}_noise_us_per_run"], b[f"{drv}_loop_us_per_run"]
         lines.append(f"per {drv} run: {total:.0f} us = noise and inputs {noise:.0f} + compiled loop {loop:.0f} "
                      f"+ rest {total - noise - loop:.0f}")
-    for drv in ("intermittent", "continuous"):
+    for drv in DRIVERS:
         sc = b[f"{drv}_scaling_wall_s"]
         base_t = next(iter(sc.values()))
         ratios = ", ".join(f"{n} runs: {t:.3f} s ({t / base_t:.1f}x)" for n, t in sc.items())
