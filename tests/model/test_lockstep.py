@@ -88,3 +88,22 @@ def test_chunks_choose_the_kernel_by_their_number_of_runs(monkeypatch):
     simulate(SteeringConfig(), 32 + LOCKSTEP_MIN_RUNS, seed=1)
     simulate(SteeringConfig(), LOCKSTEP_MIN_RUNS - 1, seed=1)
     assert calls == [32, LOCKSTEP_MIN_RUNS]
+
+
+def test_large_buffers_are_reused_only_after_release():
+    import vvsteer.model.simulator as S
+
+    prep = prepare(SteeringConfig())
+    blocks = S.noise_block_tiers(prep)[0]
+    b1, b2 = S._ChunkBuffers(prep, blocks), S._ChunkBuffers(prep, blocks)
+    assert b1.noise_s is not b2.noise_s  # two batches at once never share
+    b1.release()
+    assert S._ChunkBuffers(prep, blocks).noise_s is b1.noise_s
+    c = SteeringConfig()
+    first = simulate(c, 40, seed=1, k=np.linspace(200.0, 2000.0, 40))  # some runs retried with larger blocks
+    simulate(c, 5, seed=2)
+    again = simulate(c, 40, seed=1, k=np.linspace(200.0, 2000.0, 40))
+    np.testing.assert_array_equal(first.J_tot, again.J_tot)
+    for (t1, a1), (t2, a2) in zip(first.adjustments, again.adjustments):
+        np.testing.assert_array_equal(t1, t2)
+        np.testing.assert_array_equal(a1, a2)

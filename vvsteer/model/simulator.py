@@ -334,22 +334,32 @@ class _ChunkBuffers:
         self.iprm = np.tile(prep.iprm, (L, 1))
         self.H = np.tile(prep.H_normalised, (L, 1))
         self.out = np.zeros((L, E.N_OUT))
-        # the large buffers (a few MB): those ``release``d by the thread's last batch, if the same
-        # sizes; every row a chunk uses is overwritten before it is read
+        # the large buffers (a few MB): those of this size a batch of this thread ``release``d, if
+        # any; every row a chunk uses is overwritten before it is read
         self._key = (L, blocks, n_max)
-        spare = getattr(_spare, "buffers", None)
-        _spare.buffers = None
-        if spare is None or spare[0] != self._key:
-            spare = (self._key, (np.zeros((L, blocks[0])), np.zeros((L, blocks[1])), np.empty((L, n_max)),
-                                 np.empty((L, n_max)), RunStreams()))
-        self.noise_s, self.noise_m, self.adj_t, self.adj_amp, self.streams = spare[1]
+        spare = _spare_buffers().pop(self._key, None)
+        if spare is None:
+            spare = (np.zeros((L, blocks[0])), np.zeros((L, blocks[1])), np.empty((L, n_max)),
+                     np.empty((L, n_max)), RunStreams())
+        self.noise_s, self.noise_m, self.adj_t, self.adj_amp, self.streams = spare
 
     def release(self) -> None:
         """Hand the large buffers to the thread's next batch (do not use this object afterwards)."""
-        _spare.buffers = (self._key, (self.noise_s, self.noise_m, self.adj_t, self.adj_amp, self.streams))
+        pool = _spare_buffers()
+        pool[self._key] = (self.noise_s, self.noise_m, self.adj_t, self.adj_amp, self.streams)
+        while len(pool) > _SPARE_SIZES:
+            del pool[next(iter(pool))]  # the longest unused
 
 
-_spare = threading.local()  # per thread: one set of released large buffers
+_spare = threading.local()
+_SPARE_SIZES = 4  # buffer sizes kept per thread (about 4 MB each)
+
+
+def _spare_buffers() -> dict:
+    """This thread's released large buffers, by size."""
+    if not hasattr(_spare, "pool"):
+        _spare.pool = {}
+    return _spare.pool
 
 
 def _fill_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, buf: _ChunkBuffers, batch):
