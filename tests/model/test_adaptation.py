@@ -63,14 +63,35 @@ def test_single_point_grids_reduce_to_simpler_mechanisms():
 @pytest.mark.parametrize("mech,name", [("C", "K_s"), ("D", "k"), ("F", "W_vis")])
 def test_grid_mechanisms_pick_the_minimum(mech, name):
     grid = {"K_s": [1.2, 1.6, 2.0, 2.4], "k": [100, 300, 900], "W_vis": [0.2, 0.5, 0.8, 1.0]}[name]
-    r = run_mechanism(CFG, mech, 0.4, 4, seed=3, grids={name: grid})
+    r = run_mechanism(CFG, mech, 0.4, 4, seed=3, grids={name: grid}, n_select_runs=6)
     J = np.array(r.grid["J_tot_mean"])
-    assert r.runs.J_tot.mean() == pytest.approx(J.min())
+    assert np.array(r.grid["J_tot_runs"]).shape == (len(grid), 6)
+    np.testing.assert_allclose(np.array(r.grid["J_tot_runs"]).mean(axis=1), J)
     chosen = {"K_s": r.K_s, "k": r.k, "W_vis": r.W_vis}[name]
     assert chosen == grid[int(np.argmin(J))]
-    # the reported runs are the grid's runs at the optimum: re-simulating gives the same numbers
+    # the reported runs are fresh runs at the optimum on the report seeds (those of 'none'), not the grid's
     again = run_mechanism(CFG, "none", 0.4, 4, seed=3, **{"k0": r.k, "K0": r.K_s, "W0": r.W_vis_runs[0]})
-    np.testing.assert_allclose(again.runs.J_tot, r.runs.J_tot)
+    np.testing.assert_array_equal(again.runs.J_tot, r.runs.J_tot)
+    assert r.runs.J_tot.mean() != pytest.approx(J.min())
+
+
+def test_selection_and_report_seeds_are_disjoint():
+    """Held-out evaluation: a search selects on seeds that no reported run uses."""
+    r = run_mechanism(CFG, "C", 0.4, 4, seed=3, grids={"K_s": [1.6, 2.0]})
+    sel = tuple(r.grid["select_seed"]["spawn_key"])
+    reported = {tuple(s["spawn_key"]) for s in r.runs.seeds}
+    assert all(k[:len(sel)] != sel for k in reported)
+    e = run_mechanism(CFG, "E", 0.4, 3, seed=3, grids={"k": [200, 400], "K_s": [1.6, 2.4]})
+    a = run_mechanism(CFG, "A", 0.4, 3, seed=3)
+    assert [s["spawn_key"] for s in e.runs.seeds] == [s["spawn_key"] for s in a.runs.seeds]
+    assert sel[-1] == 3 and all(k[-2] == 1 for k in reported)
+
+
+def test_reweight_during_report_off_freezes_the_weights():
+    on = run_mechanism(CFG, "A", 0.4, 4, seed=5)
+    off = run_mechanism(CFG.replace(reweight_during_report=False), "A", 0.4, 4, seed=5)
+    assert off.W_vis_runs[0] == on.W_vis_runs[0]  # same convergence runs
+    assert np.all(off.W_vis_runs == off.W_vis_runs[0]) and np.ptp(on.W_vis_runs) > 0
 
 
 def test_E_nested_and_sequential():
@@ -78,7 +99,12 @@ def test_E_nested_and_sequential():
     nested = run_mechanism(CFG, "E", 0.4, 3, seed=4, grids=grids)
     seq = run_mechanism(CFG.replace(E_search="sequential"), "E", 0.4, 3, seed=4, grids=grids)
     J = np.array(nested.grid["J_tot_mean"])
-    assert J.shape == (2, 2) and nested.runs.J_tot.mean() == pytest.approx(J.min())
+    assert J.shape == (2, 2)
+    best = np.unravel_index(int(np.argmin(J)), J.shape)
+    assert (nested.k, nested.K_s) == (grids["k"][best[0]], grids["K_s"][best[1]])
+    # reported: a fresh (A) chain at the optimum on the report seeds
+    a = run_mechanism(CFG, "A", 0.4, 3, seed=4, k0=nested.k, K0=nested.K_s)
+    np.testing.assert_array_equal(a.runs.J_tot, nested.runs.J_tot)
     assert nested.W_vis > 0.9 and seq.W_vis > 0.9  # reweighting active
     assert seq.grid["E_search"] == "sequential"
     rec = run_mechanism(CFG, "E", 0.4, 3, seed=4, grids=grids, record=1)  # re-run with time series

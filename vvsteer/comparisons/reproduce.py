@@ -19,26 +19,23 @@ import math
 import os
 import platform
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 from numpy.random import SeedSequence
-from scipy import stats
-
 from ..model import DEG, SteeringConfig
 from ..model.adaptation import GRID_K, GRID_W, GRID_k, MECHANISMS, initial_W_vis, run_mechanism
 from ..model.sweep import grid_sweep, run_tasks
+from .claims import evaluate_claims
 
 ALPHAS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 FIG_CONDITIONS = (("none", 1.0), ("none", 0.4), ("A", 0.4), ("B", 0.4))
 FIGURES = ("fig03_yaw_rate_estimation", "fig04_time_series", "fig05_adaptation_costs", "fig06_adapted_gains",
            "fig07_adapted_visual_weights", "fig08_cone_spacing", "fig09_vestibular_noise",
            "fig10_continuous_model", "figS1_equal_noise_scaling", "figS2_path_phase")
-#: Claim thresholds (see ``evaluate_claims`` and docs/reproduction.md).
-CLOSE_TO_ZERO_REL_RANGE = 0.2  # "close to zero effect": (max − min)/mean over α ≤ 0.2
-SIMILAR_MAGNITUDE_FACTOR = math.sqrt(10.0)  # "similar magnitudes": within half an order of magnitude
-W_CLOSE = 0.15  # C9 "relatively close": |W_A − W_F| ≤ 0.15 at every α
+#: The reproduction's k grid: the spec's grid (50 … 2000) extended down to 5, so a low optimum is interior.
+REPRO_GRID_k = (5.0, 10.0, 20.0, 30.0, 40.0) + GRID_k
 
 
 @dataclass(frozen=True)
@@ -50,7 +47,7 @@ class ReproduceSettings:
     n_grid_runs: int = 10
     n_convergence_runs: int = 2
     alphas: tuple = ALPHAS
-    grid_k: tuple = GRID_k
+    grid_k: tuple = REPRO_GRID_k
     grid_K: tuple = GRID_K
     grid_W: tuple = GRID_W
     cone_spacings_m: tuple = (42.5, 52.5, 62.5)
@@ -69,7 +66,7 @@ class ReproduceSettings:
     @classmethod
     def quick(cls, **kw) -> "ReproduceSettings":
         base = dict(name="quick", n_runs=5, n_grid_runs=5,
-                    grid_k=tuple(float(x) for x in (50, 100, 200, 300, 400, 500, 600, 800, 1000, 1600)),
+                    grid_k=tuple(float(x) for x in (5, 10, 20, 40, 50, 100, 200, 300, 400, 500, 600, 800, 1000, 1600)),
                     grid_K=tuple(float(x) for x in np.round(np.arange(1.0, 3.0 + 1e-9, 0.08), 2)),
                     grid_W=tuple(float(x) for x in np.round(np.arange(0.0, 1.0 + 1e-9, 0.1), 2)))
         base.update(kw)
@@ -91,8 +88,21 @@ class ReproduceSettings:
     def grids(self) -> dict:
         return {"k": self.grid_k, "K_s": self.grid_K, "W_vis": self.grid_W}
 
+    def shifted(self, fraction: float = 0.5) -> "ReproduceSettings":
+        """The same protocol with the k and K grids shifted by ``fraction`` of their local step."""
+        return replace(self, name=f"{self.name}, grids shifted {fraction:g} step", grid_k=shift_grid(self.grid_k, fraction),
+                       grid_K=shift_grid(self.grid_K, fraction))
+
     def to_dict(self) -> dict:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+
+def shift_grid(values, fraction: float = 0.5) -> tuple:
+    """Each grid value moved towards the next by ``fraction`` of the step (the last by its step below)."""
+    v = np.asarray(values, float)
+    steps = np.diff(v)
+    steps = np.append(steps, steps[-1]) if steps.size else np.zeros(1)
+    return tuple(float(x) for x in np.round(v + fraction * steps, 6))
 
 
 # ------------------------------------------------------------------------------------- analysis
@@ -134,15 +144,17 @@ _TS_KEEP = ("t_s", "x_m", "y_m", "y_target_m", "yaw_rate_rad_s", "omega_vis_rad_
 
 
 def _mechanism_task(config, mechanism, alpha, n_runs, seed, k0, K0, grids, n_conv, keep_timeseries, study,
-                    W0=None):
-    """One (study, mechanism, α) condition: summary, path phase of every reported run, first run's signals."""
+                    W0=None, n_select=None):
+    """One (study, mechanism, α) condition: summary, path phase and yaw-rate estimation statistics of every
+    reported run, the first run's signals. Searches select on ``n_select`` runs of the selection seeds."""
+    kw = dict(k0=k0, K0=K0, W0=W0, grids=grids, n_convergence_runs=n_conv, n_select_runs=n_select)
     if mechanism == "B" and alpha == 0.0 and config.B_alpha0 == "skip":
-        res = run_mechanism(config, mechanism, alpha, n_runs, seed, k0=k0, K0=K0, grids=grids,
-                            n_convergence_runs=n_conv)
-        return {"study": study, "summary": res.summary()}
-    res = run_mechanism(config, mechanism, alpha, n_runs, seed, k0=k0, K0=K0, W0=W0, grids=grids,
-                        n_convergence_runs=n_conv, record=n_runs)
+        return {"study": study, "summary": run_mechanism(config, mechanism, alpha, n_runs, seed, **kw).summary()}
+    res = run_mechanism(config, mechanism, alpha, n_runs, seed, record=n_runs, **kw)
     out = {"study": study, "summary": res.summary()}
+    yaw = [yaw_estimation_stats(ts) for ts in res.runs.timeseries]
+    out["summary"]["yaw_gain_runs"] = [y["gain"] for y in yaw]
+    out["summary"]["ves_noise_deg_s_runs"] = [y["ves_noise_deg_s"] for y in yaw]
     phases = [path_phase(ts, config.cone_spacing_m, config.speed_m_s) for ts in res.runs.timeseries]
     out["summary"]["phase_rad_runs"] = [p["phase_rad"] for p in phases]
     out["summary"]["lead_s_runs"] = [p["lead_s"] for p in phases]
@@ -165,13 +177,15 @@ def _casadi_task(config, alpha, params, reweighting):
     return optimise_continuous(config, params=params, alpha=alpha, reweighting=reweighting).to_dict()
 
 
-def _casadi_mechanism(config, mechanism, alpha, seed):
+def _casadi_mechanism(config, mechanism, alpha, seed, n_select):
     """Adapted parameters of an intermittent mechanism by ``vvsteer.ocp.optimise_mechanism`` (surrogate)."""
     from ..ocp.mechanisms import optimise_mechanism
 
-    optimum, result = optimise_mechanism(config, mechanism, alpha, seed=seed, return_result=True)
+    optimum, result = optimise_mechanism(config, mechanism, alpha, seed=seed, return_result=True,
+                                         n_runs_per_point=n_select)
     info = result.to_dict() if hasattr(result, "to_dict") else {}
     info["optimum"] = {k: float(v) for k, v in optimum.items()}
+    info["seed"] = seed
     return info
 
 
@@ -180,8 +194,18 @@ def _study_seed(root: SeedSequence, study: int, index: int, crn: bool) -> SeedSe
     return SeedSequence(root.entropy, spawn_key=key)
 
 
+#: How selection and reporting are kept apart (recorded in results.json → seed).
+HELD_OUT = ("every optimisation selects on seeds that no reported run uses: the alpha = 1 (k, K) grid and the "
+            "continuous driver's alpha = 1 K grid on studies 0 and 1 (their reported runs are in studies 2 and 6); "
+            "C, D, E, F select on child keys 2 (convergence) and 3 (runs) of each condition's seed and report fresh "
+            "runs on child keys 0 and 1, the keys of 'none' and A, so common random numbers hold within each set")
 STUDIES = {"initial_grid": 0, "continuous_grid": 1, "main": 2, "cone_spacing": 3, "sigma_ves": 4,
            "sigma_both": 5, "continuous": 6}
+
+
+def _sweep_record(sweep) -> dict:
+    """A grid sweep's JSON record plus its per-run J_tot (the selection runs, for the claims' bootstrap)."""
+    return dict(sweep.to_dict(), J_tot_runs=np.asarray(sweep.metrics["J_tot"]).tolist())
 
 
 def _grid_optimum(sweep: dict) -> tuple[float, float]:
@@ -207,9 +231,9 @@ def reproduce(config: SteeringConfig | None = None, settings: ReproduceSettings 
 
     # ---- stage 1: α = 1 optima (intermittent (k, K); continuous K) ---------------------------
     t = time.perf_counter()
-    init = grid_sweep(base, {"k": grids["k"], "K_s": grids["K_s"]}, settings.n_grid_runs,
-                      _study_seed(root, STUDIES["initial_grid"], 0, True), n_jobs=n_jobs, progress=progress,
-                      desc="α=1 (k, K) grid").to_dict()
+    init = _sweep_record(grid_sweep(base, {"k": grids["k"], "K_s": grids["K_s"]}, settings.n_grid_runs,
+                                    _study_seed(root, STUDIES["initial_grid"], 0, True), n_jobs=n_jobs,
+                                    progress=progress, desc="α=1 (k, K) grid"))
     k0, K0 = _grid_optimum(init)
     casadi_info = {}
     if config.K_continuous == "reuse_2.04":
@@ -221,9 +245,9 @@ def reproduce(config: SteeringConfig | None = None, settings: ReproduceSettings 
         casadi_info["alpha1_K"] = opt
         cgrid = None
     else:
-        cgrid = grid_sweep(cont, {"K_s": grids["K_s"]}, settings.n_grid_runs,
-                           _study_seed(root, STUDIES["continuous_grid"], 0, True), n_jobs=n_jobs,
-                           progress=progress, desc="continuous α=1 K grid").to_dict()
+        cgrid = _sweep_record(grid_sweep(cont, {"K_s": grids["K_s"]}, settings.n_grid_runs,
+                                         _study_seed(root, STUDIES["continuous_grid"], 0, True), n_jobs=n_jobs,
+                                         progress=progress, desc="continuous α=1 K grid"))
         K0c = float(cgrid["argmin_J_tot"]["K_s"])
     timings["stage1_s"] = time.perf_counter() - t
 
@@ -234,7 +258,8 @@ def reproduce(config: SteeringConfig | None = None, settings: ReproduceSettings 
         index = len(tasks) + 1  # the task's own child when common random numbers are off
         tasks.append(dict(config=cfg, mechanism=mech, alpha=float(alpha), n_runs=settings.n_runs,
                           seed=_study_seed(root, STUDIES[study], index, crn), k0=k_, K0=K_, grids=grids,
-                          n_conv=settings.n_convergence_runs, keep_timeseries=keep, study=study))
+                          n_conv=settings.n_convergence_runs, keep_timeseries=keep, study=study,
+                          n_select=settings.n_grid_runs))
 
     searched = ("C", "D", "E", "F") if settings.optimiser == "casadi" else ()
     for m in settings.mechanisms:
@@ -301,7 +326,7 @@ def reproduce(config: SteeringConfig | None = None, settings: ReproduceSettings 
                 K_opt = float(opt["optimum"]["K_s"])
                 res = run_mechanism(cont, "A" if rew else "none", a, settings.n_runs,
                                     _study_seed(root, STUDIES["continuous"], 0, crn), k0=k0, K0=K_opt,
-                                    n_convergence_runs=settings.n_convergence_runs)
+                                    n_convergence_runs=settings.n_convergence_runs)  # no simulated selection
                 s = res.summary()
                 s["mechanism"] = m
                 rows.append(s)
@@ -313,13 +338,15 @@ def reproduce(config: SteeringConfig | None = None, settings: ReproduceSettings 
         for m in (m for m in settings.mechanisms if m in searched):
             rows = []
             for a in settings.alphas:
-                opt = _casadi_mechanism(base, m, a, settings.seed)
+                # the surrogate's runs come from their own entropy, disjoint from every reported run
+                sel_seed = int(SeedSequence(settings.seed, spawn_key=(99, STUDIES["main"])).generate_state(1)[0])
+                opt = _casadi_mechanism(base, m, a, sel_seed, settings.n_grid_runs)
                 casadi_info[f"intermittent {m}@{a:g}"] = opt
                 p = opt["optimum"]
                 o = _mechanism_task(base, "A" if m == "E" else "none", a, settings.n_runs,
                                     _study_seed(root, STUDIES["main"], 0, crn), p.get("k", k0), p.get("K_s", K0),
                                     grids, settings.n_convergence_runs, False, "main",
-                                    W0=p["W_vis"] if m == "F" else None)
+                                    W0=p["W_vis"] if m == "F" else None, n_select=settings.n_grid_runs)
                 o["summary"]["mechanism"] = m
                 rows.append(o["summary"])
             studies["main"]["-"][m] = rows
@@ -330,7 +357,7 @@ def reproduce(config: SteeringConfig | None = None, settings: ReproduceSettings 
         "paper": "Markkula et al. (2018), DSC: visual-vestibular integration and behavioural adaptation",
         "settings": settings.to_dict(), "config": base.to_dict(), "config_continuous": cont.to_dict(),
         "seed": {"entropy": int(root.entropy), "spawn_key": list(root.spawn_key), "studies": STUDIES,
-                 "common_random_numbers": crn},
+                 "common_random_numbers": crn, "held_out": HELD_OUT},
         "initial": {"k": k0, "K_s": K0, "W_vis": W0, "grid": init},
         "continuous_initial": {"K_s": K0c, "grid": cgrid, "K_continuous": config.K_continuous},
         "studies": studies, "casadi": casadi_info, "timings_s": timings,
@@ -352,7 +379,7 @@ def default_config() -> SteeringConfig:
 DEFAULT_OPTIONS: dict = {"H_scaling": "scaled_K_Gss"}
 
 
-# ------------------------------------------------------------------------------------- claims
+# ------------------------------------------------------------------------------------- result access
 def _curve(results, study, mech, metric, key="-"):
     rows = results["studies"][study][key].get(mech, [])
     al = np.array([r["alpha"] for r in rows])
@@ -366,325 +393,6 @@ def _row(results, study, mech, alpha, key="-"):
         if abs(r["alpha"] - alpha) < 1e-9:
             return r
     raise KeyError(f"{study}/{key}/{mech}@{alpha}")
-
-
-def significant_dip(rows_by_alpha: dict, candidates=(0.6, 0.8), neighbours=(0.4, 1.0), metric="J_path") -> dict:
-    """Local minimum test: the best of ``candidates`` lies below every neighbour by > 2 paired SE.
-
-    Runs are paired by index (common random numbers); SE = sd(J_cand,i − J_nb,i)/√n.
-    """
-    best = min(candidates, key=lambda a: rows_by_alpha[a][metric])
-    jb = np.array(rows_by_alpha[best][f"{metric}_runs"])
-    margins = {}
-    ok = True
-    for nb in neighbours:
-        jn = np.array(rows_by_alpha[nb][f"{metric}_runs"])
-        d = jn - jb
-        se = float(np.std(d, ddof=1) / math.sqrt(d.size)) if d.size > 1 else float("inf")
-        margins[f"{nb:g}"] = {"diff": float(d.mean()), "se": se}
-        ok &= bool(d.mean() > 2 * se)
-    return {"alpha_best": best, "holds": ok, "margins": margins}
-
-
-def interpolated_argmin(alphas, values) -> float:
-    """α of the minimum of a curve on a grid, refined by the parabola through the best point and its neighbours."""
-    a, v = np.asarray(alphas, float), np.asarray(values, float)
-    i = int(np.nanargmin(v))
-    if i == 0 or i == a.size - 1:
-        return float(a[i])
-    x, y = a[i - 1:i + 2], v[i - 1:i + 2]
-    c = np.polyfit(x, y, 2)
-    if c[0] <= 0:
-        return float(a[i])
-    return float(np.clip(-c[1] / (2 * c[0]), x[0], x[-1]))
-
-
-def _by_alpha(results, study, mech, key="-"):
-    return {r["alpha"]: r for r in results["studies"][study][key].get(mech, [])}
-
-
-def shape_deviation(curve, reference) -> float:
-    """max over α of |J/mean(J) − J_ref/mean(J_ref)|: 0 when two curves differ only by a factor."""
-    c, r = np.asarray(curve, float), np.asarray(reference, float)
-    return float(np.max(np.abs(c / np.mean(c) - r / np.mean(r))))
-
-
-def _rel_range(v) -> float:
-    v = np.asarray(v, float)
-    v = v[np.isfinite(v)]
-    return float((v.max() - v.min()) / v.mean())
-
-
-def evaluate_claims(results: dict) -> list[dict]:
-    """Claims C1–C16 (spec §11), each {"id", "statement", "rule", "measured", "holds"}.
-
-    Each rule below is the one documented in docs/reproduction.md; ``holds`` is computed from the
-    measured numbers only. Conditions not run (e.g. a reduced mechanism list) give holds = False.
-    """
-    claims = []
-
-    def claim(cid, statement, rule, fn):
-        try:
-            measured, holds = fn()
-        except (KeyError, ValueError, IndexError) as exc:
-            measured, holds = {"error": f"not evaluable: {exc}"}, False
-        claims.append({"id": cid, "statement": statement, "rule": rule, "measured": measured,
-                       "holds": bool(holds)})
-
-    S = results["studies"]
-    k0, K0 = results["initial"]["k"], results["initial"]["K_s"]
-    main = lambda m: _by_alpha(results, "main", m)  # noqa: E731
-    below1 = [a for a in results["settings"]["alphas"] if a < 1.0]
-
-    def c1():
-        return {"k": k0, "K_s": K0, "paper": {"k": 300, "K_s": 2.04}}, abs(k0 - 300) <= 50 + 1e-9 and abs(K0 - 2.04) <= 0.08 + 1e-9
-
-    claim("C1", "The alpha = 1 grid optimum is k = 300, K = 2.04 s.",
-          "|k0 - 300| <= 50 (one grid step) and |K0 - 2.04 s| <= 0.08 s", c1)
-
-    def c2():
-        r = main("none")[1.0]
-        rc = _by_alpha(results, "continuous", "none")[1.0]
-        ks_i, ks_c = 10.0, 0.1
-        cfg = results["config"]
-        ks_i = cfg["k_steer"] if cfg["k_steer"] is not None else 10.0
-        ratio_i = ks_i * r["J_steer"] / r["J_path"]
-        ratio_c = ks_c * rc["J_steer"] / rc["J_path"]
-        f = SIMILAR_MAGNITUDE_FACTOR
-        return ({"intermittent": {"J_path": r["J_path"], "k_steer_J_steer": ks_i * r["J_steer"], "ratio": ratio_i},
-                 "continuous": {"J_path": rc["J_path"], "k_steer_J_steer": ks_c * rc["J_steer"], "ratio": ratio_c}},
-                1 / f <= ratio_i <= f and 1 / f <= ratio_c <= f)
-
-    claim("C2", "k_path = 1 and k_steer = 10 (0.1 continuous) give J_path and k_steer*J_steer of similar magnitude.",
-          "at alpha = 1, no adaptation: 1/sqrt(10) <= k_steer*J_steer/J_path <= sqrt(10), for both drivers", c2)
-
-    def c3():
-        g = {f"{m}@{a:g}": main(m)[a]["yaw_estimation"] for m, a in FIG_CONDITIONS}
-        ves1 = g["none@1"]["ves_noise_deg_s"]
-        vesB = g["B@0.4"]["ves_noise_deg_s"]
-        ok = (abs(g["none@1"]["gain"] - 1) <= 0.05 and g["none@0.4"]["gain"] <= 0.8 and g["A@0.4"]["gain"] >= 0.9
-              and abs(g["B@0.4"]["gain"] - 1) <= 0.05 and vesB >= 2.0 * ves1)
-        return {"gain_omega_hat_over_omega": {k: v["gain"] for k, v in g.items()},
-                "expected_gain_none@0.4": main("none")[0.4]["W_vis"] + 0.4 * (1 - main("none")[0.4]["W_vis"]),
-                "ves_noise_deg_s": {"none@1": ves1, "B@0.4": vesB}}, ok
-
-    claim("C3", "Fig. 3: unbiased at alpha=1; strongly biased towards zero at 0.4 without adaptation; bias all but "
-          "gone with (A); unbiased but noisier with (B).",
-          "first 10 s, gain = sum(omega_hat*omega)/sum(omega^2): |gain(none,1)-1| <= 0.05, gain(none,0.4) <= 0.8, "
-          "gain(A,0.4) >= 0.9, |gain(B,0.4)-1| <= 0.05, and vestibular noise std under B at 0.4 >= 2x that at alpha=1",
-          c3)
-
-    def c4():
-        n1, n4, a4, b4 = main("none")[1.0], main("none")[0.4], main("A")[0.4], main("B")[0.4]
-        parts = {
-            "none: J_path and J_steer higher at 0.4 than at 1": n4["J_path"] > n1["J_path"] and n4["J_steer"] > n1["J_steer"],
-            "A and B lower J_path and J_steer than none at 0.4": a4["J_path"] < n4["J_path"] and b4["J_path"] < n4["J_path"]
-            and a4["J_steer"] < n4["J_steer"] and b4["J_steer"] < n4["J_steer"],
-            "A and B J_steer at 0.4 stay above none at 1": a4["J_steer"] > n1["J_steer"] and b4["J_steer"] > n1["J_steer"],
-            "lowest J_path of the four is A at 0.4": a4["J_path"] < n1["J_path"] and a4["J_path"] < b4["J_path"],
-            "apex late at alpha=1, better aligned with A at 0.4": n1["phase_rad"] < 0 and abs(a4["phase_rad"]) < abs(n1["phase_rad"]),
-        }
-        meas = {"J_path": {"none@1": n1["J_path"], "none@0.4": n4["J_path"], "A@0.4": a4["J_path"], "B@0.4": b4["J_path"]},
-                "J_steer": {"none@1": n1["J_steer"], "none@0.4": n4["J_steer"], "A@0.4": a4["J_steer"], "B@0.4": b4["J_steer"]},
-                "phase_deg": {"none@1": math.degrees(n1["phase_rad"]), "A@0.4": math.degrees(a4["phase_rad"])},
-                "parts": parts}
-        return meas, all(parts.values())
-
-    claim("C4", "Fig. 4: without adaptation costs rise at alpha=0.4; (A) and (B) counteract it but steering stays above "
-          "alpha=1; lowest J_path with (A) at 0.4; apex late at alpha=1, aligned with (A) at 0.4.",
-          "all five parts listed in 'measured.parts' hold (comparisons of 10-run means; phase from a sinusoid fit, "
-          "positive = early)", c4)
-
-    def c5():
-        none = main("none")
-        js1 = none[1.0]["J_steer"]
-        rise = {m: main(m)[0.0]["J_steer"] - main(m)[1.0]["J_steer"] for m in ("none", "A", "B", "C", "D", "E")}
-        a_none, js_none = _curve(results, "main", "none", "J_steer")[:2]
-        rho = stats.spearmanr(a_none, js_none).statistic
-        lower = {}
-        for m in ("A", "B", "C", "D", "E"):
-            mm = main(m)
-            lower[m] = bool(np.mean([mm[a]["J_steer"] for a in below1]) < np.mean([none[a]["J_steer"] for a in below1])
-                            and np.mean([mm[a]["J_tot"] for a in below1]) < np.mean([none[a]["J_tot"] for a in below1]))
-        parts = {"none: J_steer(alpha) > J_steer(1) for every alpha < 1": all(none[a]["J_steer"] > js1 for a in below1),
-                 "none: Spearman(alpha, J_steer) <= -0.7": bool(rho <= -0.7),
-                 "the rise J_steer(0) - J_steer(1) is largest without adaptation": all(rise["none"] >= v for v in rise.values()),
-                 "each of A-E lowers mean J_steer and mean J_tot over alpha < 1 vs none": all(lower.values())}
-        return {"spearman_none": float(rho), "J_steer_rise_0_to_1": rise, "lowers_costs": lower, "parts": parts}, all(parts.values())
-
-    claim("C5", "J_steer increases as alpha decreases, especially without adaptation; every mechanism (A)-(E) "
-          "lowers the costs relative to non-adapted.", "all parts in 'measured.parts' hold", c5)
-
-    def c6():
-        d = {m: significant_dip(main(m)) for m in ("none", "A", "C", "D", "E")}
-        return d, all(v["holds"] for v in d.values())
-
-    claim("C6", "J_path has a local minimum at alpha in [0.6, 0.8] for none, A, C, D and E.",
-          "for each: min(J_path(0.6), J_path(0.8)) lies below J_path(0.4) and J_path(1) by more than 2 paired "
-          "standard errors", c6)
-
-    def c7():
-        al, jp, _ = _curve(results, "main", "B", "J_path")
-        rr = _rel_range(jp)
-        return {"J_path_B": dict(zip([f"{a:g}" for a in al], jp.tolist())), "relative_range": rr}, rr <= CLOSE_TO_ZERO_REL_RANGE
-
-    claim("C7", "With (B) there is close to zero effect of motion scaling on J_path.",
-          f"(max - min)/mean of J_path(B, alpha) over alpha <= {CLOSE_TO_ZERO_REL_RANGE}", c7)
-
-    def c8():
-        kD = {a: r["k"] for a, r in main("D").items()}
-        KC = {a: r["K_s"] for a, r in main("C").items()}
-        ok = (all(kD[a] >= k0 for a in below1) and any(kD[a] > k0 for a in below1)
-              and all(KC[a] >= K0 for a in below1) and any(KC[a] > K0 for a in below1))
-        return {"k_D": {f"{a:g}": v for a, v in kD.items()}, "K_C": {f"{a:g}": v for a, v in KC.items()},
-                "k_E": {f"{a:g}": r["k"] for a, r in main("E").items()},
-                "K_E": {f"{a:g}": r["K_s"] for a, r in main("E").items()}, "k0": k0, "K0": K0}, ok
-
-    claim("C8", "Adapted optimal gains increase for alpha < 1: k_opt >= 300 and K_opt >= 2.04 s.",
-          "for every alpha < 1: k(D) >= k0 and K(C) >= K0, each strictly greater at some alpha", c8)
-
-    def c9():
-        WA = {a: r["W_vis"] for a, r in main("A").items()}
-        WF = {a: r["W_vis"] for a, r in main("F").items()}
-        al = sorted(WA)
-        close = all(abs(WA[a] - WF[a]) <= W_CLOSE for a in al)
-        mono = all(WA[al[i]] >= WA[al[i + 1]] - 0.01 for i in range(len(al) - 1))
-        ok = close and 0.45 <= WA[1.0] <= 0.55 and mono and WA[al[0]] > WA[1.0]
-        return {"W_vis_A": {f"{a:g}": WA[a] for a in al}, "W_vis_F": {f"{a:g}": WF[a] for a in al},
-                "max_abs_diff": max(abs(WA[a] - WF[a]) for a in al), "A_monotone": mono}, ok
-
-    claim("C9", "W_vis from (A) is relatively close to the J_tot-optimal W_vis of (F) at every alpha; "
-          "W_vis(1) ~ 0.5 and W_vis rises as alpha falls.",
-          f"|W_A - W_F| <= {W_CLOSE} at every alpha; 0.45 <= W_A(1) <= 0.55; W_A non-increasing in alpha "
-          "(tolerance 0.01) and W_A(min alpha) > W_A(1)", c9)
-
-    def c10():
-        out, ok = {}, True
-        n_conv = results["settings"]["n_convergence_runs"]
-        for a, r in main("A").items():
-            h = np.array(r["W_vis_history"])
-            rep = h[n_conv:n_conv + results["settings"]["n_runs"]]
-            dev = abs(h[n_conv] - rep.mean())
-            tol = max(2 * rep.std(ddof=1), 0.01)
-            out[f"{a:g}"] = {"W_after_conv": float(h[n_conv]), "W_report_mean": float(rep.mean()),
-                             "deviation": float(dev), "tolerance": float(tol)}
-            ok &= bool(dev <= tol)
-        return out, ok
-
-    claim("C10", "Two reweighting runs are enough for convergence.",
-          "for (A) at every alpha: |W_vis after the 2 convergence runs - mean W_vis of the reported runs| <= "
-          "max(2 sd of the reported W_vis, 0.01)", c10)
-
-    def pattern_and_shift(study, keys, decreasing_keys):
-        meas, ok = {}, True
-        for m in ("none", "A"):
-            astar = {}
-            for key in keys:
-                al, jp, _ = _curve(results, study, m, "J_path", key)
-                astar[key] = interpolated_argmin(al, jp)
-                nb = _by_alpha(results, study, m, key)
-                js_rise = nb[0.0]["J_steer"] > nb[1.0]["J_steer"] if m == "none" else True
-                pat = astar[key] < 1.0 and jp[-1] > np.nanmin(jp) and js_rise
-                meas[f"{m}/{key}"] = {"alpha_star": astar[key], "pattern": bool(pat)}
-                ok &= bool(pat)
-            seq = [astar[k] for k in decreasing_keys]
-            shift = all(seq[i] <= seq[i + 1] for i in range(len(seq) - 1)) and seq[0] < seq[-1]
-            meas[f"{m}/shift"] = bool(shift)
-            ok &= bool(shift)
-        return meas, ok
-
-    def c11():
-        keys = [f"{D:g}" for D in results["settings"]["cone_spacings_m"]]
-        return pattern_and_shift("cone_spacing", keys, keys)  # shorter spacing -> lower alpha*
-
-    claim("C11", "Cone spacing: same qualitative pattern for 42.5/52.5/62.5 m, and the J_path optimum in alpha moves "
-          "lower for shorter spacing (none and A).",
-          "for none and A and every spacing: interpolated argmin alpha* of J_path < 1 (and, none, J_steer(0) > "
-          "J_steer(1)); alpha* non-decreasing with spacing and alpha*(42.5) < alpha*(62.5)", c11)
-
-    def c12():
-        keys = [f"{s:g}" for s in results["settings"]["sigma_both_deg_s"]]
-        meas, ok = {}, True
-        for m in ("none", "A"):
-            curves = {k: (_curve(results, "sigma_both", m, "J_path", k)[1], _curve(results, "sigma_both", m, "J_steer", k)[1])
-                      for k in keys}
-            ref_key = "0.5" if "0.5" in curves else keys[len(keys) // 2]
-            ref = curves[ref_key]
-            dev = {k: (shape_deviation(c[0], ref[0]), shape_deviation(c[1], ref[1])) for k, c in curves.items()}
-            mp = [float(np.mean(curves[k][0])) for k in keys]
-            ms = [float(np.mean(curves[k][1])) for k in keys]
-            up = all(mp[i] < mp[i + 1] for i in range(len(mp) - 1)) and all(ms[i] < ms[i + 1] for i in range(len(ms) - 1))
-            same = all(max(d) <= CLOSE_TO_ZERO_REL_RANGE for d in dev.values())
-            meas[m] = {f"shape_deviation_from_{ref_key}": dev, "mean_J_path": mp, "mean_J_steer": ms,
-                       "shape_same": same, "moves_with_noise": up}
-            ok &= bool(same and up)
-        return meas, ok
-
-    claim("C12", "With sigma_vis = sigma_ves, scaling both leaves the shape of J_path(alpha) and J_steer(alpha) "
-          "unchanged; the curves move up or down with the noise.",
-          f"for none and A, sigma in {{0.25, 0.5, 1}} deg/s: shape deviation (max over alpha of |J/mean(J) - "
-          f"J_ref/mean(J_ref)|, reference 0.5 deg/s) <= {CLOSE_TO_ZERO_REL_RANGE} for J_path and J_steer, and the "
-          "alpha-mean of both costs strictly increases with sigma", c12)
-
-    def c13():
-        keys = [f"{s:g}" for s in results["settings"]["sigma_ves_deg_s"]]
-        meas, ok = {}, True
-        for m in ("none", "A"):
-            rng, astar = [], []
-            for key in keys:
-                al, jp, _ = _curve(results, "sigma_ves", m, "J_path", key)
-                rng.append(float(np.nanmax(jp) - np.nanmin(jp)))
-                astar.append(interpolated_argmin(al, jp))
-            reduced = all(rng[i] > rng[i + 1] for i in range(len(rng) - 1))
-            shift = all(astar[i] >= astar[i + 1] for i in range(len(astar) - 1)) and astar[0] > astar[-1]
-            kept = all(a < 1.0 for a in astar)
-            meas[m] = {"J_path_range": rng, "alpha_star": astar, "impact_reduced": reduced, "optimum_shifts_lower": shift,
-                       "subunity_optimum_kept": kept}
-            ok &= bool(reduced and shift and kept)
-        return meas, ok
-
-    claim("C13", "sigma_ves in {0.5, 1, 1.5} deg/s (sigma_vis = 0.5): qualitative effects kept, impact of alpha "
-          "reduced, J_path optimum shifts to lower alpha as sigma_ves rises (none and A).",
-          "for none and A: alpha* < 1 at every sigma_ves; range of J_path over alpha strictly decreasing in sigma_ves; "
-          "alpha* non-increasing with alpha*(0.5) > alpha*(1.5)", c13)
-
-    def c14():
-        none = _by_alpha(results, "continuous", "none")
-        js1 = none[1.0]["J_steer"]
-        al, jp, _ = _curve(results, "continuous", "none", "J_path")
-        sub = bool(np.nanargmin(jp) not in (0, len(jp) - 1))
-        rr = {m: _rel_range(_curve(results, "continuous", m, "J_steer")[1]) for m in ("A", "B", "C", "E")
-              if m in S["continuous"]["-"]}
-        parts = {"none: J_steer(alpha) > J_steer(1) for all alpha < 1": all(none[a]["J_steer"] > js1 for a in below1),
-                 "none: J_path minimum at an interior alpha (0 < alpha* < 1)": sub,
-                 f"A, B, C, E: relative range of J_steer over alpha <= {CLOSE_TO_ZERO_REL_RANGE}":
-                 len(rr) == 4 and all(v <= CLOSE_TO_ZERO_REL_RANGE for v in rr.values())}
-        return {"J_steer_rel_range": rr, "alpha_star_none": float(al[int(np.nanargmin(jp))]), "parts": parts}, all(parts.values())
-
-    claim("C14", "Continuous model: non-adapted J_steer rises for alpha < 1 and the sub-unity J_path optimum persists; "
-          "after any adaptation (A, B, C, E) alpha has close to zero effect on steering costs.",
-          "all parts in 'measured.parts' hold", c14)
-
-    def c15():
-        dips = {m: significant_dip(main(m)) for m in ("A", "B", "C", "D")}
-        none = main("none")
-        promising = {m: bool(np.mean([main(m)[a]["J_tot"] for a in below1]) < np.mean([none[a]["J_tot"] for a in below1]))
-                     for m in ("A", "C", "D")}
-        ok = (not dips["B"]["holds"]) and all(dips[m]["holds"] for m in ("A", "C", "D")) and all(promising.values())
-        return {"dip": dips, "lowers_mean_J_tot": promising}, ok
-
-    claim("C15", "(B) alone does not reproduce the sub-unity optimum; (A), (C) and (D) are promising individually.",
-          "no significant J_path dip at 0.6/0.8 for B (C6 test), a significant dip for A, C and D, and each of A, C, D "
-          "lowers mean J_tot over alpha < 1 vs none", c15)
-
-    def c16():
-        al, lead, _ = _curve(results, "main", "none", "lead_s")
-        rho = stats.spearmanr(al, lead).statistic
-        return {"lead_s": dict(zip([f"{a:g}" for a in al], lead.tolist())), "spearman": float(rho)}, rho <= -0.9
-
-    claim("C16", "The vehicle's path phase shifts earlier as alpha decreases (none).",
-          "Spearman correlation between alpha and the path lead (s, sinusoid fit, positive = early) <= -0.9", c16)
-    return claims
 
 
 # ------------------------------------------------------------------------------------- figures
@@ -721,6 +429,10 @@ class Reproduction:
     @property
     def n_holding(self) -> int:
         return sum(c["holds"] for c in self.claims)
+
+    def counts(self) -> dict:
+        """Number of claims per verdict: {"holds": …, "fails": …, "undecided": …}."""
+        return {v: sum(c["verdict"] == v for c in self.claims) for v in ("holds", "fails", "undecided")}
 
     def plot(self, name: str):
         """One figure by name (``FIGURES``); returns the matplotlib figure."""
@@ -878,8 +590,7 @@ class Reproduction:
             plt.close(fig)
         results = dict(self.results, figure_timeseries=self.timeseries)
         paths["results"] = str(atomic_write_json(out / "results.json", json_ready(results)))
-        paths["claims"] = str(atomic_write_json(out / "claims.json", json_ready(
-            [{k: c[k] for k in ("id", "statement", "measured", "holds", "rule")} for c in self.claims])))
+        paths["claims"] = str(atomic_write_json(out / "claims.json", json_ready(self.claims)))
         paths["report"] = str(atomic_write_text(out / "report.md", self.report()))
         return paths
 
@@ -893,7 +604,8 @@ class Reproduction:
                  f"{R['settings']['n_grid_runs']} runs per grid point, {R['settings']['n_convergence_runs']} "
                  f"convergence runs); optimiser: {R['settings']['optimiser']}; seed {R['seed']['entropy']} "
                  f"(common random numbers: {R['seed']['common_random_numbers']}).", "",
-                 f"**Claims holding: {self.n_holding} / {len(self.claims)}.**", "",
+                 f"**Claims holding: {self.n_holding} / {len(self.claims)}** (failing: {self.counts()['fails']}, "
+                 f"undecided: {self.counts()['undecided']}).", "",
                  "## Model options", "",
                  "Options that differ from `SteeringConfig()` defaults: " +
                  (", ".join(f"`{k}={cfg[k]!r}`" for k in cfg if k not in ("alpha", "W_vis", "n_convergence_runs")
@@ -917,10 +629,25 @@ class Reproduction:
                   f"Simulated peak yaw rate at α = 1 (no adaptation): "
                   f"{_row(R, 'main', 'none', 1.0)['peak_yaw_rate_deg_s']:.2f} °/s (paper: about 5 °/s; path peak "
                   f"{math.degrees(cfg['speed_m_s'] * cfg['path_amplitude_m'] * (math.pi / cfg['cone_spacing_m']) ** 2):.2f} °/s).",
-                  "", "## Claims", "", "| id | holds | rule | statement |", "|---|---|---|---|"]
+                  "", "## Claims", "",
+                  "Each claim is a set of sub-tests: a paired effect over the reported runs (or over the selection runs "
+                  "for a selected gain), its bootstrap standard error and 95 % interval, and a decision against the "
+                  "stated threshold (`vvsteer.comparisons.claims`). Sub-tests marked *spec* test a condition the "
+                  "specification adds to the paper's wording; they are reported, not counted.", "",
+                  "| id | verdict | rule | statement |", "|---|---|---|---|"]
+        esc = lambda t: str(t).replace("|", "\\|")  # noqa: E731
         for c in self.claims:
-            esc = lambda t: t.replace("|", "\\|")  # noqa: E731
-            lines.append(f"| {c['id']} | {'yes' if c['holds'] else '**no**'} | {esc(c['rule'])} | {esc(c['statement'])} |")
+            lines.append(f"| {c['id']} | {c['verdict'] if c['holds'] else '**' + c['verdict'] + '**'} | {esc(c['rule'])} "
+                         f"| {esc(c['statement'])} |")
+        lines += ["", "### Sub-tests", "", "| claim | sub-test | effect | SE | 95 % interval | test | verdict |",
+                  "|---|---|---|---|---|---|---|"]
+        for c in self.claims:
+            for t in c["subtests"]:
+                lines.append(f"| {c['id']}{' (spec)' if t['spec_extra'] else ''} | {esc(t['name'])} | {t['effect']:.4g} | "
+                             f"{t['se']:.2g} | [{t['ci_low']:.4g}, {t['ci_high']:.4g}] | {esc(t['test'])} | "
+                             f"{t['verdict']} |")
+            if "error" in c["measured"]:
+                lines.append(f"| {c['id']} | {esc(c['measured']['error'])} | | | | | undecided |")
         lines += ["", "The measured numbers behind each claim are in `claims.json`; every number behind each figure "
                   "is in `results.json`.", "", "## Figures", ""]
         lines += [f"- `{n}.png`" for n in FIGURES]

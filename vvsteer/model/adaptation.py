@@ -19,10 +19,13 @@ cue weights from r = σ⁻², Eq. 3) and report ``n_runs`` consecutive runs at o
   (no k) E is (A) + (C).
 - ``F``: grid search over W_vis (W_ves = 1 − W_vis), no reliability estimation.
 
-Randomness: a mechanism at one α takes one ``SeedSequence``; the convergence runs use the runs of its
-child key 0 and the reported runs those of child key 1 (``run_seeds``). Every grid point of a search
-uses the same seeds (common random numbers), so the argmin is not driven by noise differences between
-points, and the same seed given to every (mechanism, α) gives common random numbers across conditions.
+Randomness and held-out evaluation: a mechanism at one α takes one ``SeedSequence``. The runs it
+*reports* use child keys 0 (convergence runs) and 1 (reported runs) of it (``run_seeds``); a search
+(C, D, E, F) *selects* its optimum on a disjoint set, child keys 2 (convergence) and 3 (runs), and then
+reports fresh runs at the optimum on the report set. So the reported costs of a searched mechanism are
+not biased low by the selection (no winner's curse), and the same seed given to every (mechanism, α)
+gives common random numbers across conditions within each set. Every grid point of a search uses the
+same selection seeds, so the argmin is not driven by noise differences between points.
 """
 from __future__ import annotations
 
@@ -48,6 +51,11 @@ GRID_W = tuple(float(x) for x in np.round(np.arange(0.0, 1.0 + 1e-9, 0.05), 2))
 def default_grids() -> dict:
     """The spec §9 grids: ``{"k": …, "K_s": …, "W_vis": …}``."""
     return {"k": GRID_k, "K_s": GRID_K, "W_vis": GRID_W}
+
+
+#: Child keys of a condition's seed: (convergence, runs) of the report set and of the selection set.
+REPORT_KEYS = (0, 1)
+SELECT_KEYS = (2, 3)
 
 
 def _as_seed(seed) -> SeedSequence:
@@ -122,19 +130,21 @@ class ChainRuns:
 
 
 def reweighting_chains(prep, W0, n_convergence: int, n_report: int, seed, record: int = 0,
-                       **per_chain) -> ChainRuns:
+                       keys: tuple = REPORT_KEYS, **per_chain) -> ChainRuns:
     """Run P independent reweighting chains (mechanism A) in lock step, one batched call per run index.
 
     W0 and every ``per_chain`` value (any per-run parameter) are scalars or arrays of length P. Run j
-    of every chain uses the same seed (convergence runs: child 0 of ``seed``; reported: child 1).
-    After every run, Eq. 4 → Eq. 3 gives each chain's next W_vis. ``record``: keep time series of the
-    first ``record`` reported runs of chain 0.
+    of every chain uses the same seed (convergence runs: child ``keys[0]`` of ``seed``; reported:
+    child ``keys[1]``). After every run, Eq. 4 → Eq. 3 gives each chain's next W_vis; with
+    ``reweight_during_report=False`` the weights stay at their value after the convergence runs.
+    ``record``: keep time series of the first ``record`` reported runs of chain 0.
     """
     seed = _as_seed(seed)
     P = max([np.size(W0)] + [np.size(v) for v in per_chain.values()])
     W = np.broadcast_to(np.asarray(W0, float), (P,)).copy()
-    conv_seeds = run_seeds(_child(seed, 0), n_convergence)
-    rep_seeds = run_seeds(_child(seed, 1), n_report)
+    conv_seeds = run_seeds(_child(seed, keys[0]), n_convergence)
+    rep_seeds = run_seeds(_child(seed, keys[1]), n_report)
+    keep_reweighting = prep.config.reweight_during_report
     history = [W.copy()]
     steps: list[SimulationResult] = []
     for j, ss in enumerate(conv_seeds + rep_seeds):
@@ -144,7 +154,8 @@ def reweighting_chains(prep, W0, n_convergence: int, n_report: int, seed, record
         res = run_prepared(prep, [ss] * P, values, record=rec)
         if is_report:
             steps.append(res)
-        W = reweighted_W_vis(res, res.params["W_vis"])
+        if keep_reweighting or not is_report:
+            W = reweighted_W_vis(res, res.params["W_vis"])
         history.append(W.copy())
     return ChainRuns(steps, np.array(history).T)
 
@@ -220,30 +231,41 @@ class MechanismResult:
 
 
 def _grid_search(prep, names, axes, n_runs, seed, fixed: dict):
-    """Exhaustive grid over per-run parameters; every point uses the same ``n_runs`` seeds."""
+    """Exhaustive grid over per-run parameters on the selection seeds; every point uses the same runs.
+
+    Returns the best point and the grid record (``J_tot_mean`` per point, ``J_tot_runs`` per point and
+    run, the selection seed).
+    """
     mesh = np.meshgrid(*[np.asarray(a, float) for a in axes], indexing="ij")
     n_pts = mesh[0].size
-    seeds = run_seeds(_child(seed, 1), n_runs) * n_pts
+    select = _child(seed, SELECT_KEYS[1])
+    seeds = run_seeds(select, n_runs) * n_pts
     over = {name: np.repeat(m.ravel(), n_runs) for name, m in zip(names, mesh)}
     over.update({k: v for k, v in fixed.items() if k not in over})
     res = run_prepared(prep, seeds, per_run_values(prep.config, len(seeds), over))
-    J = res.J_tot.reshape(n_pts, n_runs).mean(axis=1)
+    J_runs = res.J_tot.reshape(n_pts, n_runs)
+    J = J_runs.mean(axis=1)
     best = int(np.argmin(J))
     grid = {"names": list(names), "values": {n: [float(x) for x in a] for n, a in zip(names, axes)},
-            "J_tot_mean": J.reshape(mesh[0].shape).tolist()}
+            "J_tot_mean": J.reshape(mesh[0].shape).tolist(),
+            "J_tot_runs": J_runs.reshape(mesh[0].shape + (n_runs,)).tolist(),
+            "n_select_runs": int(n_runs), "select_seed": {"entropy": select.entropy,
+                                                          "spawn_key": list(select.spawn_key)}}
     point = {name: float(m.ravel()[best]) for name, m in zip(names, mesh)}
-    return point, grid, _take(res, np.arange(best * n_runs, (best + 1) * n_runs))
+    return point, grid
 
 
 def run_mechanism(config: SteeringConfig, mechanism: str, alpha: float, n_runs: int = 10, seed=0,
                   k0: float | None = None, K0: float | None = None, W0: float | None = None,
                   grids: dict | None = None, n_convergence_runs: int | None = None,
-                  record: int = 0, prep=None) -> MechanismResult:
+                  record: int = 0, prep=None, n_select_runs: int | None = None) -> MechanismResult:
     """Mechanism ``mechanism`` (none, A–F) at motion scaling ``alpha``: ``n_runs`` reported runs.
 
     k0, K0: pre-exposure gains (default ``config.k``, ``config.K_s``); W0: initial W_vis (default
     from r = σ⁻², Eq. 3); grids: override ``default_grids()`` entries; n_convergence_runs: default
-    ``config.n_convergence_runs``; record: keep time series of the first ``record`` reported runs.
+    ``config.n_convergence_runs``; record: keep time series of the first ``record`` reported runs;
+    n_select_runs: runs per grid point of a search (C, D, E, F; default ``n_runs``), simulated on the
+    selection seeds, disjoint from the reported runs' seeds.
     """
     if mechanism not in MECHANISMS:
         raise ValueError(f"mechanism={mechanism!r}; expected one of {MECHANISMS}")
@@ -269,6 +291,9 @@ def run_mechanism(config: SteeringConfig, mechanism: str, alpha: float, n_runs: 
     K0 = float(config.K_s if K0 is None else K0)
     W0 = initial_W_vis(config) if W0 is None else float(W0)
     n_conv = config.n_convergence_runs if n_convergence_runs is None else int(n_convergence_runs)
+    n_sel = n_runs if n_select_runs is None else n_select_runs
+    if not isinstance(n_sel, (int, np.integer)) or n_sel < 1:
+        raise ValueError(f"n_select_runs must be a whole number >= 1, got {n_select_runs!r}")
     seed = _as_seed(seed)
     rescale = mechanism == "B"
     if rescale and alpha == 0.0 and config.B_alpha0 == "skip":
@@ -278,16 +303,13 @@ def run_mechanism(config: SteeringConfig, mechanism: str, alpha: float, n_runs: 
     fixed = dict(alpha=alpha, k=k0, K_s=K0, W_vis=W0, vestibular_rescaling=rescale)
 
     if mechanism in ("none", "C", "D", "F"):
-        if mechanism == "none":
-            seeds = run_seeds(_child(seed, 1), n_runs)
-            res = run_prepared(prep, seeds, per_run_values(config, n_runs, fixed), record=record)
-            return MechanismResult(mechanism, alpha, k0, K0, res, res.params["W_vis"].copy())
-        name = {"C": "K_s", "D": "k", "F": "W_vis"}[mechanism]
-        point, grid, res = _grid_search(prep, [name], [g[name]], n_runs, seed, fixed)
-        if record:  # re-run the winning point with time series (same seeds, same numbers)
-            res = run_prepared(prep, run_seeds(_child(seed, 1), n_runs),
-                               per_run_values(config, n_runs, dict(fixed, **point)), record=record)
+        grid, point = None, {}
+        if mechanism != "none":
+            name = {"C": "K_s", "D": "k", "F": "W_vis"}[mechanism]
+            point, grid = _grid_search(prep, [name], [g[name]], n_sel, seed, fixed)
         p = dict(fixed, **point)
+        res = run_prepared(prep, run_seeds(_child(seed, REPORT_KEYS[1]), n_runs), per_run_values(config, n_runs, p),
+                           record=record)
         return MechanismResult(mechanism, alpha, p["k"], p["K_s"], res, res.params["W_vis"].copy(), grid=grid)
 
     if mechanism in ("A", "B"):
@@ -296,29 +318,32 @@ def run_mechanism(config: SteeringConfig, mechanism: str, alpha: float, n_runs: 
         res = ch.chain(0)
         return MechanismResult(mechanism, alpha, k0, K0, res, res.params["W_vis"].copy(), ch.history[0])
 
-    # (E) = (A) + (C) + (D)
+    # (E) = (A) + (C) + (D): select on the selection seeds, then report fresh chains at the optimum
     names = ["K_s"] if continuous else ["k", "K_s"]
     axes = [g[n] for n in names]
     mesh = np.meshgrid(*[np.asarray(a, float) for a in axes], indexing="ij")
     chain_params = {n: m.ravel() for n, m in zip(names, mesh)}
     if continuous:
         chain_params["k"] = k0
-    if config.E_search == "nested":
-        ch = reweighting_chains(prep, W0, n_conv, n_runs, seed, alpha=alpha, **chain_params)
-    else:  # sequential: converge W at (k0, K0) first, then the grid with continued reweighting
-        Wc = float(reweighting_chains(prep, W0, n_conv, 0, seed, alpha=alpha, k=k0, K_s=K0).history[0, -1])
-        ch = reweighting_chains(prep, Wc, 0, n_runs, seed, alpha=alpha, **chain_params)
+    nested = config.E_search == "nested"
+
+    def start_weight(keys):  # sequential: the weights converged at (k0, K0) first
+        return float(reweighting_chains(prep, W0, n_conv, 0, seed, keys=keys, alpha=alpha, k=k0,
+                                        K_s=K0).history[0, -1])
+
+    W_sel = W0 if nested else start_weight(SELECT_KEYS)
+    ch = reweighting_chains(prep, W_sel, n_conv if nested else 0, n_sel, seed, keys=SELECT_KEYS, alpha=alpha,
+                            **chain_params)
     J = ch.J_tot_mean
-    hist = ch.history
     best = int(np.argmin(J))
     grid = {"names": names, "values": {n: [float(x) for x in a] for n, a in zip(names, axes)},
-            "J_tot_mean": J.reshape(mesh[0].shape).tolist(), "E_search": config.E_search}
+            "J_tot_mean": J.reshape(mesh[0].shape).tolist(), "E_search": config.E_search,
+            "n_select_runs": int(n_sel)}
     k_best = float(chain_params["k"][best]) if not continuous else k0
     K_best = float(chain_params["K_s"][best])
-    res = ch.chain(best)
-    if record:  # re-run the winning chain with time series (same seeds, same numbers)
-        n_c = n_conv if config.E_search == "nested" else 0
-        res = reweighting_chains(prep, float(hist[best, 0]), n_c, n_runs, seed, record=record,
-                                 alpha=alpha, k=k_best, K_s=K_best).chain(0)
+    W_rep = W0 if nested else start_weight(REPORT_KEYS)
+    rep = reweighting_chains(prep, W_rep, n_conv if nested else 0, n_runs, seed, record=record, alpha=alpha,
+                             k=k_best, K_s=K_best)
+    res = rep.chain(0)
     return MechanismResult(mechanism, alpha, k_best, K_best, res, res.params["W_vis"].copy(),
-                           hist[best], grid=grid)
+                           rep.history[0], grid=grid)
