@@ -7,7 +7,8 @@ named below), its own buffers and its own standard-normal numbers, drawn beforeh
 (see ``streams.draw_noise``): a sensory block consumed in a fixed order (per step ν_vis, ν_ves,
 [ν_star], [ν_oto], [n_acc]) and a motor block (one number per adjustment). A run's numbers are therefore the
 same whichever chunk or batch it is simulated in. A run that would need more numbers than its blocks
-hold stops with ``O_EXHAUSTED`` set, and the caller repeats it with larger blocks.
+hold (a step draws at most ``N_STEP_MAX``) stops with ``O_EXHAUSTED`` set, and the caller repeats it
+with larger blocks.
 """
 from __future__ import annotations
 
@@ -45,6 +46,9 @@ N_SIG = len(SIGNALS)
 (O_N, O_SUM_E2, O_STEER, O_NADJ, O_DIVERGED, O_SSQ_VIS, O_SSQ_VES, O_SUM_R2, O_PEAK_R,
  O_DIVERGED_AT, O_EXHAUSTED) = range(11)
 N_OUT = 11
+#: Most sensory numbers one step draws (ν_vis, ν_ves, ν_star, ν_oto, n_acc): a run stops as exhausted
+#: when fewer are left in its block.
+N_STEP_MAX = 5
 
 
 @njit(cache=True)
@@ -258,7 +262,7 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
             diverged_at = i
             n = i
             break
-        if ks + 5 > n_sense or km >= n_motor:  # noise blocks used up: the caller repeats the run
+        if ks + N_STEP_MAX > n_sense or km >= n_motor:  # noise blocks used up: the caller repeats the run
             exhausted = 1
             n = i
             break

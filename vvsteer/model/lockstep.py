@@ -24,8 +24,8 @@ from numba import njit
 
 from .controllers import accumulator_step, continuous_rate, needed_adjustment
 from .engine import (I_DRIVER, I_NDELAY, I_NM, I_NMAX, I_NS, I_OMODE, I_PATHKIND, I_PLANNED, I_RESCALE,
-                     I_SIDESLIP, I_SMALLANGLE, I_STARNOISE, O_DIVERGED, O_DIVERGED_AT, O_EXHAUSTED, O_N,
-                     O_NADJ, O_PEAK_R, O_SSQ_VES, O_SSQ_VIS, O_STEER, O_SUM_E2, O_SUM_R2, P_A11, P_A12,
+                     I_SIDESLIP, I_SMALLANGLE, I_STARNOISE, N_STEP_MAX, O_DIVERGED, O_DIVERGED_AT, O_EXHAUSTED,
+                     O_N, O_NADJ, O_PEAK_R, O_SSQ_VES, O_SSQ_VIS, O_STEER, O_SUM_E2, O_SUM_R2, P_A11, P_A12,
                      P_A21, P_A22, P_ALPHA, P_B1, P_B2, P_DELTAT,
                      P_DT, P_EMAX, P_GATE, P_K, P_KACC, P_KCODE, P_LEAK, P_LENGTH, P_PATHA, P_PATHD, P_PATHDX,
                      P_PSI0, P_REFR, P_SIGM, P_SIGN, P_SIGSTAR, P_SIGVES, P_SIGVIS, P_STEERFAC, P_THRESH, P_TP,
@@ -169,7 +169,7 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
                 y_star[j] = path_y(X[j], path_kind, pA, pD, pdx, table)
                 y_t[j] = path_y(X[j] + v * T_P[j], path_kind, pA, pD, pdx, table)
         # --- ends: track finished, diverged, noise used up (in this order of priority) --------------
-        out_of_noise = ks + 5 > n_sense
+        out_of_noise = ks + N_STEP_MAX > n_sense
         n_alive = 0
         for j in range(L):
             on = alive[j] != 0.0

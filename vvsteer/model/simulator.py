@@ -71,7 +71,12 @@ def noise_block_sizes(prep, extra: bool = False) -> tuple[int, int]:
 
 def noise_block_tiers(prep) -> list[tuple[int, int]]:
     """The block sizes a run is tried with in turn, each a prefix-preserving extension of the one before
-    (same sensory block, longer motor block) until the last, ``noise_block_sizes(prep, extra=True)``."""
+    (same sensory block, longer motor block) until the last, ``noise_block_sizes(prep, extra=True)``.
+
+    The last tier holds the numbers of a run of the step limit n_max, so no run exhausts it: a run that
+    reaches n_max ends there as diverged (its sensory buffer gets ``E.N_STEP_MAX`` more slots, never
+    drawn nor read, so that the kernels' check for the next step's numbers passes up to n_max).
+    """
     s, m = noise_block_sizes(prep)
     tiers = [(s, MOTOR_FIRST), (s, m)] if m > MOTOR_FIRST else [(s, m)]
     return tiers + [noise_block_sizes(prep, extra=True)]
@@ -330,18 +335,21 @@ class _ChunkBuffers:
     def __init__(self, prep: Prepared, blocks, rows: int = CHUNK):
         L, n_max = rows, int(prep.iprm[E.I_NMAX])
         self.blocks = blocks
+        # blocks for the longest run: slack slots, left unused (see noise_block_tiers)
+        pad = E.N_STEP_MAX if blocks[0] >= noise_block_sizes(prep, extra=True)[0] else 0
         self.prm = np.tile(prep.prm, (L, 1))
         self.iprm = np.tile(prep.iprm, (L, 1))
         self.H = np.tile(prep.H_normalised, (L, 1))
         self.out = np.zeros((L, E.N_OUT))
         # the large buffers (a few MB): those of this size a batch of this thread ``release``d, if
         # any; every row a chunk uses is overwritten before it is read
-        self._key = (L, blocks, n_max)
+        self._key = (L, blocks, n_max, pad)
         spare = _spare_buffers().pop(self._key, None)
         if spare is None:
-            spare = (np.zeros((L, blocks[0])), np.zeros((L, blocks[1])), np.empty((L, n_max)),
+            spare = (np.zeros((L, blocks[0] + pad)), np.zeros((L, blocks[1])), np.empty((L, n_max)),
                      np.empty((L, n_max)), RunStreams())
         self.noise_s, self.noise_m, self.adj_t, self.adj_amp, self.streams = spare
+        self.noise_s_drawn = self.noise_s[:, :blocks[0]]  # the part filled from the runs' streams
 
     def release(self) -> None:
         """Hand the large buffers to the thread's next batch (do not use this object afterwards)."""
@@ -372,7 +380,7 @@ def _fill_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, buf:
             buf.H[j] = _scaled_H(prep, float(values["K_s"][i]))
     record_rows = np.asarray(idx) < n_rec
     buf.iprm[:m, E.I_RECORD] = record_rows
-    buf.streams.fill([seeds[i] for i in idx], buf.noise_s, buf.noise_m)
+    buf.streams.fill([seeds[i] for i in idx], buf.noise_s_drawn, buf.noise_m)
     buf.out[:] = 0.0
     return record_rows
 
@@ -445,6 +453,10 @@ def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False
             idx = queue[tier][start:start + CHUNK]
             out, adj, ts = _run_chunk(prep, seeds, values, idx, n_rec, blocks, buf, batch)
             done = out[:, E.O_EXHAUSTED] == 0
+            if tier + 1 == len(tiers):  # (not expected: the last blocks last to n_max) ends as diverged
+                out[~done, E.O_DIVERGED] = 1.0
+                out[~done, E.O_DIVERGED_AT] = out[~done, E.O_N]
+                done[:] = True
             sel = np.asarray(idx)[done]
             outs[sel] = out[done]
             for j in np.flatnonzero(done):
@@ -452,8 +464,6 @@ def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False
                 if idx[j] < n_rec:
                     timeseries[idx[j]] = ts[j]
             for j in np.flatnonzero(~done):
-                if tier + 1 == len(tiers):
-                    raise RuntimeError("noise blocks exhausted with the largest size; please report this")
                 motor_only = out[j, E.O_NADJ] >= blocks[1] and tiers[tier + 1][0] == blocks[0]
                 queue[tier + 1 if motor_only else -1].append(idx[j])
         buf.release()

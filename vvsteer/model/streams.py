@@ -160,7 +160,7 @@ class RunStreams:
         self._seed_words = np.empty((max_runs, 8), np.uint32)
 
     def fill(self, seeds, out_sense: np.ndarray, out_motor: np.ndarray) -> None:
-        """Rows 0 … len(seeds)−1 of ``out_sense``, ``out_motor`` (2-D, C-contiguous) for ``seeds``."""
+        """Rows 0 … len(seeds)−1 of ``out_sense``, ``out_motor`` (2-D, each row contiguous) for ``seeds``."""
         if not self.fast:
             for j, ss in enumerate(seeds):
                 self.rng.bit_generator.state = PCG64(ss).state
