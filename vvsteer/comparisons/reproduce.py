@@ -1,17 +1,18 @@
-"""Reproduction of the paper's whole simulation study (spec model.md §10) and its claims C1–C16 (§11).
+"""Reproduction of the paper's whole simulation study (docs/reproduction.md) and its claims C1–C16.
 
 ``reproduce(config, settings, n_jobs)`` runs the protocol and returns a ``Reproduction`` holding every
-number (``.results``), the claims (``.claims``, each with a rule computed in ``evaluate_claims``),
+number (``.results``), the claims (``.claims``, decided by ``vvsteer.comparisons.claims``),
 ``.plot(name)`` for figures 3–10 (plus two supplementary figures) and ``.save(dir)`` writing the
 figures, ``results.json``, ``claims.json`` and ``report.md``.
 
 Protocol: (1) grid over (k, K) at α = 1, W from r = σ⁻², ``n_grid_runs`` runs per point; (2) for each
-mechanism none, A–F and α ∈ {0, 0.2, …, 1}: ``n_runs`` reported runs (``run_mechanism``); (3) the
-sensitivity studies: cone spacing (none, A), σ_ves with σ_vis = 0.5 °/s (none, A), σ_vis = σ_ves
-scaled together (none, A; for C12) and the continuous driver (none, A, B, C, E) with its own α = 1
-optimum of K. Seeds: one root ``SeedSequence``; each study is a child; with common random numbers
-(default) every (mechanism, α) task of a study gets the study's seed, so all conditions see the same
-noise in run i; otherwise each task gets its own child.
+mechanism none, A–F and α ∈ {0, 0.2, …, 1}: ``n_runs`` reported runs (``run_mechanism``; searches
+select on ``n_grid_runs`` runs of their own seeds); (3) the sensitivity studies: cone spacing (none, A),
+σ_ves with σ_vis = 0.5 °/s (none, A), σ_vis = σ_ves scaled together (none, A; for C12) and the
+continuous driver (none, A, B, C, E) with its own α = 1 optimum of K. Seeds: one root
+``SeedSequence``; each study is a child; with common random numbers (default) every (mechanism, α)
+task of a study gets the study's seed, so all conditions see the same noise in run i; otherwise each
+task gets its own child. Selection and reporting never share seeds (``HELD_OUT``).
 """
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.random import SeedSequence
+
 from ..model import DEG, SteeringConfig
 from ..model.adaptation import GRID_K, GRID_W, GRID_k, MECHANISMS, initial_W_vis, run_mechanism
 from ..model.sweep import grid_sweep, run_tasks
@@ -40,11 +42,12 @@ REPRO_GRID_k = (5.0, 10.0, 20.0, 30.0, 40.0) + GRID_k
 
 @dataclass(frozen=True)
 class ReproduceSettings:
-    """Sizes and grids of the protocol. ``full()`` is the spec's protocol; ``quick()`` a reduced one."""
+    """Sizes and grids of the protocol. ``full()``: the spec's grids (k extended down to 5) with more runs than
+    the spec's 10, so that the claims' intervals decide (docs/reproduction.md); ``quick()``: a reduced one."""
 
     name: str = "full"
-    n_runs: int = 10
-    n_grid_runs: int = 10
+    n_runs: int = 50
+    n_grid_runs: int = 24
     n_convergence_runs: int = 2
     alphas: tuple = ALPHAS
     grid_k: tuple = REPRO_GRID_k
@@ -65,7 +68,7 @@ class ReproduceSettings:
 
     @classmethod
     def quick(cls, **kw) -> "ReproduceSettings":
-        base = dict(name="quick", n_runs=5, n_grid_runs=5,
+        base = dict(name="quick", n_runs=16, n_grid_runs=6,
                     grid_k=tuple(float(x) for x in (5, 10, 20, 40, 50, 100, 200, 300, 400, 500, 600, 800, 1000, 1600)),
                     grid_K=tuple(float(x) for x in np.round(np.arange(1.0, 3.0 + 1e-9, 0.08), 2)),
                     grid_W=tuple(float(x) for x in np.round(np.arange(0.0, 1.0 + 1e-9, 0.1), 2)))
@@ -658,88 +661,3 @@ class Reproduction:
                   f"with n_jobs = {env['n_jobs']} on {env['cpu_count']} CPUs (load average at the end: "
                   f"{', '.join(f'{x:.2f}' for x in env['load_average'] or [])}).", ""]
         return "\n".join(lines)
-
-
-# ------------------------------------------------------------------------------------- calibration
-#: Option combinations of the calibration study (changes to ``SteeringConfig()``), docs/reproduction.md.
-CALIBRATION_COMBINATIONS: list = (
-    # one option at a time from SteeringConfig()
-    [{}, {"sideslip": True}, {"omega_star_mode": "arc_small_angle"}, {"omega_star_mode": "bearing"},
-     {"noise_mode": "density"}, {"noise_mode": "evidence_step"}, {"k_acts_on": "yaw_rate_error"},
-     {"sigma_m": 0.0}, {"sigma_m": 0.3}, {"steer_cost_amplitude": "planned"}, {"dt_s": 0.005}, {"dt_s": 0.02},
-     {"vehicle_model": "single_track"}, {"H_scaling": "scaled_K_Gss"}, {"path_amplitude_m": 1.5},
-     {"kinematics": "small_angle"}]
-    # sideslip (moves K towards 2.04) with the others
-    + [{"sideslip": True, **e} for e in ({"omega_star_mode": "bearing"}, {"omega_star_mode": "arc_small_angle"},
-                                          {"k_acts_on": "yaw_rate_error"}, {"sigma_m": 0.3},
-                                          {"H_scaling": "scaled_K_Gss"}, {"vehicle_model": "single_track"},
-                                          {"path_amplitude_m": 1.5})]
-    # the small-angle arc with the others
-    + [{"omega_star_mode": "arc_small_angle", **e} for e in (
-        {"sigma_m": 0.3}, {"sigma_m": 0.0}, {"H_scaling": "scaled_K_Gss"}, {"k_acts_on": "yaw_rate_error"},
-        {"steer_cost_amplitude": "planned"}, {"path_amplitude_m": 1.5}, {"vehicle_model": "single_track"},
-        {"dt_s": 0.02}, {"H_scaling": "scaled_K_Gss", "sigma_m": 0.3})]
-    # the prediction primitive scaled by K*G_ss (reproduces K = 2.04 s) with the others
-    + [{"H_scaling": "scaled_K_Gss", **e} for e in (
-        {"sigma_m": 0.3}, {"sigma_m": 0.0}, {"k_acts_on": "yaw_rate_error"}, {"steer_cost_amplitude": "planned"},
-        {"path_amplitude_m": 1.5}, {"vehicle_model": "single_track"}, {"noise_mode": "density"}, {"dt_s": 0.02},
-        {"dt_s": 0.005}, {"sideslip": True, "sigma_m": 0.3}, {"kinematics": "small_angle"},
-        {"omega_star_mode": "bearing"})]
-)
-
-
-def calibration_settings(**kw) -> ReproduceSettings:
-    """The calibration study's protocol: the full run counts with the quick (coarser) grids."""
-    q = ReproduceSettings.quick()
-    base = dict(name="calibration", n_runs=10, n_grid_runs=10, grid_k=q.grid_k, grid_K=q.grid_K, grid_W=q.grid_W)
-    base.update(kw)
-    return ReproduceSettings(**base)
-
-
-def calibration_study(combinations: list[dict], settings: ReproduceSettings | None = None, n_jobs: int | None = 1,
-                      out_path=None, progress: bool = True) -> list[dict]:
-    """Run the protocol for each option combination (changes to ``SteeringConfig()``) and tabulate
-    the α = 1 optimum and which claims hold. Rows are appended to ``out_path`` (JSON) as they finish."""
-    from tqdm.auto import tqdm
-
-    from ..io import atomic_write_json, json_ready
-
-    settings = settings or calibration_settings()
-    rows = []
-    for combo in tqdm(combinations, desc="calibration", disable=not progress):
-        t = time.perf_counter()
-        try:
-            cfg = SteeringConfig(**combo)
-            rep = reproduce(cfg, settings, n_jobs=n_jobs, progress=False)
-        except ValueError as exc:
-            rows.append({"options": combo, "error": str(exc)})
-            continue
-        R = rep.results
-        n1 = _row(R, "main", "none", 1.0)
-        rows.append({"options": combo, "k0": R["initial"]["k"], "K0": R["initial"]["K_s"],
-                     "K0_continuous": R["continuous_initial"]["K_s"],
-                     "J_path_alpha1": n1["J_path"], "J_steer_alpha1": n1["J_steer"],
-                     "peak_yaw_rate_deg_s": n1["peak_yaw_rate_deg_s"],
-                     "holds": {c["id"]: c["holds"] for c in rep.claims}, "n_holding": rep.n_holding,
-                     "measured": {c["id"]: c["measured"] for c in rep.claims},
-                     "seconds": time.perf_counter() - t, "settings": settings.to_dict()})
-        if out_path is not None:
-            atomic_write_json(out_path, json_ready(rows))
-    return rows
-
-
-def calibration_table(rows: list[dict]) -> str:
-    """Markdown table of a calibration study: options, α = 1 optimum, claims holding."""
-    ids = [f"C{i}" for i in range(1, 17)]
-    head = "| options (changes to SteeringConfig()) | k0 | K0 (s) | K0 cont. (s) | J_path(α=1) (m²) | # | " + \
-        " | ".join(i[1:] for i in ids) + " |"
-    lines = [head, "|" + "---|" * (6 + len(ids))]
-    for r in rows:
-        opts = ", ".join(f"{k}={v}" for k, v in r["options"].items()) or "(defaults)"
-        if "error" in r:
-            lines.append(f"| {opts} | error: {r['error']} |")
-            continue
-        marks = " | ".join("✓" if r["holds"][i] else "·" for i in ids)
-        lines.append(f"| {opts} | {r['k0']:g} | {r['K0']:.2f} | {r['K0_continuous']:.2f} | {r['J_path_alpha1']:.3f} | "
-                     f"{r['n_holding']} | {marks} |")
-    return "\n".join(lines)
