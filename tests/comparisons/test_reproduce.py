@@ -7,9 +7,9 @@ import pytest
 
 from vvsteer.io import json_ready
 from vvsteer.comparisons import reproduce as R
-from vvsteer.comparisons.reproduce import (FIGURES, ReproduceSettings, default_config, evaluate_claims,
-                                           interpolated_argmin, path_phase, reproduce, shape_deviation,
-                                           significant_dip, yaw_estimation_stats)
+from vvsteer.comparisons.claims import evaluate_claims
+from vvsteer.comparisons.reproduce import (FIGURES, ReproduceSettings, default_config, path_phase, reproduce,
+                                           shift_grid, yaw_estimation_stats)
 
 TINY = ReproduceSettings(name="tiny", n_runs=3, n_grid_runs=3, grid_k=(200.0, 300.0, 600.0),
                          grid_K=(1.2, 1.6, 2.04, 2.4), grid_W=(0.0, 0.5, 0.8, 1.0),
@@ -26,8 +26,12 @@ def test_tiny_protocol_structure(tiny):
     res = tiny.results
     assert [c["id"] for c in tiny.claims] == IDS
     for c in tiny.claims:
-        assert isinstance(c["holds"], bool) and c["statement"] and c["rule"] and c["measured"]
+        assert isinstance(c["holds"], bool) and c["statement"] and c["rule"] and c["measured"] is not None
         assert "error" not in c["measured"], c
+        assert c["verdict"] in ("holds", "fails", "undecided") and c["holds"] == (c["verdict"] == "holds")
+        assert c["n_runs"] == TINY.n_runs and "margin" in c and c["subtests"]
+        for t in c["subtests"]:
+            assert set(t) >= {"effect", "ci_low", "ci_high", "verdict"} and t["ci_low"] <= t["ci_high"]
     main = res["studies"]["main"]["-"]
     assert set(main) == set(R.MECHANISMS)
     assert all(len(rows) == 6 for rows in main.values())
@@ -40,7 +44,7 @@ def test_tiny_protocol_structure(tiny):
     assert w["0.5"] == pytest.approx(0.5) and w["1"] == pytest.approx(0.8) and w["1.5"] == pytest.approx(0.9)
     # claims recomputed from the stored results give the same verdicts (rules depend on numbers only)
     again = evaluate_claims(json.loads(json.dumps(json_ready(res))))
-    assert [c["holds"] for c in again] == [c["holds"] for c in tiny.claims]
+    assert [c["verdict"] for c in again] == [c["verdict"] for c in tiny.claims]
 
 
 def test_save_writes_every_output(tiny, tmp_path):
@@ -49,12 +53,13 @@ def test_save_writes_every_output(tiny, tmp_path):
         assert (tmp_path / f"{name}.png").stat().st_size > 1000
     claims = json.loads((tmp_path / "claims.json").read_text())
     assert [c["id"] for c in claims] == IDS
-    assert all(set(c) >= {"id", "statement", "measured", "holds"} for c in claims)
+    assert all(set(c) >= {"id", "statement", "measured", "holds", "verdict", "subtests", "n_runs", "margin"}
+               for c in claims)
     results = json.loads((tmp_path / "results.json").read_text())
     assert results["config"]["noise_mode"] and results["seed"]["entropy"] == TINY.seed
     assert "figure_timeseries" in results and "none@0.4" in results["figure_timeseries"]
     report = (tmp_path / "report.md").read_text()
-    assert "Claims holding" in report and "| C16 |" in report
+    assert "Claims holding" in report and "| C16 |" in report and "Sub-tests" in report
     assert set(paths) >= {"results", "claims", "report"}
 
 
@@ -102,19 +107,22 @@ def test_yaw_estimation_gain():
     assert s["ves_noise_deg_s"] == pytest.approx(math.degrees(0.01), rel=0.1)
 
 
-def test_significant_dip_and_argmin():
-    n = 10
-    rows = {a: {"J_path": j, "J_path_runs": list(j + 0.01 * np.arange(n))}
-            for a, j in {0.4: 0.5, 0.6: 0.2, 0.8: 0.3, 1.0: 0.4}.items()}
-    d = significant_dip(rows)
-    assert d["holds"] and d["alpha_best"] == 0.6
-    flat = {a: {"J_path": 0.2, "J_path_runs": list(0.2 + 0.01 * np.random.default_rng(1).normal(size=n))}
-            for a in (0.4, 0.6, 0.8, 1.0)}
-    assert not significant_dip(flat)["holds"]
-    al = np.array([0, 0.2, 0.4, 0.6, 0.8, 1.0])
-    assert interpolated_argmin(al, (al - 0.55) ** 2) == pytest.approx(0.55)
-    assert interpolated_argmin(al, -al) == 1.0
-    assert shape_deviation([1, 2, 3], [2, 4, 6]) == pytest.approx(0.0)
+def test_held_out_seeds_in_the_protocol(tiny):
+    """Every search selected on seeds that no reported run of the study uses."""
+    res = tiny.results
+    reported = {tuple(k) for rows in res["studies"]["main"]["-"].values() for r in rows for k in
+                (s["spawn_key"] for s in r["seeds"])}
+    for m in ("C", "D", "F"):
+        for r in res["studies"]["main"]["-"][m]:
+            sel = tuple(r["grid"]["select_seed"]["spawn_key"])
+            assert not any(k[:len(sel)] == sel for k in reported)
+    assert tuple(res["initial"]["grid"]["seed"]["spawn_key"]) not in {k[:1] for k in reported}
+    assert "held_out" in res["seed"]
+
+
+def test_shift_grid():
+    assert shift_grid((1.0, 1.04, 1.08)) == (1.02, 1.06, 1.1)
+    assert shift_grid((5.0, 10.0, 20.0, 50.0)) == (7.5, 15.0, 35.0, 65.0)
 
 
 def test_settings_validation():
@@ -221,17 +229,30 @@ def test_casadi_optimiser_searches():
     assert all(r["W_vis"] > 0.9 for r in main["E"] if r["alpha"] <= 0.4)
 
 
-def test_independent_noise_option_and_calibration_rows(tiny, tmp_path):
+def test_independent_noise_option(tiny):
     from dataclasses import replace
 
     indep = reproduce(default_config(), replace(TINY, common_random_numbers=False), progress=False)
     a = R._row(tiny.results, "main", "A", 0.4)["J_tot_runs"]
     b = R._row(indep.results, "main", "A", 0.4)["J_tot_runs"]
     assert a != b and indep.results["seed"]["common_random_numbers"] is False
-    rows = R.calibration_study([{"noise_mode": "nope"}, {"H_scaling": "scaled_K_Gss"}], TINY, progress=False,
-                               out_path=tmp_path / "cal.json")
-    assert "noise_mode" in rows[0]["error"]
-    assert rows[1]["K0"] in TINY.grid_K and set(rows[1]["holds"]) == set(IDS)
-    assert json.loads((tmp_path / "cal.json").read_text())[1]["n_holding"] == rows[1]["n_holding"]
-    table = R.calibration_table(rows)
-    assert "error" in table and "H_scaling=scaled_K_Gss" in table
+
+
+def test_stability_and_calibration_search(tmp_path):
+    from vvsteer.comparisons.calibration import calibration_report, calibration_search, stability
+
+    st = stability(default_config(), TINY, seeds=(1,), offsets=(0.0, 0.5), progress=False)
+    assert len(st.repetitions) == 2 and {r["offset"] for r in st.repetitions} == {0.0, 0.5}
+    frac = st.fraction_holding
+    assert set(frac) == set(IDS) and all(0 <= f <= 1 for f in frac.values())
+    assert st.reproduced == [c for c in IDS if frac[c] == 1.0]
+    paths = st.save(tmp_path / "st")
+    assert json.loads(open(paths["json"]).read())["robust_count"] == st.robust_count
+    res = calibration_search(settings=TINY, readings={"H_scaling": ("normalised", "scaled_K_Gss")}, ambiguities={},
+                             n_random=1, n_confirm=1, confirm_seeds=(3,), progress=False,
+                             out_path=tmp_path / "cal.json")
+    opts = [r["options"] for r in res["candidates"]]
+    assert {"H_scaling": "scaled_K_Gss"} in opts and {} in opts
+    assert res["confirmed"][0]["robust_count"] == len(res["confirmed"][0]["reproduced"])
+    assert res["pareto"] and set(res["incompatible"]["times_held"]) == set(IDS)
+    assert "Pareto" in calibration_report(res)

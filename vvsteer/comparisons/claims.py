@@ -48,6 +48,9 @@ C9_W1_TOL = 0.05
 C9_SPEC_W_TOL = 0.15
 #: C10: mean reported W_vis within ±0.02 of the weight after the convergence runs.
 C10_TOL = 0.02
+#: C11, C13: a shift of the interpolated J_path optimum α* smaller than 0.02 (a tenth of the α grid step)
+#: counts as no shift.
+ALPHA_SHIFT_MIN = 0.02
 #: C12: shape deviation of log-cost curves (max over α of the log ratio less its α-mean) < 0.2.
 C12_SHAPE_LOG = 0.2
 #: C15 "no sub-unity optimum" for (B): its relative dip below 5 %.
@@ -460,8 +463,8 @@ def _c11(d):
         st = {key: _alpha_star(d, "cone_spacing", m, key) for key in keys}
         meas[m] = {key: v[0] for key, v in st.items()}
         lo, hi = st[keys[0]], st[keys[-1]]
-        subs.append(subtest(f"{m}: alpha*({keys[-1]} m) - alpha*({keys[0]} m) > 0 (optimum lower for shorter spacing)",
-                            hi[0] - lo[0], hi[1] - lo[1], ">", 0.0))
+        subs.append(subtest(f"{m}: alpha*({keys[-1]} m) - alpha*({keys[0]} m) > {ALPHA_SHIFT_MIN} (optimum lower for "
+                            "shorter spacing)", hi[0] - lo[0], hi[1] - lo[1], ">", ALPHA_SHIFT_MIN))
         for k1, k2 in zip(keys[:-1], keys[1:]):
             subs.append(subtest(f"{m}: alpha*({k2} m) - alpha*({k1} m) >= 0 (spec: monotone in spacing)",
                                 st[k2][0] - st[k1][0], st[k2][1] - st[k1][1], ">=", 0.0, spec_extra=True))
@@ -510,8 +513,8 @@ def _c13(d):
         lo, hi = keys[0], keys[-1]
         subs.append(subtest(f"{m}: 1 - range(J_path, sigma_ves {hi}) / range(sigma_ves {lo}) > 0 (impact of alpha reduced)",
                             1 - rng[hi][0] / rng[lo][0], 1 - rng[hi][1] / rng[lo][1], ">", 0.0))
-        subs.append(subtest(f"{m}: alpha*({lo}) - alpha*({hi}) > 0 (optimum shifts lower)", st[lo][0] - st[hi][0],
-                            st[lo][1] - st[hi][1], ">", 0.0))
+        subs.append(subtest(f"{m}: alpha*({lo}) - alpha*({hi}) > {ALPHA_SHIFT_MIN} (optimum shifts lower)",
+                            st[lo][0] - st[hi][0], st[lo][1] - st[hi][1], ">", ALPHA_SHIFT_MIN))
         for k1, k2 in zip(keys[:-1], keys[1:]):
             subs.append(subtest(f"{m}: range(J_path) at {k1} minus at {k2} > 0 (spec: strictly decreasing)",
                                 rng[k1][0] - rng[k2][0], rng[k1][1] - rng[k2][1], ">", 0.0, spec_extra=True))
@@ -598,8 +601,9 @@ _CLAIMS = [
      f"(A), every alpha: mean reported W_vis - W_vis after the convergence runs within +-{C10_TOL}", C10_TOL, _c10),
     ("C11", "Cone spacing: same qualitative pattern for 42.5/52.5/62.5 m, and the J_path optimum in alpha moves lower "
      "for shorter spacing (none and A).",
-     "none and A, every spacing: J_path(1) / min over alpha < 1 - 1 > 0; alpha*(62.5) - alpha*(42.5) > 0 (interpolated "
-     "argmin). Spec extras: none's J_steer(0) > J_steer(1); alpha* monotone through 52.5 m", 0.0, _c11),
+     "none and A, every spacing: J_path(1) / min over alpha < 1 - 1 > 0; alpha*(62.5) - alpha*(42.5) > "
+     f"{ALPHA_SHIFT_MIN} (interpolated argmin). Spec extras: none's J_steer(0) > J_steer(1); alpha* monotone through "
+     "52.5 m", {"subunity": 0.0, "alpha_shift": ALPHA_SHIFT_MIN}, _c11),
     ("C12", "With sigma_vis = sigma_ves, scaling both leaves the shape of J_path(alpha) and J_steer(alpha) unchanged; "
      "the curves move up or down with the noise.",
      f"none and A, J_path and J_steer: shape deviation of the log curve from sigma = 0.5 deg/s < {C12_SHAPE_LOG}; the "
@@ -607,7 +611,8 @@ _CLAIMS = [
     ("C13", "sigma_ves in {0.5, 1, 1.5} deg/s (sigma_vis = 0.5): qualitative effects kept, impact of alpha reduced, "
      "J_path optimum shifts to lower alpha as sigma_ves rises (none and A).",
      "none and A: an interior J_path optimum at every sigma_ves; range of J_path over alpha smaller at 1.5 than at 0.5; "
-     "alpha*(0.5) - alpha*(1.5) > 0. Spec extras: both monotone through 1 deg/s", 0.0, _c13),
+     f"alpha*(0.5) - alpha*(1.5) > {ALPHA_SHIFT_MIN}. Spec extras: both monotone through 1 deg/s",
+     {"interior": 0.0, "range": 0.0, "alpha_shift": ALPHA_SHIFT_MIN}, _c13),
     ("C14", "Continuous model: non-adapted J_steer rises for alpha < 1 and the sub-unity J_path optimum persists; after "
      "any adaptation (A, B, C, E) alpha has close to zero effect on steering costs.",
      f"none: relative slope of J_steer < 0, interior J_path optimum; A, B, C, E: relative range of J_steer < "
