@@ -22,9 +22,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..model import SteeringConfig
+from ..model.sweep import run_tasks
 from .reproduce import ReproduceSettings, default_config, reproduce
 
-__all__ = ["AMBIGUITIES", "READINGS", "Stability", "calibration_report", "calibration_search", "claim_margin",
+__all__ = ["AMBIGUITIES", "LEADS", "READINGS", "Stability", "calibration_report", "calibration_search", "claim_margin",
            "incompatible_claims", "pareto_front", "score", "screen_settings", "stability"]
 
 #: Discrete readings of the model the paper leaves open (spec §12), with their choices.
@@ -46,6 +47,10 @@ AMBIGUITIES: dict = {
     "gating": (0.0, 0.02, 0.05),
     "path_amplitude_m": (3.0, 1.5),
 }
+#: Readings another study reported as promising (checked by the search, not assumed): sideslip with the
+#: course-referenced ω*, and that with the scaled H and k acting on the yaw-rate error.
+LEADS = ({"sideslip": True, "omega_star_reference": "course"},
+         {"sideslip": True, "omega_star_reference": "course", "H_scaling": "scaled_K_Gss", "k_acts_on": "yaw_rate_error"})
 ALPHA_PATTERN = ("C6", "C8", "C15")
 IDS = tuple(f"C{i}" for i in range(1, 17))
 
@@ -173,19 +178,24 @@ def _summary(rep) -> dict:
 def stability(config: SteeringConfig | None = None, settings: ReproduceSettings | None = None,
               seeds=(2018, 1, 7), offsets=(0.0, 0.5), n_jobs: int | None = 1, progress: bool = True) -> Stability:
     """Repeat the protocol over ``seeds`` × ``offsets`` (fractions of a grid step by which the k and K
-    grids are shifted) and collect every claim's verdict."""
-    from tqdm.auto import tqdm
-
+    grids are shifted) and collect every claim's verdict. With ``n_jobs`` ≠ 1 the repetitions run in
+    parallel, one protocol per worker (the numbers do not depend on it)."""
     config = config or default_config()
     settings = settings or ReproduceSettings.full()
     if len(seeds) < 1 or len(offsets) < 1:
         raise ValueError("stability needs at least one seed and one grid offset")
     st = Stability(options=_changes(config), settings=settings.to_dict())
-    for seed, off in tqdm(list(itertools.product(seeds, offsets)), desc="stability", disable=not progress):
-        s = replace(settings.shifted(off) if off else settings, seed=int(seed))
-        rep = reproduce(config, s, n_jobs=n_jobs, progress=False)
-        st.repetitions.append(dict(_summary(rep), seed=int(seed), offset=float(off)))
+    reps = list(itertools.product(seeds, offsets))
+    tasks = [dict(config=config, settings=replace(settings.shifted(off) if off else settings, seed=int(seed)),
+                  n_jobs=1 if n_jobs not in (1, None) and len(reps) > 1 else n_jobs) for seed, off in reps]
+    outs = run_tasks(_repetition, tasks, n_jobs=n_jobs if len(reps) > 1 else 1, progress=progress, desc="stability")
+    for (seed, off), o in zip(reps, outs):
+        st.repetitions.append(dict(o, seed=int(seed), offset=float(off)))
     return st
+
+
+def _repetition(config, settings, n_jobs) -> dict:
+    return _summary(reproduce(config, settings, n_jobs=n_jobs, progress=False))
 
 
 def _changes(config: SteeringConfig) -> dict:
@@ -210,11 +220,12 @@ def _evaluate(options: dict, settings: ReproduceSettings, n_jobs) -> dict:
 def calibration_search(start: dict | None = None, settings: ReproduceSettings | None = None, n_random: int = 24,
                        n_confirm: int = 4, confirm_settings: ReproduceSettings | None = None,
                        confirm_seeds=(2018, 1, 7), n_jobs: int | None = 1, seed: int = 2018, out_path=None,
-                       progress: bool = True, readings: dict | None = None, ambiguities: dict | None = None) -> dict:
+                       progress: bool = True, readings: dict | None = None, ambiguities: dict | None = None,
+                       leads=LEADS) -> dict:
     """Search the readings for the most claims held robustly.
 
-    1. screen: ``start`` (options as changes to ``SteeringConfig()``; default the reproduction's) and
-       every one-option change of it, on ``settings`` (default ``screen_settings()``);
+    1. screen: ``start`` (options as changes to ``SteeringConfig()``; default the reproduction's), every
+       one-option change of it and the ``leads`` (option sets), on ``settings`` (default ``screen_settings()``);
     2. coordinate ascent: from the best, change one option at a time to its best value until no change
        improves ``score``;
     3. ``n_random`` random combinations of all options (drawn from ``seed``);
@@ -229,7 +240,7 @@ def calibration_search(start: dict | None = None, settings: ReproduceSettings | 
     from ..io import atomic_write_json, json_ready
 
     settings = settings or screen_settings()
-    space = dict(readings or READINGS, **(ambiguities or AMBIGUITIES))
+    space = dict(READINGS if readings is None else readings, **(AMBIGUITIES if ambiguities is None else ambiguities))
     dflt = SteeringConfig().to_dict()
     start = dict(default_config_options() if start is None else start)
     seen: dict = {}
@@ -240,36 +251,40 @@ def calibration_search(start: dict | None = None, settings: ReproduceSettings | 
         full = {k: opts.get(k, dflt[k]) for k in space}
         return tuple(sorted((k, v) for k, v in full.items() if v != dflt[k]))
 
-    def run(opts, stage):
-        k = key(opts)
-        if k not in seen:
-            seen[k] = dict(_evaluate(dict(k) | {o: v for o, v in opts.items() if o not in space}, settings, n_jobs),
-                           stage=stage)
-            bar.update()
+    def run_many(option_sets, stage):
+        """Evaluate the unseen option sets, one protocol per joblib worker; return all of them."""
+        todo = {}
+        for opts in option_sets:
+            k = key(opts)
+            if k not in seen and k not in todo:
+                todo[k] = dict(k) | {o: v for o, v in opts.items() if o not in space}
+        if todo:
+            outs = run_tasks(_evaluate, [dict(options=o, settings=settings, n_jobs=1) for o in todo.values()],
+                             n_jobs=n_jobs, progress=False)
+            for k, r in zip(todo, outs):
+                seen[k] = dict(r, stage=stage)
+            bar.update(len(todo))
             if out_path is not None:
                 atomic_write_json(out_path, json_ready({"candidates": list(seen.values())}))
-        return seen[k]
+        return [seen[key(o)] for o in option_sets]
 
     def sc(r):
         return tuple(r["score"]) if "score" in r else (-1, -1e9)
 
-    base = run(start, "start")
-    for name, choices in space.items():  # 1. screen
-        for v in choices:
-            run(dict(start, **{name: v}), "screen")
+    base = run_many([start], "start")[0]
+    run_many([dict(start, **{name: v}) for name, choices in space.items() for v in choices], "screen")  # 1. screen
+    run_many([dict(lead) for lead in leads], "lead")
     best = max(seen.values(), key=sc)
     improved = True
     while improved:  # 2. coordinate ascent
         improved = False
         for name, choices in space.items():
-            cur = dict(best["options"])
-            for v in choices:
-                r = run(dict(cur, **{name: v}), "ascent")
+            for r in run_many([dict(best["options"], **{name: v}) for v in choices], "ascent"):
                 if sc(r) > sc(best):
                     best, improved = r, True
     rng = np.random.default_rng(seed)  # 3. random combinations
-    for _ in range(n_random):
-        run({name: choices[rng.integers(len(choices))] for name, choices in space.items()}, "random")
+    run_many([{name: choices[rng.integers(len(choices))] for name, choices in space.items()} for _ in range(n_random)],
+             "random")
     bar.close()
     ranked = sorted((r for r in seen.values() if "score" in r), key=sc, reverse=True)
     confirmed = []
