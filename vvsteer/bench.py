@@ -4,8 +4,10 @@
 (model.md §6.6), written the way a one-off research script would be (numpy state vectors, slices
 for the primitive superposition). It lives here, not in the library: it is the reference the
 engine is checked against (tests/model/test_engine.py::test_engine_equals_plain_loop) and the
-baseline of the speed-up. It supports the default options (exact kinematics, no sideslip, arc ω*,
-per-sample noise, ``k_acts_on="delta_error"``, normalised H, no leak/gating/accumulator noise/delays).
+baseline of the speed-up. It supports the slalom with exact kinematics, per-sample noise,
+``k_acts_on="delta_error"``, no leak/gating/accumulator noise/delays, and the options ``sideslip``,
+``omega_star_mode``, ``omega_star_reference``, ``start_state`` and ``H_scaling`` (a persisting H as
+a slice to the end of the run).
 """
 from __future__ import annotations
 
@@ -19,7 +21,7 @@ from .model.lockstep import CHUNK, run_lockstep
 from .model.simulator import _batch_params, _ChunkBuffers, _fill_chunk, noise_block_sizes, noise_block_tiers
 from .model.streams import RunStreams, draw_noise
 from .model.primitives import motor_primitive_rate, prediction_primitive
-from .model.vehicle import discretise, vehicle_from_config
+from .model.vehicle import discretise, steady_state_yaw_gain, vehicle_from_config
 
 
 def plain_run(config: SteeringConfig, seed_sequence) -> dict:
@@ -32,34 +34,51 @@ def plain_run(config: SteeringConfig, seed_sequence) -> dict:
     A_veh, b_veh = np.asarray(veh.A), np.asarray(veh.B)[:, 0]
     F, g = discretise(veh, c.dt_s)
     Gdot = motor_primitive_rate(c.delta_T_s, c.dt_s)
-    H = prediction_primitive(F, g, c.delta_T_s, c.dt_s, c.H_duration_s)
+    scale = 1.0 if c.H_scaling == "normalised" else c.K_s * steady_state_yaw_gain(veh)
+    H = prediction_primitive(F, g, c.delta_T_s, c.dt_s, c.H_duration_s, scale=scale)
+    persist = c.H_scaling == "scaled_K_Gss_persist"  # H = 1 − K·G_ss from T_H on
+    if persist:
+        H[-1] = 1.0 - scale
     dt, v, T_P, A_p, D = c.dt_s, c.speed_m_s, c.T_P_s, c.path_amplitude_m, c.cone_spacing_m
     L = c.n_cones * D
     intermittent = c.driver == "intermittent"
+    sideslip, course, omode = c.sideslip, c.omega_star_reference == "course", c.omega_star_mode
     d = int(round(c.delta_T_s / 2 / dt))
-    n_max = int(1.5 * math.ceil(L / (v * dt))) + 200
-    X, Y, psi = 0.0, 0.0, math.atan(A_p * math.pi / D)
+    X, Y, psi = {"tangent": (0.0, 0.0, math.atan(A_p * math.pi / D)), "straight": (0.0, 0.0, 0.0),
+                 "apex": (D / 2, A_p, 0.0)}[c.start_state]
+    n_max = int(1.5 * math.ceil((L - X) / (v * dt))) + 200
     q = np.zeros(2)
     delta = 0.0
     acc = 0.0
     ddot = np.zeros(n_max + Gdot.size + 1)
     Pp = np.zeros(n_max + H.size + 1)
     P = []
-    err2, steer, adjustments, delta_log = [], 0.0, [], []
+    err2, steer, adjustments, delta_log, Pp_log = [], 0.0, [], [], []
     for i in range(n_max):
         if i > 0:
-            X, Y, psi = X + v * math.cos(psi) * dt, Y + v * math.sin(psi) * dt, psi + q[1] * dt
+            if sideslip:
+                X, Y = (X + (v * math.cos(psi) - q[0] * math.sin(psi)) * dt,
+                        Y + (v * math.sin(psi) + q[0] * math.cos(psi)) * dt)
+            else:
+                X, Y = X + v * math.cos(psi) * dt, Y + v * math.sin(psi) * dt
+            psi = psi + q[1] * dt
             q = q + (A_veh @ q + b_veh * delta) * dt
             delta = delta + ddot[i - 1] * dt
         if X >= L:
             break
         y_star = A_p * math.sin(math.pi * X / D)
-        # desired yaw rate: arc through the path point v*T_P ahead
+        # desired yaw rate: arc through the path point v*T_P ahead, tangent to the heading or the course
+        ref = psi + math.atan2(q[0], v) if course else psi
         xt = X + v * T_P
         yt = A_p * math.sin(math.pi * xt / D)
-        dx = math.cos(psi) * (xt - X) + math.sin(psi) * (yt - Y)
-        dy = -math.sin(psi) * (xt - X) + math.cos(psi) * (yt - Y)
-        om_star = 2 * v * dy / (dx ** 2 + dy ** 2)
+        dx = math.cos(ref) * (xt - X) + math.sin(ref) * (yt - Y)
+        dy = -math.sin(ref) * (xt - X) + math.cos(ref) * (yt - Y)
+        if omode == "arc":
+            om_star = 2 * v * dy / (dx ** 2 + dy ** 2)
+        elif omode == "arc_small_angle":
+            om_star = 2 * ((yt - Y) - v * T_P * ref) / (v * T_P ** 2)
+        else:
+            om_star = math.atan2(dy, dx) / T_P
         r = q[1]
         om_vis = r + c.sigma_vis_rad_s * next(sense)
         om_ves = c.alpha * r + c.sigma_ves_rad_s * next(sense)
@@ -76,17 +95,21 @@ def plain_run(config: SteeringConfig, seed_sequence) -> dict:
                     steer += eps_t ** 2
                     ddot[i:i + Gdot.size] += eps_t * Gdot
                     Pp[i:i + H.size] += eps_t * H
+                    if persist:
+                        Pp[i + H.size:] += eps_t * H[-1]
         else:
             ddot[i] = P[i - d] / c.delta_T_s if i >= d else 0.0
             steer += ddot[i] ** 2
         err2.append((Y - y_star) ** 2)
         delta_log.append(delta)
+        Pp_log.append(Pp[i] if intermittent else 0.0)
     n = len(err2)
     J_path = sum(err2) / n
     J_steer = steer / (n * dt)
     k_steer = c.k_steer_effective
     return {"J_path": J_path, "J_steer": J_steer, "J_tot": c.k_path * J_path + k_steer * J_steer,
-            "n_samples": n, "adjustments": adjustments, "delta": np.array(delta_log)}
+            "n_samples": n, "adjustments": adjustments, "delta": np.array(delta_log),
+            "predicted": np.array(Pp_log)}
 
 
 def _best_times(fns, repeat: int = 3, after_round=None) -> list[float]:

@@ -16,11 +16,13 @@ _CHOICES = {
     "driver": ("intermittent", "continuous"),
     "manoeuvre": ("slalom", "lane_change", "double_lane_change", "curve"),
     "path_start": ("inflection_aligned", "lead_in"),
+    "start_state": ("tangent", "straight", "apex"),
     "vehicle_model": ("fitted_2state", "single_track"),
     "omega_star_mode": ("arc", "arc_small_angle", "bearing"),
+    "omega_star_reference": ("heading", "course"),
     "noise_mode": ("per_sample", "density", "evidence_step"),
     "k_acts_on": ("delta_error", "yaw_rate_error"),
-    "H_scaling": ("normalised", "scaled_K_Gss"),
+    "H_scaling": ("normalised", "scaled_K_Gss", "scaled_K_Gss_persist"),
     "steer_cost_amplitude": ("executed", "planned"),
     "steer_cost_units": ("rad", "deg"),
     "steer_cost_cont_sum": ("samples", "time_average"),
@@ -86,8 +88,14 @@ class SteeringConfig:
     n_cones: int = 10
     path_start: str = "inflection_aligned"
     lead_in_m: float = 50.0  # straight lead-in before the first cone phase (path_start="lead_in")
+    # (X0, Y0, ψ0): "tangent" (0, y*(0), atan y*'(0)); "straight" (0, y*(0), 0); "apex" (D/2, A, 0), the
+    # slalom's first apex (the run still ends at X = n_cones·D, so it is D/2 shorter); v_y0 = r0 = δ0 = 0
+    start_state: str = "tangent"
     T_P_s: float = 1.8  # preview time T_P
     omega_star_mode: str = "arc"
+    # ψ in ω̂*: "heading", or "course" χ = ψ + atan2(v_y, v), the direction of the velocity (v_y of the
+    # vehicle model also when sideslip=False, where the position still moves along ψ)
+    omega_star_reference: str = "heading"
     omega_star_noise: bool = False
     sigma_star_rad_s: float = 0.5 * DEG  # used only when omega_star_noise
     # --- vehicle (§3) ---------------------------------------------------------------------
@@ -109,7 +117,7 @@ class SteeringConfig:
     delta_T_s: float = 0.4  # motor primitive duration ΔT
     threshold: float = 1.0
     k_acts_on: str = "delta_error"
-    H_scaling: str = "normalised"
+    H_scaling: str = "normalised"  # "scaled_K_Gss_persist": H(t > T_H) = 1 − K·G_ss instead of 0
     H_duration_s: float = 2.0
     sigma_m: float = 0.1  # signal-dependent motor noise
     sigma_n: float = 0.0  # accumulator noise (Wiener increment σ_n √Δt)
@@ -170,6 +178,10 @@ class SteeringConfig:
         if round(self.delta_T_s / self.dt_s) % 2:
             raise ValueError(f"dt_s={self.dt_s} must divide delta_T_s/2={self.delta_T_s / 2} "
                              "(the continuous driver's delay) into whole steps")
+        if self.start_state == "apex" and (self.manoeuvre != "slalom" or self.path_start != "inflection_aligned"):
+            raise ValueError(f"start_state='apex' (the first apex of the slalom) needs manoeuvre='slalom' and "
+                             f"path_start='inflection_aligned', got manoeuvre={self.manoeuvre!r}, "
+                             f"path_start={self.path_start!r}")
         for name in ("kalman", "cueing"):
             if not isinstance(getattr(self, name), dict):
                 raise ValueError(f"{name} must be a dict of options")

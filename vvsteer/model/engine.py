@@ -19,7 +19,7 @@ from numba import njit
 
 from .controllers import accumulator_step, continuous_rate, needed_adjustment
 from .perception import integrate_cues, vestibular_cue
-from .task import PATH_SINE, desired_yaw_rate, path_y
+from .task import PATH_SINE, course_direction, desired_yaw_rate, path_y
 from .vehicle import kinematics_step, vehicle_step
 
 # float slots
@@ -29,14 +29,14 @@ from .vehicle import kinematics_step, vehicle_step
 N_PRM = 34
 # int slots
 (I_DRIVER, I_OMODE, I_STARNOISE, I_SIDESLIP, I_RESCALE, I_NDELAY, I_NS, I_NM, I_PATHKIND,
- I_NMAX, I_PLANNED, I_ESTIMATOR, I_RECORD, I_SMALLANGLE) = range(14)
-N_IPRM = 14
+ I_NMAX, I_PLANNED, I_ESTIMATOR, I_RECORD, I_SMALLANGLE, I_OMEGAREF, I_HPERSIST) = range(16)
+N_IPRM = 16
 
 #: Columns of the recorded time series (``record`` array), in order.
 SIGNALS = ("t_s", "x_m", "y_m", "y_target_m", "psi_rad", "yaw_rate_rad_s", "omega_vis_rad_s",
            "omega_ves_rad_s", "omega_hat_rad_s", "omega_star_rad_s", "steering_wheel_angle_rad",
            "steering_rate_rad_s", "delta_error_rad", "accumulator", "v_y_m_s", "a_y_m_s2",
-           "f_y_cued_m_s2", "tilt_rad", "otolith_m_s2")
+           "f_y_cued_m_s2", "tilt_rad", "otolith_m_s2", "predicted_delta_rad")
 
 # lateral (otolith) channel parameters (float array `lat_prm`)
 L_ON, L_GAIN, L_TILT, L_RATE_STEP, L_G, L_SIGOTO = range(6)
@@ -164,6 +164,8 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
     acc_noise = prm[P_SIGN] > 0.0
     sideslip = iprm[I_SIDESLIP] != 0
     small_angle = iprm[I_SMALLANGLE] != 0
+    course = iprm[I_OMEGAREF] != 0
+    persist = iprm[I_HPERSIST] != 0
     rescale = iprm[I_RESCALE] != 0
     omode = iprm[I_OMODE]
     estimator = iprm[I_ESTIMATOR] != 0
@@ -189,6 +191,10 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
     P = np.zeros(n_max)  # Δδ as seen by the controller (after the sensory delay)
     ddot = np.zeros(n_max + nG + n_m + 1)
     Pp = np.zeros(n_max + nH + n_s + n_m + 1)
+    # H_scaling="scaled_K_Gss_persist": ε̃_j·H(T_H) from T_H after adjustment j on, as steps of a running sum R
+    Rp = np.zeros(Pp.size if persist else 0)
+    R = 0.0
+    pred = 0.0  # P̂ = P_p, the predicted Δδ
     P_raw = np.zeros(n_s + 1)  # ring buffer for the sensory delay
     ves_state = np.zeros(nv)
     est_x = est_x0.copy()
@@ -267,7 +273,11 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
             n = i
             break
         # --- task: desired yaw rate ----------------------------------------------------------------
-        om_star = desired_yaw_rate(X, Y, cps, sps, y_t, v, T_P, omode)
+        if course:  # ω̂* with the course χ = ψ + atan2(v_y, v) for ψ
+            c_ref, s_ref = course_direction(cps, sps, v, vy)
+            om_star = desired_yaw_rate(X, Y, c_ref, s_ref, y_t, v, T_P, omode)
+        else:
+            om_star = desired_yaw_rate(X, Y, cps, sps, y_t, v, T_P, omode)
         # --- perception ----------------------------------------------------------------------------
         nu_vis = sig_vis * noise_sense[ks]
         nu_ves = sig_ves * noise_sense[ks + 1]
@@ -305,8 +315,12 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
             Pi = P_raw[(i - n_s) % (n_s + 1)] if i >= n_s else 0.0
         P[i] = Pi
         if intermittent:
+            pred = Pp[i]
+            if persist:
+                R += Rp[i]
+                pred += R
             if i > 0:
-                eps = Pi - Pp[i]
+                eps = Pi - pred
                 noise = 0.0
                 if acc_noise:
                     noise = sig_n_step * noise_sense[ks]
@@ -326,6 +340,8 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
                     steer += amp * amp
                     superpose(ddot, i + n_m, g, Gdot)
                     superpose(Pp, i + n_s + n_m, eps_t, H)
+                    if persist:
+                        Rp[i + n_s + n_m + nH] += eps_t * H[nH - 1]
         else:
             idx = i - d - n_m
             ddot[i] = continuous_rate(P[idx], delta_T) if idx >= 0 else 0.0
@@ -354,6 +370,7 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
             rec[16] = f_y
             rec[17] = theta
             rec[18] = z_oto
+            rec[19] = pred
     if not diverged and not exhausted and n == n_max:
         diverged = 1  # never reached the end of the track
         diverged_at = n_max

@@ -238,6 +238,8 @@ def driver_loop(config: SteeringConfig | None = None, alpha: float | None = None
     c0 = config or SteeringConfig(driver="continuous")
     if c0.perception != "cue_integration":
         raise ValueError(f"perception={c0.perception!r}: the linear loop covers only 'cue_integration'")
+    if c0.omega_star_reference != "heading":
+        raise ValueError(f"omega_star_reference={c0.omega_star_reference!r}: the linear loop has the heading's ω̂*")
     alpha = c0.alpha if alpha is None else float(alpha)
     W_vis = c0.W_vis if W_vis is None else float(W_vis)
     resc = c0.vestibular_rescaling if vestibular_rescaling is None else bool(vestibular_rescaling)

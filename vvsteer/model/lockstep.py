@@ -23,23 +23,22 @@ import numpy as np
 from numba import njit
 
 from .controllers import accumulator_step, continuous_rate, needed_adjustment
-from .engine import (I_DRIVER, I_NDELAY, I_NM, I_NMAX, I_NS, I_OMODE, I_PATHKIND, I_PLANNED, I_RESCALE,
-                     I_SIDESLIP, I_SMALLANGLE, I_STARNOISE, N_STEP_MAX, O_DIVERGED, O_DIVERGED_AT, O_EXHAUSTED,
-                     O_N, O_NADJ, O_PEAK_R, O_SSQ_VES, O_SSQ_VIS, O_STEER, O_SUM_E2, O_SUM_R2, P_A11, P_A12,
-                     P_A21, P_A22, P_ALPHA, P_B1, P_B2, P_DELTAT,
-                     P_DT, P_EMAX, P_GATE, P_K, P_KACC, P_KCODE, P_LEAK, P_LENGTH, P_PATHA, P_PATHD, P_PATHDX,
-                     P_PSI0, P_REFR, P_SIGM, P_SIGN, P_SIGSTAR, P_SIGVES, P_SIGVIS, P_STEERFAC, P_THRESH, P_TP,
-                     P_V, P_WVES, P_WVIS, P_X0, P_Y0, ROTATE_SERIES_MAX, _rotate, _rotate_series,
-                     accumulate_run_sums)
+from .engine import (I_DRIVER, I_HPERSIST, I_NDELAY, I_NM, I_NMAX, I_NS, I_OMEGAREF, I_OMODE, I_PATHKIND,
+                     I_PLANNED, I_RESCALE, I_SIDESLIP, I_SMALLANGLE, I_STARNOISE, N_STEP_MAX, O_DIVERGED,
+                     O_DIVERGED_AT, O_EXHAUSTED, O_N, O_NADJ, O_PEAK_R, O_SSQ_VES, O_SSQ_VIS, O_STEER, O_SUM_E2,
+                     O_SUM_R2, P_A11, P_A12, P_A21, P_A22, P_ALPHA, P_B1, P_B2, P_DELTAT, P_DT, P_EMAX, P_GATE,
+                     P_K, P_KACC, P_KCODE, P_LEAK, P_LENGTH, P_PATHA, P_PATHD, P_PATHDX, P_PSI0, P_REFR, P_SIGM,
+                     P_SIGN, P_SIGSTAR, P_SIGVES, P_SIGVIS, P_STEERFAC, P_THRESH, P_TP, P_V, P_WVES, P_WVIS,
+                     P_X0, P_Y0, ROTATE_SERIES_MAX, _rotate, _rotate_series, accumulate_run_sums)
 from .perception import integrate_cues, vestibular_cue
-from .task import PATH_SINE, arc_yaw_rate, desired_yaw_rate, path_y, preview_offset
+from .task import PATH_SINE, arc_yaw_rate, course_direction, desired_yaw_rate, path_y, preview_offset
 from .vehicle import kinematics_step, vehicle_step
 
 
 #: Runs per chunk (per kernel call). A compile-time constant here, in the module that compiles the
 #: loops over it: numba's cache does not see changes to globals imported from other modules.
 CHUNK = 32
-_N_ROWS = 56  # rows of W named in run_lockstep
+_N_ROWS = 57  # rows of W named in run_lockstep
 
 
 @njit(cache=True)
@@ -72,6 +71,8 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
     sideslip = ip[I_SIDESLIP] != 0
     small_angle = ip[I_SMALLANGLE] != 0
     omode = ip[I_OMODE]
+    course = ip[I_OMEGAREF] != 0
+    persist = ip[I_HPERSIST] != 0
     planned = ip[I_PLANNED] != 0
     a11, a12, a21, a22, b1, b2 = p[P_A11], p[P_A12], p[P_A21], p[P_A22], p[P_B1], p[P_B2]
     n_max, n_s, n_m, d = ip[I_NMAX], ip[I_NS], ip[I_NM], ip[I_NDELAY]
@@ -93,7 +94,7 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
     (X, Y, psi, cps, sps, cX, sX, cX_old, sX_old, cps_old, sps_old, h_X, h_psi, vy, r, delta, ddot_prev, A,
      eps_now, Pp_now, nu_vis, nu_ves, nu_star, nu_acc, last_adj, km, fire, alive, n_end, diverged, diverged_at,
      exhausted, sum_e2, steer, ssq_vis, ssq_ves, sum_r2, peak_r, alpha, W_vis, W_ves, K, k, K_code, T_P, sig_vis,
-     sig_ves, rescale, cP, sP, y_star, y_t, om_star, om_vis, om_ves, P_now) = W[:_N_ROWS]
+     sig_ves, rescale, cP, sP, y_star, y_t, om_star, om_vis, om_ves, P_now, R_res) = W[:_N_ROWS]
     for j in range(L):
         alpha[j], W_vis[j], W_ves[j] = prm[j, P_ALPHA], prm[j, P_WVIS], prm[j, P_WVES]
         K[j], k[j], K_code[j], T_P[j] = prm[j, P_K], prm[j, P_KACC], prm[j, P_KCODE], prm[j, P_TP]
@@ -124,6 +125,8 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
     Gdot2 = Gdot.reshape((1, nG))
     ddot_ring = np.zeros((L, RG + 8))  # padded: rows 2^n doubles apart would share L1 cache sets
     Pp_ring = np.zeros((L, RH + 8))
+    # H_scaling="scaled_K_Gss_persist": steps ε̃·H(T_H) of the running residual sum R_res (engine._run_one)
+    Rp_ring = np.zeros((L, RH + 8 if persist else 1))
     ks = 0
     for i in range(n_max):
         # --- vehicle: explicit Euler, inputs from step i-1 -----------------------------------------
@@ -204,8 +207,17 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
             for j in range(L):
                 Pp_now[j] = Pp_ring[j, slot]
                 Pp_ring[j, (i - 1) & (RH - 1)] = 0.0
+            if persist:
+                for j in range(L):
+                    R_res[j] += Rp_ring[j, slot]
+                    Rp_ring[j, (i - 1) & (RH - 1)] = 0.0
+                    Pp_now[j] += R_res[j]
         # --- task: desired yaw rate ----------------------------------------------------------------
-        if omode == 0:
+        if course:  # ω̂* with the course χ = ψ + atan2(v_y, v) for ψ
+            for j in range(L):
+                c_ref, s_ref = course_direction(cps[j], sps[j], v, vy[j])
+                om_star[j] = desired_yaw_rate(X[j], Y[j], c_ref, s_ref, y_t[j], v, T_P[j], omode)
+        elif omode == 0:
             for j in range(L):
                 dx, dy = preview_offset(Y[j], cps[j], sps[j], y_t[j], v, T_P[j])
                 om_star[j] = arc_yaw_rate(dx, dy, v)
@@ -281,6 +293,8 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
                 steer[j] += amp * amp
                 _ring_add(ddot_ring, j, RG, i + n_m, g, Gdot2, 0)
                 _ring_add(Pp_ring, j, RH, i + n_s + n_m, eps_t, H, j)
+                if persist:
+                    Rp_ring[j, (i + n_s + n_m + nH) & (RH - 1)] += eps_t * H[j, nH - 1]
     for j in range(n_active):
         o = out[j]
         if alive[j] != 0.0:

@@ -371,7 +371,7 @@ class LQGDriver:
             raise ValueError(f"alpha must be finite and >= 0, got {alphas}")
         n_max = int(1.5 * prep.n_nominal) + 200
         kind, pA, pD, pdx, table = prep.path.numba_args()
-        X0, Y0, psi0 = prep.path.start_state()
+        X0, Y0, psi0 = prep.path.start_state(c.start_state)
         veh = vehicle_from_config(c)
         Av, bv = np.asarray(veh.A, float), np.asarray(veh.B, float)[:, 0]
         prm = np.zeros(N_LPRM)

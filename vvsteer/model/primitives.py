@@ -31,14 +31,16 @@ def yaw_rate_burst_response(F: np.ndarray, g: np.ndarray, G: np.ndarray, n_sampl
     return r
 
 
-def prediction_primitive(F, g, delta_T_s=0.4, dt_s=0.01, H_duration_s=2.0, scale=1.0) -> np.ndarray:
+def prediction_primitive(F, g, delta_T_s=0.4, dt_s=0.01, H_duration_s=2.0, scale=1.0, persist=False) -> np.ndarray:
     """H(t) = 1 − scale·r_G(t)/r_G(T_H) on [0, T_H], with H(0) = H(T_H) = 0 (spec §6.3).
 
-    ``scale`` = 1 for ``H_scaling="normalised"``; K·G_ss for ``"scaled_K_Gss"``.
+    ``scale`` = 1 for ``H_scaling="normalised"``; K·G_ss for ``"scaled_K_Gss"``. ``persist``
+    (``"scaled_K_Gss_persist"``): H(T_H) keeps its value 1 − scale, which the kernels carry on for t > T_H.
     """
     n = int(round(H_duration_s / dt_s)) + 1
     r = yaw_rate_burst_response(F, g, motor_primitive(delta_T_s, dt_s), n)
     H = 1.0 - scale * r / r[-1]
     H[0] = 0.0
-    H[-1] = 0.0
+    if not persist:
+        H[-1] = 0.0
     return H

@@ -117,9 +117,9 @@ def prepare(config: SteeringConfig, path=None) -> Prepared:
     A = np.asarray(veh.A)
     b = np.asarray(veh.B)[:, 0]
     F, g = discretise(veh, c.dt_s, "euler")
-    X0, Y0, psi0 = path.start_state()
+    X0, Y0, psi0 = path.start_state(c.start_state)
     kind, pA, pD, pdx, table = path.numba_args()
-    n_nominal = int(math.ceil(path.length_m / (c.speed_m_s * c.dt_s)))
+    n_nominal = int(math.ceil((path.length_m - X0) / (c.speed_m_s * c.dt_s)))  # steps from X0 to the end
     prm = np.zeros(E.N_PRM)
     prm[[E.P_DT, E.P_V, E.P_SIGSTAR, E.P_SIGM, E.P_SIGN, E.P_LEAK, E.P_GATE, E.P_REFR,
          E.P_DELTAT, E.P_THRESH, E.P_EMAX, E.P_LENGTH, E.P_X0, E.P_Y0, E.P_PSI0]] = [
@@ -134,6 +134,8 @@ def prepare(config: SteeringConfig, path=None) -> Prepared:
     iprm = np.zeros(E.N_IPRM, dtype=np.int64)
     iprm[E.I_DRIVER] = 0 if c.driver == "intermittent" else 1
     iprm[E.I_OMODE] = OMEGA_STAR_MODES[c.omega_star_mode]
+    iprm[E.I_OMEGAREF] = int(c.omega_star_reference == "course")
+    iprm[E.I_HPERSIST] = int(c.H_scaling == "scaled_K_Gss_persist")
     iprm[E.I_STARNOISE] = int(c.omega_star_noise)
     iprm[E.I_SIDESLIP] = int(c.sideslip)
     iprm[E.I_SMALLANGLE] = int(c.kinematics == "small_angle")
@@ -419,17 +421,18 @@ def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, block
 
 
 @lru_cache(maxsize=None)
-def _scaled_H_cached(F_bytes, g_bytes, shape, delta_T_s, dt_s, H_duration_s, scale):
+def _scaled_H_cached(F_bytes, g_bytes, shape, delta_T_s, dt_s, H_duration_s, scale, persist):
     F = np.frombuffer(F_bytes).reshape(shape)
     g = np.frombuffer(g_bytes)
-    return prediction_primitive(F, g, delta_T_s, dt_s, H_duration_s, scale=scale)
+    return prediction_primitive(F, g, delta_T_s, dt_s, H_duration_s, scale=scale, persist=persist)
 
 
 def _scaled_H(prep: Prepared, K: float):
-    """H under H_scaling="scaled_K_Gss": H = 1 − K·G_ss·r_G/r_G(T_H)."""
+    """H under H_scaling="scaled_K_Gss": H = 1 − K·G_ss·r_G/r_G(T_H); under "scaled_K_Gss_persist" with
+    H(T_H) = 1 − K·G_ss kept (the kernels add it for t > T_H)."""
     c = prep.config
     return _scaled_H_cached(prep.F.tobytes(), prep.g.tobytes(), prep.F.shape, c.delta_T_s, c.dt_s,
-                            c.H_duration_s, K * prep.G_ss)
+                            c.H_duration_s, K * prep.G_ss, c.H_scaling == "scaled_K_Gss_persist")
 
 
 def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False) -> SimulationResult:

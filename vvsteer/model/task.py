@@ -13,6 +13,7 @@ from numba import njit
 
 PATH_SINE, PATH_TABLE = 0, 1
 OMEGA_STAR_MODES = {"arc": 0, "arc_small_angle": 1, "bearing": 2}
+START_STATES = ("tangent", "straight", "apex")
 
 
 @dataclass(frozen=True)
@@ -42,9 +43,18 @@ class DesiredPath:
             return self.amplitude_m * k * np.cos(k * x)
         return np.interp(x / self.dx_m, np.arange(self.table_y_m.size), np.gradient(self.table_y_m, self.dx_m))
 
-    def start_state(self):
-        """(X0, Y0, ψ0): on the path at x = 0, heading along its tangent (spec §2)."""
-        return 0.0, float(self.y(0.0)), float(np.arctan(self.slope(0.0)))
+    def start_state(self, mode: str = "tangent"):
+        """(X0, Y0, ψ0) of ``config.start_state``: on the path at x = 0 heading along its tangent (spec §2),
+        "straight" there with ψ0 = 0, or "apex" at the slalom's first apex (D/2, A) with ψ0 = 0."""
+        if mode == "tangent":
+            return 0.0, float(self.y(0.0)), float(np.arctan(self.slope(0.0)))
+        if mode == "straight":
+            return 0.0, float(self.y(0.0)), 0.0
+        if mode == "apex":
+            if self.kind != PATH_SINE:
+                raise ValueError(f"start_state='apex' needs the analytic slalom path; path {self.name!r} has no apex")
+            return 0.5 * self.half_wavelength_m, float(self.amplitude_m), 0.0
+        raise ValueError(f"start_state={mode!r}; expected one of {START_STATES}")
 
     def numba_args(self):
         table = self.table_y_m if self.table_y_m is not None else np.zeros(1)
@@ -111,7 +121,8 @@ def desired_yaw_rate(X, Y, cos_psi, sin_psi, y_target, v, T_P, mode):
 
     ``y_target`` = y*(X + vT_P).  mode 0 "arc": the circular arc tangent to the heading through
     the target, ω* = 2vΔy/(Δx²+Δy²); 1 "arc_small_angle": 2[(y_t − Y) − vT_P ψ]/(vT_P²);
-    2 "bearing": atan2(Δy, Δx)/T_P (spec §4).
+    2 "bearing": atan2(Δy, Δx)/T_P (spec §4). (cos_psi, sin_psi) are those of the heading ψ, or of the
+    course χ (``course_direction``) under ``omega_star_reference="course"``, which puts χ for ψ in all three.
     """
     if mode == 0:
         dx, dy = preview_offset(Y, cos_psi, sin_psi, y_target, v, T_P)
@@ -123,6 +134,19 @@ def desired_yaw_rate(X, Y, cos_psi, sin_psi, y_target, v, T_P, mode):
         return 2.0 * (dyw - dxw * psi) / (v * T_P * T_P)
     dx, dy = preview_offset(Y, cos_psi, sin_psi, y_target, v, T_P)
     return math.atan2(dy, dx) / T_P
+
+
+@njit(cache=True)
+def course_direction(cos_psi, sin_psi, v, v_y):
+    """(cos χ, sin χ) of the course χ = ψ + β, β = atan2(v_y, v): the direction of the velocity.
+
+    Passed to ``desired_yaw_rate`` in place of the heading's (``omega_star_reference="course"``);
+    at v_y = 0 it returns (cos ψ, sin ψ) exactly.
+    """
+    t = v_y / v
+    cb = 1.0 / math.sqrt(1.0 + t * t)
+    sb = t * cb
+    return cos_psi * cb - sin_psi * sb, sin_psi * cb + cos_psi * sb
 
 
 @njit(cache=True)

@@ -83,6 +83,9 @@ def linear_loop(config: SteeringConfig) -> LinearLoop:
         raise ValueError("the expected-cost model needs perception='cue_integration' and no cueing")
     if c.omega_star_mode == "bearing":
         raise ValueError("omega_star_mode='bearing' is not modelled; use 'arc_small_angle' (or 'arc')")
+    if c.omega_star_reference != "heading" or c.start_state != "tangent":
+        raise ValueError(f"omega_star_reference={c.omega_star_reference!r}, start_state={c.start_state!r}: "
+                         "the expected-cost model has the heading-referenced ω̂* and the tangent start")
     F, g = discretise(vehicle_from_config(c), c.dt_s, "euler")
     v, dt = float(c.speed_m_s), float(c.dt_s)
     length = c.n_cones * c.cone_spacing_m

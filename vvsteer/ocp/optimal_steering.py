@@ -87,6 +87,8 @@ def optimal_steering(config: SteeringConfig | None = None, n_samples: int | None
         raise ValueError(f"manoeuvre={c.manoeuvre!r}; the lower bound is built for the slalom")
     if c.sideslip:
         raise ValueError("sideslip=True is not modelled in the lower bound; use sideslip=False")
+    if c.start_state != "tangent":
+        raise ValueError(f"start_state={c.start_state!r} is not modelled in the lower bound; use 'tangent'")
     if samples_per_interval < 1:
         raise ValueError(f"samples_per_interval must be >= 1, got {samples_per_interval}")
     t0 = time.perf_counter()
