@@ -135,6 +135,30 @@ def _engine_batch(config: SteeringConfig, n_runs: int):
     return lambda: run_prepared(prep, seeds, values)
 
 
+def _numpy_batch(config: SteeringConfig, n_runs: int):
+    """A function simulating ``n_runs`` runs with the vectorised-numpy peer, all runs as arrays in one call
+    (``numpy_peers.run_prepared_numpy``: the same seeds and noise numbers as the engine batch).
+
+    One core: numpy's ufuncs are single-threaded, and the peer's only BLAS call (2×2 @ 2×n) is far below
+    OpenBLAS's threading threshold.
+    """
+    from .numpy_peers import run_prepared_numpy
+
+    prep = prepare(config)
+    seeds = run_seeds(12345, n_runs)
+    values = per_run_values(config, n_runs, {})
+    return lambda: run_prepared_numpy(prep, seeds, values)
+
+
+def _numpy_noise(config: SteeringConfig, n_runs: int):
+    """A function drawing the numbers of ``n_runs`` runs as the numpy peer does (numpy's ``Generator``)."""
+    from .numpy_peers import draw_noise_numpy
+
+    seeds = run_seeds(12345, n_runs)
+    blocks = noise_block_tiers(prepare(config))[0]
+    return lambda: draw_noise_numpy(seeds, *blocks)
+
+
 def engine_breakdown(config: SteeringConfig, n_runs: int = 256, repeat: int = 3) -> dict:
     """µs per run spent filling the chunks' inputs (the runs' noise, parameter rows) and in the compiled
     loop, timed chunk by chunk in one pass as ``run_prepared`` makes it; best pass of ``repeat``.
@@ -169,28 +193,32 @@ DRIVERS = ("intermittent", "continuous")
 
 
 def benchmark(n_runs: int = 1000, n_plain: int = 10, scaling=(1, 4, 16), progress: bool = True) -> dict:
-    """Runs per second of the engine and of the plain loop, both drivers, in this process (best round).
+    """Runs per second of the engine, the plain loop and the numpy peer, both drivers, in this process (best
+    round); ``numpy_{driver}_noise_us_per_run`` is the part of a numpy-peer run spent drawing its numbers.
 
     ``scaling`` reports the engine's wall time for ``n × 100`` runs to check linear cost.
     """
     from tqdm import tqdm
 
-    out: dict = {"n_runs": n_runs, "n_plain_runs": n_plain, "speed_rounds": SPEED_ROUNDS,
+    out: dict = {"n_runs": n_runs, "n_plain_runs": n_plain, "n_numpy_runs": n_runs, "speed_rounds": SPEED_ROUNDS,
                  "noise_fast_path": RunStreams().fast}
     plain_seeds = run_seeds(12345, n_plain)
     fns = []
     for drv in DRIVERS:
         cfg = SteeringConfig(driver=drv)
-        fns += [_engine_batch(cfg, n_runs), lambda cfg=cfg: [plain_run(cfg, s) for s in plain_seeds]]
+        fns += [_engine_batch(cfg, n_runs), lambda cfg=cfg: [plain_run(cfg, s) for s in plain_seeds],
+                _numpy_batch(cfg, n_runs)]
     with tqdm(total=SPEED_ROUNDS + 2 * len(DRIVERS), desc="bench", disable=not progress) as bar:
         times = _best_times(fns, SPEED_ROUNDS, after_round=bar.update)
         for q, drv in enumerate(DRIVERS):
-            out[f"{drv}_runs_per_s"] = n_runs / times[2 * q]
-            out[f"plain_{drv}_runs_per_s"] = n_plain / times[2 * q + 1]
+            out[f"{drv}_runs_per_s"] = n_runs / times[3 * q]
+            out[f"plain_{drv}_runs_per_s"] = n_plain / times[3 * q + 1]
+            out[f"numpy_{drv}_runs_per_s"] = n_runs / times[3 * q + 2]
         for drv in DRIVERS:
             cfg = SteeringConfig(driver=drv)
             for key, us in engine_breakdown(cfg, min(n_runs, 256)).items():
                 out[f"{drv}_{key}"] = us
+            out[f"numpy_{drv}_noise_us_per_run"] = 1e6 / n_runs * _best_times([_numpy_noise(cfg, n_runs)])[0]
             bar.update()
             sizes = [100 * m for m in scaling]
             wall = _best_times([_engine_batch(cfg, n) for n in sizes], repeat=2)
@@ -198,6 +226,7 @@ def benchmark(n_runs: int = 1000, n_plain: int = 10, scaling=(1, 4, 16), progres
             bar.update()
     for drv in DRIVERS:
         out[f"speedup_{drv}"] = out[f"{drv}_runs_per_s"] / out[f"plain_{drv}_runs_per_s"]
+        out[f"speedup_vs_numpy_{drv}"] = out[f"{drv}_runs_per_s"] / out[f"numpy_{drv}_runs_per_s"]
     return out
 
 
@@ -206,6 +235,11 @@ def format_benchmark(b: dict) -> str:
     for drv in DRIVERS:
         lines.append(f"{drv:<14}{b[f'{drv}_runs_per_s']:>15.0f}{b[f'plain_{drv}_runs_per_s']:>14.1f}"
                      f"{b[f'speedup_{drv}']:>9.0f}x")
+    for drv in DRIVERS:
+        lines.append(f"numpy peer ({b['n_numpy_runs']} runs as arrays), {drv}: {b[f'numpy_{drv}_runs_per_s']:.0f} "
+                     f"runs/s ({1e6 / b[f'numpy_{drv}_runs_per_s']:.0f} us per run, of which drawing the numbers "
+                     f"{b[f'numpy_{drv}_noise_us_per_run']:.0f}); the engine is "
+                     f"{b[f'speedup_vs_numpy_{drv}']:.1f}x faster")
     for drv in DRIVERS:
         total = 1e6 / b[f"{drv}_runs_per_s"]
         noise, loop = b[f"{drv}_noise_us_per_run"], b[f"{drv}_loop_us_per_run"]

@@ -44,8 +44,10 @@ def test_bench_smoke(capsys):
     for key in ("intermittent_runs_per_s", "continuous_runs_per_s", "plain_intermittent_runs_per_s",
                 "plain_continuous_runs_per_s", "speedup_intermittent", "speedup_continuous",
                 "intermittent_noise_us_per_run", "intermittent_loop_us_per_run",
-                "continuous_noise_us_per_run", "continuous_loop_us_per_run"):
+                "continuous_noise_us_per_run", "continuous_loop_us_per_run", "numpy_intermittent_runs_per_s",
+                "numpy_continuous_runs_per_s", "speedup_vs_numpy_intermittent", "speedup_vs_numpy_continuous"):
         assert out[key] > 0
+    assert out["n_numpy_runs"] == 8 and isinstance(out["cpu_model"], str) and out["cpu_model"]
 
 
 def test_simulate_washout_and_manoeuvre(tmp_path):

@@ -1,14 +1,28 @@
-"""``vvsteer bench``: engine runs per second against the plain per-step Python loop."""
+"""``vvsteer bench``: engine runs per second against the plain per-step Python loop and the numpy peers."""
 from __future__ import annotations
 
 import json
 import os
+import platform
 from pathlib import Path
 
 
+def cpu_model() -> str:
+    """The CPU's name: /proc/cpuinfo's "model name", else what ``platform`` knows."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            for line in f:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
+
+
 def register(sub):
-    p = sub.add_parser("bench", help="benchmark the engine against a plain Python loop")
-    p.add_argument("--runs", type=int, default=1000, help="engine runs per measurement (default 1000)")
+    p = sub.add_parser("bench", help="benchmark the engine against a plain Python loop and vectorised numpy")
+    p.add_argument("--runs", type=int, default=1000,
+                   help="engine and numpy-peer runs per measurement (default 1000)")
     p.add_argument("--plain-runs", type=int, default=10, help="plain-loop runs per measurement (default 10)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.add_argument("--out", type=Path, default=None, help="also write the JSON to this file")
@@ -24,6 +38,7 @@ def run(args) -> int:
         raise ValueError("--runs and --plain-runs must be >= 1")
     b = benchmark(args.runs, args.plain_runs, progress=not args.json)
     b["cpu_count"] = os.cpu_count()
+    b["cpu_model"] = cpu_model()
     b["load_average_1min"] = os.getloadavg()[0]
     if args.out:
         atomic_write_json(args.out, b)
