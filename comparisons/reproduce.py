@@ -1,27 +1,14 @@
-"""Reproduce the paper's simulation study (figures 3-10, claims C1-C16); optionally the calibration study.
+"""Reproduce the paper's simulation study (figures 3-10, claims C1-C16), its stability or the calibration search.
 
     python comparisons/reproduce.py --quick --out out/quick
-    python comparisons/reproduce.py --calibrate --out out/calibration   # option combinations, docs/reproduction.md
-"""
-import argparse
-import json
+    python comparisons/reproduce.py --stability --jobs 2 --out out/stability
+    python comparisons/reproduce.py --calibrate --jobs 2 --out out/calibration
 
-from vvsteer.comparisons.reproduce import (CALIBRATION_COMBINATIONS, ReproduceSettings, calibration_settings,
-                                           calibration_study, default_config, reproduce)
+The same command as ``vvsteer reproduce``, with the same options (``--help``).
+"""
+import sys
+
+from vvsteer.cli import main
 
 if __name__ == "__main__":
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--jobs", type=int, default=1)
-    ap.add_argument("--out", default="reproduction")
-    ap.add_argument("--calibrate", action="store_true", help="run the calibration study instead")
-    a = ap.parse_args()
-    if a.calibrate:
-        rows = calibration_study(CALIBRATION_COMBINATIONS, calibration_settings(), n_jobs=a.jobs,
-                                 out_path=f"{a.out}/calibration.json")
-        print(json.dumps([{k: r.get(k) for k in ("options", "k0", "K0", "n_holding")} for r in rows], indent=1))
-    else:
-        s = ReproduceSettings.quick() if a.quick else ReproduceSettings.full()
-        rep = reproduce(default_config(), s, n_jobs=a.jobs)
-        rep.save(a.out)
-        print(f"{rep.n_holding}/{len(rep.claims)} claims hold; see {a.out}/report.md")
+    raise SystemExit(main(["reproduce", *sys.argv[1:]]))

@@ -34,6 +34,9 @@ def register(subparsers) -> None:
                         "trust-region surrogate for the intermittent mechanisms C, D, E, F (the alpha=1 "
                         "initial gains stay a grid)")
     p.add_argument("--seed", type=int, default=2018, help="root seed of the experiment (default 2018)")
+    p.add_argument("--config", default=None,
+                   help="JSON file of SteeringConfig options (fields, or a result file's \"config\"), replacing the "
+                        "reproduction's default reading (vvsteer.comparisons.reproduce.default_config())")
     p.add_argument("--stability", action="store_true",
                    help="repeat the protocol over --seeds x --offsets and report per claim the fraction of "
                         "repetitions in which it holds")
@@ -72,6 +75,12 @@ def run(args) -> int:
             raise ValueError("--optimiser casadi needs vvsteer.ocp.optimise.optimise_continuous, which is not "
                              f"available ({exc}); use --optimiser grid") from exc
     settings = _settings(args)
+    if args.config:
+        from . import load_config
+
+        config = load_config(args.config)
+    else:
+        config = default_config()
     t = time.perf_counter()
     if args.calibrate:
         return _calibrate(args, settings)
@@ -80,7 +89,7 @@ def run(args) -> int:
 
         seeds = tuple(int(s) for s in _floats(args.seeds, "--seeds"))
         offsets = _floats(args.offsets, "--offsets")
-        st = stability(default_config(), settings, seeds=seeds, offsets=offsets, n_jobs=args.jobs,
+        st = stability(config, settings, seeds=seeds, offsets=offsets, n_jobs=args.jobs,
                        progress=not args.no_progress)
         paths = st.save(args.out)
         print(f"vvsteer reproduce --stability ({settings.name}, {len(st.repetitions)} repetitions): "
@@ -89,7 +98,7 @@ def run(args) -> int:
             print(f"  {c:>4} holds in {f:4.0%} of repetitions")
         print(f"results in {paths['json'].rsplit('/', 1)[0]}/ (stability.json, stability.md, stability.png)")
         return 0
-    rep = reproduce(default_config(), settings, n_jobs=args.jobs, progress=not args.no_progress)
+    rep = reproduce(config, settings, n_jobs=args.jobs, progress=not args.no_progress)
     paths = rep.save(args.out)
     n = rep.counts()
     print(f"vvsteer reproduce ({settings.name}, {settings.n_runs} runs per condition, {settings.n_grid_runs} per grid "
