@@ -503,10 +503,9 @@ def test_effect_inside_noise_is_not_holds(cid, mutate, target):
         assert s["verdict"] == "undecided", f"{cid}: {target}\n{_show(c)}"
 
 
-@pytest.mark.xfail(reason="claims.py weakness: C8 compares the mean selected gain with the alpha = 1 optimum, so "
-                          "on a grid that carries no information the selection averages the grid values (here "
-                          "k: 100-1000, mean 550 > 300) and the D sub-test holds", strict=False)
 def test_c8_uninformative_grid_does_not_hold():
+    """C8 compares the gains selected at alpha < 1 with the same search at alpha = 1, so a grid that carries
+    no information (the selection only averages grid values) gives no effect."""
     sp = paper_spec()
     sp["C_curv"] = sp["D_curv"] = 0.0  # flat adapted-gain grids: only noise decides the selection
     c = evaluate_one(build_results(sp), "C8")

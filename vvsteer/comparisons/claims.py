@@ -2,8 +2,11 @@
 
 Every claim is a list of sub-tests. A sub-test is a statistic of condition means (a paired cost
 difference, a dip, an α optimum, a selected gain …) with its point estimate (``effect``), a paired
-bootstrap standard error and a 95 % percentile interval (``ci_low``, ``ci_high``), and a decision
-against a stated threshold:
+bootstrap standard error and a 95 % interval (``ci_low``, ``ci_high``), and a decision against a stated
+threshold. The interval is the union of the percentile and the basic (percentile reflected about the
+estimate) bootstrap intervals: minima and argmins of noisy means are biased low and their percentile
+interval inherits the bias, which the basic interval corrects; ranges are biased high and the basic
+interval over-corrects them; with the union neither bias alone can make a sub-test hold. Decisions:
 
 - ``">" t``: holds if ci_low > t, fails if ci_high ≤ t, otherwise undecided (``">="``: ≥ / <);
 - ``"<" t``: holds if ci_high < t, fails if ci_low ≥ t, otherwise undecided (``"<="``: ≤ / >);
@@ -26,7 +29,7 @@ import zlib
 import numpy as np
 from numpy.random import SeedSequence
 
-__all__ = ["LEVEL", "N_BOOT", "Resampler", "decide", "evaluate_claims", "interpolated_argmin"]
+__all__ = ["LEVEL", "N_BOOT", "Resampler", "decide", "evaluate_claims", "interpolated_argmin", "rules_table"]
 
 #: Two-sided level of every interval.
 LEVEL = 0.95
@@ -110,7 +113,11 @@ def subtest(name: str, point, boot, op: str, threshold, spec_extra: bool = False
     boot = np.asarray(boot, float)
     fin = boot[np.isfinite(boot)]
     q = (1 - LEVEL) / 2
-    lo, hi = (np.quantile(fin, [q, 1 - q]) if fin.size > 0.9 * boot.size else (np.nan, np.nan))
+    if fin.size > 0.9 * boot.size and math.isfinite(point):  # percentile ∪ basic (reflected) interval
+        q_lo, q_hi = np.quantile(fin, [q, 1 - q])
+        lo, hi = min(q_lo, 2 * point - q_hi), max(q_hi, 2 * point - q_lo)
+    else:
+        lo = hi = np.nan
     se = float(np.std(fin, ddof=1)) if fin.size > 1 else float("nan")
     thr = list(threshold) if isinstance(threshold, tuple) else threshold
     return {"name": name, "effect": float(point), "se": se, "ci_low": float(lo), "ci_high": float(hi),
@@ -367,10 +374,10 @@ def _c7(d):
         {"J_path_B": dict(zip([f"{a:g}" for a in al], p.tolist()))}
 
 
-def _selected(d, mech, name):
-    """{α: (point, bootstrap)} of the gain selected by ``mech``'s grid at every α < 1."""
+def _selected(d, mech, name, alphas):
+    """{α: (point, bootstrap)} of the gain selected by ``mech``'s grid at each of ``alphas``."""
     out = {}
-    for a in d.below1:
+    for a in alphas:
         g = d.row("main", mech, a)["grid"]
         out[a] = _grid_argmin(g["J_tot_runs"], g["values"][name], d.rs, "select:main")
     return out
@@ -387,20 +394,21 @@ def _initial_selected(d):
 
 
 def _c8(d):
-    init = _initial_selected(d)
+    """Gains selected at α < 1 against the same search at α = 1 (same grid, same selection runs), so a
+    grid that carries no information gives no effect."""
     subs, meas = [], {}
     for mech, name, paper in (("C", "K_s", 2.04), ("D", "k", 300.0)):
-        sel = _selected(d, mech, name)
-        p = np.mean([v[0] for v in sel.values()]) - init[name][0]
-        b = np.mean([v[1] for v in sel.values()], axis=0) - init[name][1]
-        subs.append(subtest(f"{mech}: mean over alpha < 1 of the adapted {name} minus the alpha = 1 optimum > 0", p, b,
-                            ">", 0.0))
-        low = min(sel, key=lambda a: sel[a][0])
+        sel = _selected(d, mech, name, d.alphas)
+        ref = sel.pop(1.0)
+        p = np.mean([v[0] for v in sel.values()]) - ref[0]
+        b = np.mean([v[1] for v in sel.values()], axis=0) - ref[1]
+        subs.append(subtest(f"{mech}: mean over alpha < 1 of the adapted {name} minus the one adapted at alpha = 1 > 0",
+                            p, b, ">", 0.0))
         subs.append(subtest(f"{mech}: min over alpha < 1 of the adapted {name} - {paper:g} >= 0 (spec: >= the paper's "
                             "value at every alpha)", min(v[0] for v in sel.values()) - paper,
                             np.min([v[1] for v in sel.values()], axis=0) - paper, ">=", 0.0, spec_extra=True))
-        meas[f"{name}_{mech}"] = {f"{a:g}": float(v[0]) for a, v in sel.items()}
-        meas[f"lowest_alpha_{mech}"] = low
+        meas[f"{name}_{mech}"] = {f"{a:g}": float(v[0]) for a, v in {**sel, 1.0: ref}.items()}
+    init = _initial_selected(d)
     meas["k0"], meas["K0_s"] = float(init["k"][0]), float(init["K_s"][0])
     return subs, meas
 
@@ -444,13 +452,16 @@ def _c10(d):
         r = d.row("main", "A", a)
         w_conv = float(r["W_vis_history"][n_conv])
         p, b = d.rs.mean(r["W_vis_runs"], "report:main")
+        # the post-convergence weight is one draw: give it the run-to-run spread of the reported weights
+        sd = float(np.std(r["W_vis_runs"], ddof=1))
+        z = np.random.default_rng(SeedSequence(d.rs.seed, spawn_key=(10, int(round(100 * a))))).standard_normal(b.size)
         subs.append(subtest(f"alpha = {a:g}: mean reported W_vis - W_vis after {n_conv} convergence runs", p - w_conv,
-                            b - w_conv, "within", (-C10_TOL, C10_TOL)))
+                            b - (w_conv + sd * z), "within", (-C10_TOL, C10_TOL)))
     return subs, {}
 
 
 def _c11(d):
-    keys = [f"{D:g}" for D in d.R["settings"]["cone_spacings_m"]]
+    keys = [f"{D:g}" for D in sorted(d.R["settings"]["cone_spacings_m"])]
     subs, meas = [], {}
     for m in ("none", "A"):
         for key in keys:
@@ -477,7 +488,7 @@ def _log_curve(d, study, m, metric, key):
 
 
 def _c12(d):
-    keys = [f"{s:g}" for s in d.R["settings"]["sigma_both_deg_s"]]
+    keys = [f"{s:g}" for s in sorted(d.R["settings"]["sigma_both_deg_s"])]
     ref = "0.5" if "0.5" in keys else keys[len(keys) // 2]
     subs = []
     for m in ("none", "A"):
@@ -499,7 +510,7 @@ def _c12(d):
 
 
 def _c13(d):
-    keys = [f"{s:g}" for s in d.R["settings"]["sigma_ves_deg_s"]]
+    keys = [f"{s:g}" for s in sorted(d.R["settings"]["sigma_ves_deg_s"])]
     subs, meas = [], {}
     for m in ("none", "A"):
         rng, st = {}, {}
@@ -590,8 +601,8 @@ _CLAIMS = [
     ("C7", "With (B) there is close to zero effect of motion scaling on J_path.",
      f"(max - min)/mean of J_path(B, alpha) over alpha < {CLOSE_TO_ZERO_REL_RANGE}", CLOSE_TO_ZERO_REL_RANGE, _c7),
     ("C8", "Adapted optimal gains increase for alpha < 1: k_opt >= 300 and K_opt >= 2.04 s.",
-     "bootstrap over the selection runs: mean over alpha < 1 of K(C) minus K0 > 0, and of k(D) minus k0 > 0. Spec "
-     "extra: the adapted gains >= 2.04 s / 300 at every alpha < 1", 0.0, _c8),
+     "bootstrap over the selection runs: mean over alpha < 1 of K(C) minus K(C) at alpha = 1 > 0, and the same for "
+     "k(D). Spec extra: the adapted gains >= 2.04 s / 300 at every alpha < 1", 0.0, _c8),
     ("C9", "W_vis from (A) is relatively close to the J_tot-optimal W_vis of (F) at every alpha; W_vis(1) ~ 0.5 and "
      "W_vis rises as alpha falls.",
      f"at every alpha: J_tot of (F)'s selection grid at W_A exceeds its minimum by < {C9_REGRET_MAX:.0%}; W_A(1) - 0.5 "
@@ -624,3 +635,9 @@ _CLAIMS = [
     ("C16", "The vehicle's path phase shifts earlier as alpha decreases (none).",
      "none: least-squares slope of the path lead (s, sinusoid fit, positive = early) over alpha < 0", 0.0, _c16),
 ]
+
+
+def rules_table() -> str:
+    """Markdown table of every claim's rule (as in docs/reproduction.md)."""
+    esc = lambda t: t.replace("|", "\\|")  # noqa: E731
+    return "\n".join(["| id | rule |", "|---|---|"] + [f"| {cid} | {esc(rule)} |" for cid, _, rule, _, _ in _CLAIMS])
