@@ -117,7 +117,7 @@ def path_phase(ts: dict, cone_spacing_m: float, speed_m_s: float) -> dict:
     amplitude ratio √(a² + b²)/A is returned relative to the path's amplitude by the caller.
     """
     x, y = np.asarray(ts["x_m"]), np.asarray(ts["y_m"])
-    m = x >= cone_spacing_m
+    m = (x >= cone_spacing_m) & np.isfinite(x) & np.isfinite(y)
     if m.sum() < 10:
         return {"phase_rad": float("nan"), "lead_s": float("nan"), "amplitude_m": float("nan")}
     th = math.pi * x[m] / cone_spacing_m
@@ -129,17 +129,19 @@ def path_phase(ts: dict, cone_spacing_m: float, speed_m_s: float) -> dict:
 
 
 def yaw_estimation_stats(ts: dict, t_max_s: float = 10.0) -> dict:
-    """Bias gain Σω̂ω/Σω² of the integrated estimate and noise std of ω̂_vis − ω, ω̂_ves − ω (°/s)."""
+    """Bias gain Σω̂ω/Σω² of the integrated estimate and noise std of ω̂_vis − ω, ω̂_ves − ω (°/s), over the
+    first ``t_max_s`` of a run (finite samples only; NaN when fewer than 10)."""
     t = np.asarray(ts["t_s"])
-    m = t <= t_max_s
-    r = np.asarray(ts["yaw_rate_rad_s"])[m]
-    oh = np.asarray(ts["omega_hat_rad_s"])[m]
+    r, oh, vis, ves = (np.asarray(ts[k]) for k in ("yaw_rate_rad_s", "omega_hat_rad_s", "omega_vis_rad_s",
+                                                    "omega_ves_rad_s"))
+    m = (t <= t_max_s) & np.isfinite(r) & np.isfinite(oh) & np.isfinite(vis) & np.isfinite(ves)
+    if m.sum() < 10:
+        return dict.fromkeys(("gain", "vis_noise_deg_s", "ves_dev_deg_s", "ves_noise_deg_s"), float("nan"))
+    r, oh, vis, ves = r[m], oh[m], vis[m], ves[m]
     return {"gain": float(np.sum(oh * r) / np.sum(r * r)),
-            "vis_noise_deg_s": float(np.degrees(np.std(np.asarray(ts["omega_vis_rad_s"])[m] - r))),
-            "ves_dev_deg_s": float(np.degrees(np.std(np.asarray(ts["omega_ves_rad_s"])[m] - r))),
-            "ves_noise_deg_s": float(np.degrees(np.std(np.asarray(ts["omega_ves_rad_s"])[m]
-                                                      - np.polyval(np.polyfit(r, np.asarray(
-                                                          ts["omega_ves_rad_s"])[m], 1), r))))}
+            "vis_noise_deg_s": float(np.degrees(np.std(vis - r))),
+            "ves_dev_deg_s": float(np.degrees(np.std(ves - r))),
+            "ves_noise_deg_s": float(np.degrees(np.std(ves - np.polyval(np.polyfit(r, ves, 1), r))))}
 
 
 _TS_KEEP = ("t_s", "x_m", "y_m", "y_target_m", "yaw_rate_rad_s", "omega_vis_rad_s", "omega_ves_rad_s",
