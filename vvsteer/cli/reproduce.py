@@ -45,6 +45,9 @@ def register(subparsers) -> None:
                    help="grid offsets of --stability, in grid steps of k and K (default 0,0.5)")
     p.add_argument("--calibrate", action="store_true",
                    help="search the model's readings for the most claims held robustly (long: tens of minutes)")
+    p.add_argument("--confirm", type=int, default=3,
+                   help="--calibrate: readings confirmed by --stability on the protocol chosen by --quick/--runs/"
+                        "--grid-runs (default 3)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -119,7 +122,10 @@ def _calibrate(args, settings) -> int:
 
     out = Path(args.out)
     screen = screen_settings(seed=args.seed)
-    res = calibration_search(settings=screen, confirm_settings=settings if args.runs or args.grid_runs else None,
+    if args.confirm < 0:
+        raise ValueError(f"--confirm must be >= 0, got {args.confirm}")
+    seeds = tuple(int(s) for s in _floats(args.seeds, "--seeds"))
+    res = calibration_search(settings=screen, confirm_settings=settings, n_confirm=args.confirm, confirm_seeds=seeds,
                              n_jobs=args.jobs, out_path=out / "calibration.json", progress=not args.no_progress)
     atomic_write_text(out / "calibration.md", calibration_report(res))
     best = res["confirmed"][0] if res["confirmed"] else None

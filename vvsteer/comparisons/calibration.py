@@ -217,7 +217,7 @@ def _evaluate(options: dict, settings: ReproduceSettings, n_jobs) -> dict:
     return out
 
 
-def calibration_search(start: dict | None = None, settings: ReproduceSettings | None = None, n_random: int = 24,
+def calibration_search(start: dict | None = None, settings: ReproduceSettings | None = None, n_random: int = 40,
                        n_confirm: int = 4, confirm_settings: ReproduceSettings | None = None,
                        confirm_seeds=(2018, 1, 7), n_jobs: int | None = 1, seed: int = 2018, out_path=None,
                        progress: bool = True, readings: dict | None = None, ambiguities: dict | None = None,
