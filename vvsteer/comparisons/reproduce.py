@@ -608,7 +608,8 @@ class Reproduction:
                  f"Protocol: **{R['settings']['name']}** ({R['settings']['n_runs']} reported runs per condition, "
                  f"{R['settings']['n_grid_runs']} runs per grid point, {R['settings']['n_convergence_runs']} "
                  f"convergence runs); optimiser: {R['settings']['optimiser']}; seed {R['seed']['entropy']} "
-                 f"(common random numbers: {R['seed']['common_random_numbers']}).", "",
+                 f"(common random numbers: {R['seed']['common_random_numbers']}). Held-out evaluation: "
+                 f"{R['seed']['held_out']}.", "",
                  f"**Claims holding: {self.n_holding} / {len(self.claims)}** (failing: {self.counts()['fails']}, "
                  f"undecided: {self.counts()['undecided']}).", "",
                  "## Model options", "",
@@ -617,7 +618,7 @@ class Reproduction:
                             and cfg[k] != dflt[k]) or "none") + ".", "",
                  "| option | value |", "|---|---|"]
         for k in ("dt_s", "path_amplitude_m", "vehicle_model", "sideslip", "kinematics", "omega_star_mode",
-                  "noise_mode", "k_acts_on", "H_scaling", "sigma_m", "steer_cost_amplitude", "steer_cost_units",
+                  "omega_star_reference", "start_state", "leak", "gating", "noise_mode", "k_acts_on", "H_scaling", "sigma_m", "steer_cost_amplitude", "steer_cost_units",
                   "steer_cost_cont_sum", "reliability_inputs", "reweight_during_report", "B_alpha0", "K_continuous",
                   "E_search", "mechanism_labels"):
             lines.append(f"| `{k}` | `{cfg[k]!r}` |")
