@@ -138,10 +138,14 @@ def yaw_estimation_stats(ts: dict, t_max_s: float = 10.0) -> dict:
     if m.sum() < 10:
         return dict.fromkeys(("gain", "vis_noise_deg_s", "ves_dev_deg_s", "ves_noise_deg_s"), float("nan"))
     r, oh, vis, ves = r[m], oh[m], vis[m], ves[m]
-    return {"gain": float(np.sum(oh * r) / np.sum(r * r)),
-            "vis_noise_deg_s": float(np.degrees(np.std(vis - r))),
-            "ves_dev_deg_s": float(np.degrees(np.std(ves - r))),
-            "ves_noise_deg_s": float(np.degrees(np.std(ves - np.polyval(np.polyfit(r, ves, 1), r))))}
+    try:  # the vestibular cue's spread about its best linear fit in ω (a diverging run can defeat the fit)
+        ves_noise = float(np.degrees(np.std(ves - np.polyval(np.polyfit(r, ves, 1), r))))
+    except np.linalg.LinAlgError:
+        ves_noise = float("nan")
+    with np.errstate(all="ignore"):
+        return {"gain": float(np.sum(oh * r) / np.sum(r * r)),
+                "vis_noise_deg_s": float(np.degrees(np.std(vis - r))),
+                "ves_dev_deg_s": float(np.degrees(np.std(ves - r))), "ves_noise_deg_s": ves_noise}
 
 
 _TS_KEEP = ("t_s", "x_m", "y_m", "y_target_m", "yaw_rate_rad_s", "omega_vis_rad_s", "omega_ves_rad_s",
