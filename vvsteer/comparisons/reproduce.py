@@ -138,11 +138,11 @@ def yaw_estimation_stats(ts: dict, t_max_s: float = 10.0) -> dict:
     if m.sum() < 10:
         return dict.fromkeys(("gain", "vis_noise_deg_s", "ves_dev_deg_s", "ves_noise_deg_s"), float("nan"))
     r, oh, vis, ves = r[m], oh[m], vis[m], ves[m]
-    try:  # the vestibular cue's spread about its best linear fit in ω (a diverging run can defeat the fit)
-        ves_noise = float(np.degrees(np.std(ves - np.polyval(np.polyfit(r, ves, 1), r))))
-    except np.linalg.LinAlgError:
-        ves_noise = float("nan")
     with np.errstate(all="ignore"):
+        try:  # the vestibular cue's spread about its best linear fit in ω (a diverging run can defeat the fit)
+            ves_noise = float(np.degrees(np.std(ves - np.polyval(np.polyfit(r, ves, 1), r))))
+        except np.linalg.LinAlgError:
+            ves_noise = float("nan")
         return {"gain": float(np.sum(oh * r) / np.sum(r * r)),
                 "vis_noise_deg_s": float(np.degrees(np.std(vis - r))),
                 "ves_dev_deg_s": float(np.degrees(np.std(ves - r))), "ves_noise_deg_s": ves_noise}
