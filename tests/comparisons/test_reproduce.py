@@ -141,6 +141,12 @@ def test_cli_registered_and_errors(tmp_path, capsys):
 
     assert main(["reproduce", "--jobs", "0", "--out", str(tmp_path)]) == 2
     assert "--jobs" in capsys.readouterr().err
+    assert main(["reproduce", "--runs", "1", "--out", str(tmp_path)]) == 2
+    assert "--runs" in capsys.readouterr().err
+    assert main(["reproduce", "--grid-runs", "0", "--out", str(tmp_path)]) == 2
+    assert "--grid-runs" in capsys.readouterr().err
+    assert main(["reproduce", "--stability", "--seeds", "a,b", "--out", str(tmp_path)]) == 2
+    assert "--seeds" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------------------------- claims
