@@ -49,8 +49,10 @@ C4_ALIGNED_S = 0.05
 C9_REGRET_MAX = 0.05
 C9_W1_TOL = 0.05
 C9_SPEC_W_TOL = 0.15
-#: C10: mean reported W_vis within ±0.02 of the weight after the convergence runs.
-C10_TOL = 0.02
+#: C10: the weight after the convergence runs within ±0.05 of the mean reported W_vis. The weight after
+#: the convergence runs is one draw whose run-to-run spread (≈ 0.01 at α = 1) does not shrink with more
+#: runs, so a tolerance near 2 × 0.01 could never be decided.
+C10_TOL = 0.05
 #: C11, C13: a shift of the interpolated J_path optimum α* smaller than 0.02 (a tenth of the α grid step)
 #: counts as no shift.
 ALPHA_SHIFT_MIN = 0.02

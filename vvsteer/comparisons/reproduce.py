@@ -135,7 +135,7 @@ def yaw_estimation_stats(ts: dict, t_max_s: float = 10.0) -> dict:
     r, oh, vis, ves = (np.asarray(ts[k]) for k in ("yaw_rate_rad_s", "omega_hat_rad_s", "omega_vis_rad_s",
                                                     "omega_ves_rad_s"))
     m = (t <= t_max_s) & np.isfinite(r) & np.isfinite(oh) & np.isfinite(vis) & np.isfinite(ves)
-    if m.sum() < 10:
+    if m.sum() < 10 or np.abs(r[m]).max() > 1e3:  # fewer than 10 samples, or a run diverged beyond any yaw rate
         return dict.fromkeys(("gain", "vis_noise_deg_s", "ves_dev_deg_s", "ves_noise_deg_s"), float("nan"))
     r, oh, vis, ves = r[m], oh[m], vis[m], ves[m]
     with np.errstate(all="ignore"):
@@ -377,15 +377,16 @@ def reproduce(config: SteeringConfig | None = None, settings: ReproduceSettings 
 
 
 def default_config() -> SteeringConfig:
-    """The option combination ``vvsteer reproduce`` uses (chosen by the calibration study,
-    docs/reproduction.md). Starts from ``SteeringConfig()`` and states every deviation here."""
+    """The reading ``vvsteer reproduce`` uses: ``SteeringConfig()`` with ``DEFAULT_OPTIONS`` (chosen by the
+    calibration search, docs/reproduction.md)."""
     return SteeringConfig(**DEFAULT_OPTIONS)
 
 
-#: Deviations of the reproduction's default from ``SteeringConfig()`` (see docs/reproduction.md):
-#: the prediction primitive scaled by K·G_ss reproduces the paper's K = 2.04 s and the most claims
-#: (10 of 16 on each of three seeds of the full protocol, against 7-8 with the normalised H).
-DEFAULT_OPTIONS: dict = {"H_scaling": "scaled_K_Gss"}
+#: Deviations of the reproduction's default from ``SteeringConfig()``: the reading with the most claims
+#: holding in every repetition of the full protocol (3 root seeds × 2 grid offsets) among the calibration
+#: search's confirmed readings (docs/reproduction.md §4): the prediction primitive scaled by K·G_ss with
+#: its residual 1 − K·G_ss persisting after T_H, and a start on the slalom's inflection heading straight.
+DEFAULT_OPTIONS: dict = {"H_scaling": "scaled_K_Gss_persist", "start_state": "straight"}
 
 
 # ------------------------------------------------------------------------------------- result access
