@@ -80,8 +80,9 @@ def test_golden_numbers(tiny):
     np.testing.assert_allclose(got[2:], GOLDEN[2:], rtol=1e-6)
 
 
-# recorded 2026-12-14 with DEFAULT_OPTIONS = {"H_scaling": "scaled_K_Gss"}: (k0, K0, J_tot(none, 1), W_vis(A, 0.4))
-GOLDEN = (200.0, 2.04, 0.3646174920719587, 0.9695340530205048)
+# recorded 2026-12-17 with DEFAULT_OPTIONS = {"H_scaling": "scaled_K_Gss_persist", "start_state": "straight"}:
+# (k0, K0, J_tot(none, 1), W_vis(A, 0.4))
+GOLDEN = (200.0, 2.04, 0.5399346496835452, 0.9693238731775509)
 
 
 # ------------------------------------------------------------------------------------- rule helpers
@@ -160,34 +161,30 @@ def full():
     return reproduce(default_config(), ReproduceSettings.full(), n_jobs=2, progress=False)
 
 
-#: Claims that do not hold with the default options (docs/reproduction.md explains each). C5 and C13
-#: hold in the full protocol but not at the quick size (5 runs, coarser grids).
-NOT_REPRODUCED_FULL = {"C1", "C8", "C9", "C11", "C12", "C14"}
-NOT_REPRODUCED_QUICK = NOT_REPRODUCED_FULL | {"C13"}
+#: Verdicts of the default reading, seed 2018 (docs/reproduction.md explains each; recorded 2026-12-17).
+#: A change means the model or a rule changed: update the docs with it.
+EXPECTED_FULL = {'C1': 'fails', 'C2': 'holds', 'C3': 'holds', 'C4': 'fails', 'C5': 'holds', 'C6': 'fails', 'C7': 'holds', 'C8': 'fails', 'C9': 'holds', 'C10': 'holds', 'C11': 'fails', 'C12': 'holds', 'C13': 'fails', 'C14': 'fails', 'C15': 'fails', 'C16': 'holds'}
+EXPECTED_QUICK = {'C1': 'fails', 'C2': 'holds', 'C3': 'holds', 'C4': 'undecided', 'C5': 'holds', 'C6': 'fails', 'C7': 'holds', 'C8': 'fails', 'C9': 'holds', 'C10': 'holds', 'C11': 'fails', 'C12': 'holds', 'C13': 'fails', 'C14': 'fails', 'C15': 'fails', 'C16': 'holds'}
 
 
-def _check(rep, cid, not_reproduced):
-    """The claim's verdict equals the documented one: the claims listed as not reproduced must still
-    fail (else the docs are stale), every other claim must hold, by the rule of claims.json."""
+def _check(rep, cid, expected):
     c = next(c for c in rep.claims if c["id"] == cid)
-    if cid in not_reproduced:
-        assert not c["holds"], f"{cid} now holds: update NOT_REPRODUCED_* and docs/reproduction.md ({c['measured']})"
-    else:
-        assert c["holds"], c["measured"]
+    shown = [(t["name"], t["verdict"], round(t["effect"], 4)) for t in c["subtests"] if t["verdict"] != "holds"]
+    assert c["verdict"] == expected[cid], f"{cid} is now {c['verdict']}: update EXPECTED_* and docs ({shown})"
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("cid", IDS)
 def test_claims_at_quick_size(quick, cid):
-    """Each claim at reduced size under the rule of claims.json, against its documented verdict."""
-    _check(quick, cid, NOT_REPRODUCED_QUICK)
+    """Each claim's verdict at reduced size, against the recorded one."""
+    _check(quick, cid, EXPECTED_QUICK)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("cid", IDS)
 def test_claims_full_protocol(full, cid):
-    """Each claim in the full protocol (about 1-2 min on 2 cores)."""
-    _check(full, cid, NOT_REPRODUCED_FULL)
+    """Each claim's verdict in the full default protocol (about 2 min on 2 cores)."""
+    _check(full, cid, EXPECTED_FULL)
 
 
 @pytest.mark.slow
