@@ -259,3 +259,13 @@ def test_stability_and_calibration_search(tmp_path):
     assert res["confirmed"][0]["robust_count"] == len(res["confirmed"][0]["reproduced"])
     assert res["pareto"] and set(res["incompatible"]["times_held"]) == set(IDS)
     assert "Pareto" in calibration_report(res)
+
+
+def test_docs_state_the_rules_in_force():
+    """docs/reproduction.md lists exactly the rules the code applies."""
+    from pathlib import Path
+
+    from vvsteer.comparisons.claims import rules_table
+
+    doc = Path(__file__).resolve().parents[2] / "docs" / "reproduction.md"
+    assert rules_table() in doc.read_text()
