@@ -251,7 +251,8 @@ def test_stability_and_calibration_search(tmp_path):
     assert st.reproduced == [c for c in IDS if frac[c] == 1.0]
     paths = st.save(tmp_path / "st")
     assert json.loads(open(paths["json"]).read())["robust_count"] == st.robust_count
-    res = calibration_search(settings=TINY, readings={"H_scaling": ("normalised", "scaled_K_Gss")}, ambiguities={},
+    res = calibration_search(start={}, settings=TINY, readings={"H_scaling": ("normalised", "scaled_K_Gss")}, ambiguities={},
+                             leads=({"H_scaling": "scaled_K_Gss"},),
                              n_random=1, n_confirm=1, confirm_seeds=(3,), progress=False,
                              out_path=tmp_path / "cal.json")
     opts = [r["options"] for r in res["candidates"]]
