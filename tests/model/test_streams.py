@@ -54,3 +54,42 @@ def test_run_streams_more_runs_than_preallocated():
 @pytest.mark.parametrize("bit_generator", [MT19937, Philox, SFC64])
 def test_state_views_refuse_other_layouts(bit_generator):
     assert _pcg64_state_views(bit_generator(1)) is None
+
+
+def test_seed_words_from_pool_equal_generate_state():
+    """The compiled SeedSequence.generate_state(8), from the pool, for 2000 SeedSequences."""
+    from vvsteer.model.streams import seed_words_from_pool
+
+    out = np.empty(8, np.uint32)
+    seeds = (SeedSequence(8).spawn(1000) + run_seeds(2**100 + 5, 500, offset=10**6)
+             + [SeedSequence(i) for i in range(500)])
+    for ss in seeds:
+        seed_words_from_pool(ss.pool, out)
+        np.testing.assert_array_equal(out, ss.generate_state(8))
+
+
+def test_inline_generator_equals_numpy_generator():
+    """The compiled PCG64 and ziggurat: 64 runs' first 20 000 numbers each, among them about 2500 through the
+    ziggurat's wedges and 90 through its tail, equal numpy's Generator(PCG64(ss)).standard_normal."""
+    from vvsteer.model.streams import _fill_runs_inline, _inline_matches_numpy
+
+    assert _inline_matches_numpy()
+    seeds = run_seeds(20261217, 48) + [SeedSequence(i) for i in range(16)]
+    a, b = np.empty((64, 19_000)), np.empty((64, 1000))
+    _fill_runs_inline(np.array([ss.pool for ss in seeds]), a, b, 64)
+    for j, ss in enumerate(seeds):
+        np.testing.assert_array_equal(np.concatenate([a[j], b[j]]), run_generator(ss).standard_normal(20_000))
+    assert (np.abs(a) > 3.6541528853610087).sum() > 20  # numbers from the tail were among them
+
+
+@pytest.mark.parametrize("path", ["inline", "container"])
+def test_run_streams_paths_give_the_same_numbers(path):
+    streams = RunStreams()
+    assert streams.inline
+    streams.inline = path == "inline"
+    assert streams.path == path
+    seeds = run_seeds(12, 40)
+    a, b = np.empty((40, 700)), np.empty((40, 30))
+    streams.fill(seeds, a, b)
+    for j, ss in enumerate(seeds):
+        np.testing.assert_array_equal(np.concatenate([a[j], b[j]]), run_generator(ss).standard_normal(730))

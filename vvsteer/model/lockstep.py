@@ -29,16 +29,17 @@ from .engine import (I_DRIVER, I_HPERSIST, I_NDELAY, I_NM, I_NMAX, I_NS, I_OMEGA
                      O_SUM_R2, P_A11, P_A12, P_A21, P_A22, P_ALPHA, P_B1, P_B2, P_DELTAT, P_DT, P_EMAX, P_GATE,
                      P_K, P_KACC, P_KCODE, P_LEAK, P_LENGTH, P_PATHA, P_PATHD, P_PATHDX, P_PSI0, P_REFR, P_SIGM,
                      P_SIGN, P_SIGSTAR, P_SIGVES, P_SIGVIS, P_STEERFAC, P_THRESH, P_TP, P_V, P_WVES, P_WVIS,
-                     P_X0, P_Y0, ROTATE_SERIES_MAX, _rotate, _rotate_series, accumulate_run_sums)
+                     P_X0, P_Y0, ROTATE_SERIES_MAX, _rotate, _rotate_series)
 from .perception import integrate_cues, vestibular_cue
-from .task import PATH_SINE, arc_yaw_rate, course_direction, desired_yaw_rate, path_y, preview_offset
+from .task import (PATH_SINE, arc_small_angle_yaw_rate, arc_yaw_rate, course_direction, desired_yaw_rate, path_y,
+                   preview_offset)
 from .vehicle import kinematics_step, vehicle_step
 
 
 #: Runs per chunk (per kernel call). A compile-time constant here, in the module that compiles the
 #: loops over it: numba's cache does not see changes to globals imported from other modules.
 CHUNK = 32
-_N_ROWS = 57  # rows of W named in run_lockstep
+_N_ROWS = 58  # rows of W named in run_lockstep
 
 
 @njit(cache=True)
@@ -94,7 +95,7 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
     (X, Y, psi, cps, sps, cX, sX, cX_old, sX_old, cps_old, sps_old, h_X, h_psi, vy, r, delta, ddot_prev, A,
      eps_now, Pp_now, nu_vis, nu_ves, nu_star, nu_acc, last_adj, km, fire, alive, n_end, diverged, diverged_at,
      exhausted, sum_e2, steer, ssq_vis, ssq_ves, sum_r2, peak_r, alpha, W_vis, W_ves, K, k, K_code, T_P, sig_vis,
-     sig_ves, rescale, cP, sP, y_star, y_t, om_star, om_vis, om_ves, P_now, R_res) = W[:_N_ROWS]
+     sig_ves, rescale, cP, sP, y_star, y_t, om_star, om_vis, om_ves, P_now, R_res, psi_ref) = W[:_N_ROWS]
     for j in range(L):
         alpha[j], W_vis[j], W_ves[j] = prm[j, P_ALPHA], prm[j, P_WVIS], prm[j, P_WVES]
         K[j], k[j], K_code[j], T_P[j] = prm[j, P_K], prm[j, P_KACC], prm[j, P_KCODE], prm[j, P_TP]
@@ -128,6 +129,7 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
     # H_scaling="scaled_K_Gss_persist": steps ε̃·H(T_H) of the running residual sum R_res (engine._run_one)
     Rp_ring = np.zeros((L, RH + 8 if persist else 1))
     ks = 0
+    n_alive = n_active
     for i in range(n_max):
         # --- vehicle: explicit Euler, inputs from step i-1 -----------------------------------------
         if i > 0:
@@ -173,20 +175,27 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
                 y_t[j] = path_y(X[j] + v * T_P[j], path_kind, pA, pD, pdx, table)
         # --- ends: track finished, diverged, noise used up (in this order of priority) --------------
         out_of_noise = ks + N_STEP_MAX > n_sense
-        n_alive = 0
-        for j in range(L):
-            on = alive[j] != 0.0
-            done = X[j] >= length
-            bad = (not abs(Y[j] - y_star[j]) <= e_max) | (cps[j] <= 0.0) | (not math.isfinite(delta[j]))
-            dry = out_of_noise | (km[j] >= n_motor)
-            stop = on & (done | bad | dry)
-            div = on & (not done) & bad
-            n_end[j] = float(i) if stop else n_end[j]
-            diverged[j] = 1.0 if div else diverged[j]
-            diverged_at[j] = float(i) if div else diverged_at[j]
-            exhausted[j] = 1.0 if on & (not done) & (not bad) & dry else exhausted[j]
-            alive[j] = 0.0 if stop else alive[j]
-            n_alive += on & (not stop)
+        n_stop = 0
+        for j in range(L):  # a branch-free test; the bookkeeping below only in the (rare) steps where runs stop
+            bad = (not abs(Y[j] - y_star[j]) <= e_max) | (cps[j] <= 0.0) | (not abs(delta[j]) < math.inf)
+            n_stop += (alive[j] != 0.0) & ((X[j] >= length) | bad | out_of_noise | (km[j] >= n_motor))
+        if n_stop:
+            for j in range(L):
+                if alive[j] == 0.0:
+                    continue
+                done = X[j] >= length
+                bad = (not abs(Y[j] - y_star[j]) <= e_max) | (cps[j] <= 0.0) | (not math.isfinite(delta[j]))
+                dry = out_of_noise | (km[j] >= n_motor)
+                if done | bad | dry:
+                    n_end[j] = i
+                    alive[j] = 0.0
+                    n_alive -= 1
+                    if not done:
+                        if bad:
+                            diverged[j] = 1.0
+                            diverged_at[j] = i
+                        else:
+                            exhausted[j] = 1.0
         if n_alive == 0:
             break
         # --- this step's noise (the same positions of every run's block) ---------------------------
@@ -221,6 +230,12 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
             for j in range(L):
                 dx, dy = preview_offset(Y[j], cps[j], sps[j], y_t[j], v, T_P[j])
                 om_star[j] = arc_yaw_rate(dx, dy, v)
+        elif omode == 1:  # the heading atan2(sin ψ, cos ψ) in a loop of its own (a libm call per run, and only
+            # for running runs), so that the rest vectorises
+            for j in range(L):
+                psi_ref[j] = math.atan2(sps[j], cps[j]) if alive[j] != 0.0 else 0.0
+            for j in range(L):
+                om_star[j] = arc_small_angle_yaw_rate(Y[j], psi_ref[j], y_t[j], v, T_P[j])
         else:
             for j in range(L):
                 om_star[j] = desired_yaw_rate(X[j], Y[j], cps[j], sps[j], y_t[j], v, T_P[j], omode)
@@ -259,18 +274,19 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
                 P_del_w[j] = P_now[j]
                 rate = continuous_rate(P_del_r[j], delta_T) if started else 0.0
                 ddot_prev[j] = rate
-                steer[j] = steer[j] + rate * rate if alive[j] != 0.0 else steer[j]
+                steer[j] += rate * rate if alive[j] != 0.0 else 0.0
         # --- sums behind the costs and the reliabilities -------------------------------------------
-        for j in range(L):
-            s_e2, s_vis, s_ves, s_r2, pk = accumulate_run_sums(sum_e2[j], ssq_vis[j], ssq_ves[j], sum_r2[j],
-                                                               peak_r[j], Y[j] - y_star[j], om_vis[j], om_ves[j],
-                                                               r[j])
+        for j in range(L):  # engine.accumulate_run_sums; an ended run adds +0.0 (its sums are never −0.0)
             on = alive[j] != 0.0
-            sum_e2[j] = s_e2 if on else sum_e2[j]
-            ssq_vis[j] = s_vis if on else ssq_vis[j]
-            ssq_ves[j] = s_ves if on else ssq_ves[j]
-            sum_r2[j] = s_r2 if on else sum_r2[j]
-            peak_r[j] = pk if on else peak_r[j]
+            e, r_j = Y[j] - y_star[j], r[j]
+            d_vis, d_ves = om_vis[j] - r_j, om_ves[j] - r_j
+            sum_e2[j] += e * e if on else 0.0
+            ssq_vis[j] += d_vis * d_vis if on else 0.0
+            ssq_ves[j] += d_ves * d_ves if on else 0.0
+            sum_r2[j] += r_j * r_j if on else 0.0
+            # peak_r ≥ +0 (numba's max(a, b) keeps a unless b > a, so a NaN |ω| never enters), so max(peak_r, 0)
+            # and peak_r + 0 are peak_r; the + 0.0 keeps LLVM from storing the max as a masked store
+            peak_r[j] = max(peak_r[j], abs(r_j) if on else 0.0) + 0.0
         # --- adjustment onsets, run by run ---------------------------------------------------------
         if n_fire:
             n_fire = 0

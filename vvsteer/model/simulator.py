@@ -387,6 +387,14 @@ def _fill_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, buf:
     return record_rows
 
 
+@lru_cache(maxsize=64)
+def _no_estimators(m: int) -> tuple:
+    """The scalar kernel's estimator inputs for m runs without an estimator, and its (unwritten) record
+    array: built once per m (zero-size or never written arrays)."""
+    est = tuple(np.zeros((m,) + e.shape) for e in _NO_ESTIMATOR)
+    return est + (np.zeros((m, 1, E.N_SIG)),)
+
+
 def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, blocks, buf=None, batch=None):
     """Run up to CHUNK runs in one kernel call; returns per-run outputs, adjustments, time series.
 
@@ -403,6 +411,9 @@ def _run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, block
     rec = None
     if prep.lockstep and not recording and m >= LOCKSTEP_MIN_RUNS and len(buf.out) == CHUNK:
         run_lockstep(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, adj_t, adj_amp, out)
+    elif prep.config.perception == "cue_integration" and not recording:  # no estimator, no time series
+        E.run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, *prep.ves_filter,
+                     prep.lateral, prep.lat_prm, *_no_estimators(m), adj_t, adj_amp, out)
     else:
         ests = [_estimator_for(prep, float(values["alpha"][i])) for i in idx]
         est = [np.ascontiguousarray(np.stack([e[q] for e in ests])) for q in range(5)]

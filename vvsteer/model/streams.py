@@ -13,9 +13,18 @@ from __future__ import annotations
 import ctypes
 from functools import lru_cache
 
+import llvmlite.ir as llvm_ir
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 from numpy.random import Generator, PCG64, SeedSequence
+
+try:  # the ziggurat tables of numba's (and numpy's) standard normal
+    from numba.np.random._constants import fi_double, ki_double, wi_double, ziggurat_nor_inv_r, ziggurat_nor_r
+except ImportError:  # another numba: the compiled copy below is not used (RunStreams.inline is False)
+    fi_double = ki_double = wi_double = np.zeros(256)
+    ki_double = np.zeros(256, np.uint64)
+    ziggurat_nor_inv_r = ziggurat_nor_r = 0.0
 
 #: PCG's default 128-bit multiplier (O'Neill 2014), as numpy's PCG64 uses it: high and low 64 bits.
 _MULT_HI, _MULT_LO = 0x2360ED051FC65DA4, 0x4385DF649FCCF645
@@ -58,10 +67,21 @@ def _mul_64(a, b):
     return p11 + (p01 >> s) + (p10 >> s) + (mid >> s), (mid << s) | (p00 & m)
 
 
+@intrinsic
+def _mul_128(typingctx, a, b):
+    """(high, low) 64-bit words of the 128-bit product of the uint64s a and b (one 64×64→128 multiply)."""
+    def codegen(context, builder, sig, args):
+        i128, i64 = llvm_ir.IntType(128), llvm_ir.IntType(64)
+        prod = builder.mul(builder.zext(args[0], i128), builder.zext(args[1], i128))
+        hi = builder.trunc(builder.lshr(prod, llvm_ir.Constant(i128, 64)), i64)
+        return context.make_tuple(builder, sig.return_type, [hi, builder.trunc(prod, i64)])
+    return types.UniTuple(types.uint64, 2)(types.uint64, types.uint64), codegen
+
+
 @njit(cache=True, inline="always")
 def _lcg_step(s_hi, s_lo, inc_hi, inc_lo):
     """One step of PCG's 128-bit LCG, state·MULT + inc mod 2¹²⁸, on (high, low) words."""
-    hi, lo = _mul_64(s_lo, np.uint64(_MULT_LO))
+    hi, lo = _mul_128(s_lo, np.uint64(_MULT_LO))
     hi = hi + s_lo * np.uint64(_MULT_HI) + s_hi * np.uint64(_MULT_LO)
     lo_sum = lo + inc_lo
     return hi + inc_hi + (np.uint64(1) if lo_sum < lo else np.uint64(0)), lo_sum
@@ -85,6 +105,88 @@ def pcg64_seeded_state(seed_words, out):
     hi = inc_hi + w[0] + (np.uint64(1) if lo < inc_lo else np.uint64(0))
     hi, lo = _lcg_step(hi, lo, inc_hi, inc_lo)
     out[0], out[1], out[2], out[3] = lo, hi, inc_lo, inc_hi
+
+
+_SIGNS = np.array([1.0, -1.0])
+#: SeedSequence's constants for ``generate_state`` (numpy/random/bit_generator.pyx).
+_INIT_B, _MULT_B, _XSHIFT = 0x8B51F9DD, 0x58F38DED, 16
+
+
+@njit(cache=True)
+def seed_words_from_pool(pool, out):
+    """``SeedSequence.generate_state(out.size)`` (uint32) from the SeedSequence's entropy ``pool``."""
+    m32 = np.uint64(0xFFFFFFFF)
+    h = np.uint64(_INIT_B)
+    for q in range(out.size):
+        x = np.uint64(pool[q % pool.size]) ^ h
+        h = (h * np.uint64(_MULT_B)) & m32
+        x = (x * h) & m32
+        x ^= x >> np.uint64(_XSHIFT)
+        out[q] = np.uint32(x)
+
+
+@njit(cache=True, inline="always")
+def _pcg64_next64(lo, hi, inc_lo, inc_hi):
+    """numpy's ``PCG64`` next 64-bit output (XSL-RR of the stepped state): (output, state lo, state hi)."""
+    hi, lo = _lcg_step(hi, lo, inc_hi, inc_lo)
+    x = hi ^ lo
+    rot = hi >> np.uint64(58)
+    return (x >> rot) | (x << ((np.uint64(64) - rot) & np.uint64(63))), lo, hi
+
+
+@njit(cache=True, inline="always")
+def _pcg64_next_double(lo, hi, inc_lo, inc_hi):
+    """numpy's ``PCG64`` next double in [0, 1): (output, state lo, state hi)."""
+    u, lo, hi = _pcg64_next64(lo, hi, inc_lo, inc_hi)
+    return (u >> np.uint64(11)) * (1.0 / 9007199254740992.0), lo, hi
+
+
+@njit(cache=True, inline="always")
+def _pcg64_standard_normal(lo, hi, inc_lo, inc_hi):
+    """``Generator.standard_normal()`` of numpy (numba's ``random_standard_normal``, the same ziggurat and
+    tables, line by line) on an inline PCG64 instead of the bit generator's function pointers."""
+    while 1:
+        r, lo, hi = _pcg64_next64(lo, hi, inc_lo, inc_hi)
+        idx = r & np.uint64(0xff)
+        r >>= np.uint64(8)
+        # rabs < 2⁵² and the tables' ki < 2⁵², so the integer and numba's float comparison agree; the sign
+        # as a factor ±1 (exact: x·(−1) is −x, also for 0) instead of a branch taken half the time
+        rabs = (r >> np.uint64(1)) & np.uint64(0x000fffffffffffff)
+        x = rabs * wi_double[idx] * _SIGNS[r & np.uint64(1)]
+        if rabs < ki_double[idx]:
+            return x, lo, hi
+        if idx == 0:
+            while 1:
+                d1, lo, hi = _pcg64_next_double(lo, hi, inc_lo, inc_hi)
+                xx = -ziggurat_nor_inv_r * np.log1p(-d1)
+                d2, lo, hi = _pcg64_next_double(lo, hi, inc_lo, inc_hi)
+                yy = -np.log1p(-d2)
+                if (yy + yy > xx * xx):
+                    if ((rabs >> 8) & 0x1):
+                        return -(ziggurat_nor_r + xx), lo, hi
+                    else:
+                        return ziggurat_nor_r + xx, lo, hi
+        else:
+            d, lo, hi = _pcg64_next_double(lo, hi, inc_lo, inc_hi)
+            if (((fi_double[idx - 1] - fi_double[idx]) * d + fi_double[idx]) < np.exp(-0.5 * x * x)):
+                return x, lo, hi
+
+
+@njit(cache=True)
+def _fill_runs_inline(pools, out_a, out_b, m):
+    """Rows 0 … m−1 of ``out_a``/``out_b``: the standard normals of ``Generator(PCG64(SeedSequence))`` for the
+    SeedSequence whose entropy pool is ``pools[r]``, drawn by the compiled PCG64 and ziggurat above."""
+    words = np.empty(8, np.uint32)
+    st = np.empty(4, np.uint64)
+    for r in range(m):
+        seed_words_from_pool(pools[r], words)
+        pcg64_seeded_state(words, st)
+        lo, hi, inc_lo, inc_hi = st[0], st[1], st[2], st[3]
+        row_a, row_b = out_a[r], out_b[r]
+        for q in range(row_a.size):
+            row_a[q], lo, hi = _pcg64_standard_normal(lo, hi, inc_lo, inc_hi)
+        for q in range(row_b.size):
+            row_b[q], lo, hi = _pcg64_standard_normal(lo, hi, inc_lo, inc_hi)
 
 
 @njit(cache=True)
@@ -146,18 +248,47 @@ def _seeding_matches_numpy(n: int = 16) -> bool:
     return True
 
 
+@lru_cache(maxsize=1)
+def _inline_matches_numpy(n: int = 16, n_numbers: int = 4000) -> bool:
+    """The compiled seed words and normals (``_fill_runs_inline``) equal numpy's for n test SeedSequences:
+    ``generate_state(8)`` from the pool, and ``n_numbers`` numbers of ``Generator(PCG64(ss)).standard_normal``
+    (each run about 50 through the ziggurat's wedges and one through its tail, on average)."""
+    if not np.any(wi_double):
+        return False
+    seeds = SeedSequence(20261217).spawn(n // 2) + [SeedSequence(i) for i in range(n - n // 2)]
+    words = np.empty(8, np.uint32)
+    for ss in seeds:
+        if ss.pool.size != 4:
+            return False
+        seed_words_from_pool(ss.pool, words)
+        if not np.array_equal(words, ss.generate_state(8)):
+            return False
+    a, b = np.empty((n, n_numbers - 3)), np.empty((n, 3))
+    _fill_runs_inline(np.array([ss.pool for ss in seeds]), a, b, n)
+    return all(np.array_equal(np.concatenate([a[j], b[j]]), Generator(PCG64(ss)).standard_normal(n_numbers))
+               for j, ss in enumerate(seeds))
+
+
 class RunStreams:
     """Fills chunk rows with the runs' numbers: row j is what ``draw_noise(seeds[j], …)`` draws.
 
-    ``fast`` is False when the seeding or the memory layout check fails; each run then gets the
-    public ``bit_generator.state`` setter, one by one.
+    ``inline``: the numbers come from the compiled PCG64 and ziggurat (``_fill_runs_inline``), checked against
+    numpy's own on construction; otherwise from the container ``Generator`` (``fast``). ``fast`` is False when
+    the seeding or the memory layout check fails; each run then gets the public ``bit_generator.state``
+    setter, one by one (and ``inline`` is not used either).
     """
 
     def __init__(self, max_runs: int = 64):
         self.rng = Generator(PCG64(0))
         self._views = _pcg64_state_views(self.rng.bit_generator)
         self.fast = self._views is not None and _seeding_matches_numpy()
+        self.inline = self.fast and _inline_matches_numpy()
         self._seed_words = np.empty((max_runs, 8), np.uint32)
+
+    @property
+    def path(self) -> str:
+        """Which way ``fill`` draws: "inline", "container" or "public"."""
+        return "public" if not self.fast else ("inline" if self.inline else "container")
 
     def fill(self, seeds, out_sense: np.ndarray, out_motor: np.ndarray) -> None:
         """Rows 0 … len(seeds)−1 of ``out_sense``, ``out_motor`` (2-D, each row contiguous) for ``seeds``."""
@@ -166,6 +297,14 @@ class RunStreams:
                 self.rng.bit_generator.state = PCG64(ss).state
                 fill_standard_normal(self.rng, out_sense[j], out_motor[j])
             return
+        if self.inline:
+            try:
+                pools = np.array([ss.pool for ss in seeds], np.uint32)
+            except (AttributeError, ValueError):  # not SeedSequences with the usual 4-word pool
+                pools = None
+            if pools is not None and pools.ndim == 2 and pools.shape[1] == 4:
+                _fill_runs_inline(pools, out_sense, out_motor, len(seeds))
+                return
         if len(seeds) > len(self._seed_words):
             self._seed_words = np.empty((len(seeds), 8), np.uint32)
         sw = self._seed_words

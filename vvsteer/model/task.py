@@ -127,13 +127,18 @@ def desired_yaw_rate(X, Y, cos_psi, sin_psi, y_target, v, T_P, mode):
     if mode == 0:
         dx, dy = preview_offset(Y, cos_psi, sin_psi, y_target, v, T_P)
         return arc_yaw_rate(dx, dy, v)
-    dxw = v * T_P
-    dyw = y_target - Y
     if mode == 1:
-        psi = math.atan2(sin_psi, cos_psi)
-        return 2.0 * (dyw - dxw * psi) / (v * T_P * T_P)
+        return arc_small_angle_yaw_rate(Y, math.atan2(sin_psi, cos_psi), y_target, v, T_P)
     dx, dy = preview_offset(Y, cos_psi, sin_psi, y_target, v, T_P)
     return math.atan2(dy, dx) / T_P
+
+
+@njit(cache=True, error_model="numpy")
+def arc_small_angle_yaw_rate(Y, psi, y_target, v, T_P):
+    """ω* of "arc_small_angle" at heading ψ: 2[(y_t − Y) − vT_P ψ]/(vT_P²)."""
+    dxw = v * T_P
+    dyw = y_target - Y
+    return 2.0 * (dyw - dxw * psi) / (v * T_P * T_P)
 
 
 @njit(cache=True)
