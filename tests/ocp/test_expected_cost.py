@@ -37,6 +37,17 @@ def test_expected_cost_other_parameters_and_rescaling_match_monte_carlo():
         assert abs(_z(getattr(r, name), e[name])) < 3.0, name
 
 
+def test_straight_start_matches_monte_carlo():
+    """start_state="straight" (ψ0 = 0 at the inflection) is modelled: the expected cost agrees with Monte Carlo
+    and differs from the tangent start."""
+    c = EXACT.replace(start_state="straight")
+    e = ExpectedCost(c)(alpha=0.6)
+    r = simulate(c, 1000, seed=7, alpha=0.6)
+    for name in ("J_path", "J_steer", "J_tot"):
+        assert abs(_z(getattr(r, name), e[name])) < 3.0, name
+    assert e["J_path"] != pytest.approx(ExpectedCost(EXACT)(alpha=0.6)["J_path"], rel=1e-6)
+
+
 def test_run_length_matches_simulator(ec):
     r = simulate(EXACT, 2, seed=0)
     assert ec.loop.N == int(r.n_samples[0])

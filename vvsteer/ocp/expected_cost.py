@@ -83,9 +83,9 @@ def linear_loop(config: SteeringConfig) -> LinearLoop:
         raise ValueError("the expected-cost model needs perception='cue_integration' and no cueing")
     if c.omega_star_mode == "bearing":
         raise ValueError("omega_star_mode='bearing' is not modelled; use 'arc_small_angle' (or 'arc')")
-    if c.omega_star_reference != "heading" or c.start_state != "tangent":
+    if c.omega_star_reference != "heading" or c.start_state not in ("tangent", "straight"):
         raise ValueError(f"omega_star_reference={c.omega_star_reference!r}, start_state={c.start_state!r}: "
-                         "the expected-cost model has the heading-referenced ω̂* and the tangent start")
+                         "the expected-cost model has the heading-referenced ω̂* and the tangent or straight start")
     F, g = discretise(vehicle_from_config(c), c.dt_s, "euler")
     v, dt = float(c.speed_m_s), float(c.dt_s)
     length = c.n_cones * c.cone_spacing_m
@@ -100,7 +100,8 @@ def linear_loop(config: SteeringConfig) -> LinearLoop:
     L = c.n_delay_steps + int(round(c.tau_s / dt)) + int(round(c.tau_m / dt))
     unit = (180.0 / math.pi) ** 2 if c.steer_cost_units == "deg" else 1.0
     steer_factor = unit * (dt if c.steer_cost_cont_sum == "time_average" else 1.0)
-    psi0 = math.atan(c.path_amplitude_m * math.pi / c.cone_spacing_m)
+    # start on the path at x = 0 (y* = 0), along its tangent or straight ahead
+    psi0 = math.atan(c.path_amplitude_m * math.pi / c.cone_spacing_m) if c.start_state == "tangent" else 0.0
     return LinearLoop(
         config=c, F=F, g=g, v=v, dt=dt, delta_T=float(c.delta_T_s), L=L, N=len(xs), X=np.array(xs),
         amplitude=float(c.path_amplitude_m), D=float(c.cone_spacing_m), psi0=psi0,
