@@ -139,20 +139,37 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
                     ddot_prev[j] = ddot_ring[j, slot]
                     ddot_ring[j, slot] = 0.0
             n_big = 0
-            for j in range(L):  # position, heading and their cos/sin, then the vehicle's states
-                cX_old[j], sX_old[j], cps_old[j], sps_old[j] = cX[j], sX[j], cps[j], sps[j]
-                X_n, Y[j], psi_n = kinematics_step(X[j], Y[j], psi[j], cps[j], sps[j], v, vy[j], r[j], dt,
-                                                   sideslip, small_angle)
-                hX = kp * (X_n - X[j]) if sine_path else 0.0
-                hP = psi_n - psi[j]
-                n_big += (abs(hX) >= ROTATE_SERIES_MAX) + (abs(hP) >= ROTATE_SERIES_MAX)
-                cX[j], sX[j] = _rotate_series(cX[j], sX[j], hX)
-                cps[j], sps[j] = _rotate_series(cps[j], sps[j], hP)
-                h_X[j], h_psi[j] = hX, hP
-                X[j], psi[j] = X_n, psi_n
-                d_prev = delta[j]
-                vy[j], r[j] = vehicle_step(vy[j], r[j], d_prev, a11, a12, a21, a22, b1, b2, dt)
-                delta[j] = d_prev + ddot_prev[j] * dt
+            if sine_path and not sideslip and not small_angle:  # the default model: the loop below with these
+                # options as constants (LLVM does not take the tests out of the loop itself)
+                for j in range(L):
+                    cX_old[j], sX_old[j], cps_old[j], sps_old[j] = cX[j], sX[j], cps[j], sps[j]
+                    X_n, Y[j], psi_n = kinematics_step(X[j], Y[j], psi[j], cps[j], sps[j], v, vy[j], r[j], dt,
+                                                       False, False)
+                    hX = kp * (X_n - X[j])
+                    hP = psi_n - psi[j]
+                    n_big += (abs(hX) >= ROTATE_SERIES_MAX) + (abs(hP) >= ROTATE_SERIES_MAX)
+                    cX[j], sX[j] = _rotate_series(cX[j], sX[j], hX)
+                    cps[j], sps[j] = _rotate_series(cps[j], sps[j], hP)
+                    h_X[j], h_psi[j] = hX, hP
+                    X[j], psi[j] = X_n, psi_n
+                    d_prev = delta[j]
+                    vy[j], r[j] = vehicle_step(vy[j], r[j], d_prev, a11, a12, a21, a22, b1, b2, dt)
+                    delta[j] = d_prev + ddot_prev[j] * dt
+            else:
+                for j in range(L):  # position, heading and their cos/sin, then the vehicle's states
+                    cX_old[j], sX_old[j], cps_old[j], sps_old[j] = cX[j], sX[j], cps[j], sps[j]
+                    X_n, Y[j], psi_n = kinematics_step(X[j], Y[j], psi[j], cps[j], sps[j], v, vy[j], r[j], dt,
+                                                       sideslip, small_angle)
+                    hX = kp * (X_n - X[j]) if sine_path else 0.0
+                    hP = psi_n - psi[j]
+                    n_big += (abs(hX) >= ROTATE_SERIES_MAX) + (abs(hP) >= ROTATE_SERIES_MAX)
+                    cX[j], sX[j] = _rotate_series(cX[j], sX[j], hX)
+                    cps[j], sps[j] = _rotate_series(cps[j], sps[j], hP)
+                    h_X[j], h_psi[j] = hX, hP
+                    X[j], psi[j] = X_n, psi_n
+                    d_prev = delta[j]
+                    vy[j], r[j] = vehicle_step(vy[j], r[j], d_prev, a11, a12, a21, a22, b1, b2, dt)
+                    delta[j] = d_prev + ddot_prev[j] * dt
             if n_big:  # a step too large for the series somewhere: those runs again, exactly
                 for j in range(L):
                     if sine_path:

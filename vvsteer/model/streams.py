@@ -141,20 +141,12 @@ def _pcg64_next_double(lo, hi, inc_lo, inc_hi):
     return (u >> np.uint64(11)) * (1.0 / 9007199254740992.0), lo, hi
 
 
-@njit(cache=True, inline="always")
-def _pcg64_standard_normal(lo, hi, inc_lo, inc_hi):
-    """``Generator.standard_normal()`` of numpy (numba's ``random_standard_normal``, the same ziggurat and
-    tables, line by line) on an inline PCG64 instead of the bit generator's function pointers."""
+@njit(cache=True)
+def _ziggurat_rest(lo, hi, inc_lo, inc_hi, idx, rabs, x):
+    """The rest of a standard normal whose first draw fell outside rectangle ``idx`` of the ziggurat (about 1 in
+    80): the tail (idx 0) or the wedge test, and when that rejects, new draws; numba's
+    ``random_standard_normal`` step by step (see ``_pcg64_standard_normal``). (number, state lo, state hi)."""
     while 1:
-        r, lo, hi = _pcg64_next64(lo, hi, inc_lo, inc_hi)
-        idx = r & np.uint64(0xff)
-        r >>= np.uint64(8)
-        # rabs < 2⁵² and the tables' ki < 2⁵², so the integer and numba's float comparison agree; the sign
-        # as a factor ±1 (exact: x·(−1) is −x, also for 0) instead of a branch taken half the time
-        rabs = (r >> np.uint64(1)) & np.uint64(0x000fffffffffffff)
-        x = rabs * wi_double[idx] * _SIGNS[r & np.uint64(1)]
-        if rabs < ki_double[idx]:
-            return x, lo, hi
         if idx == 0:
             while 1:
                 d1, lo, hi = _pcg64_next_double(lo, hi, inc_lo, inc_hi)
@@ -162,7 +154,7 @@ def _pcg64_standard_normal(lo, hi, inc_lo, inc_hi):
                 d2, lo, hi = _pcg64_next_double(lo, hi, inc_lo, inc_hi)
                 yy = -np.log1p(-d2)
                 if (yy + yy > xx * xx):
-                    if ((rabs >> 8) & 0x1):
+                    if ((rabs >> np.uint64(8)) & np.uint64(1)):
                         return -(ziggurat_nor_r + xx), lo, hi
                     else:
                         return ziggurat_nor_r + xx, lo, hi
@@ -170,6 +162,32 @@ def _pcg64_standard_normal(lo, hi, inc_lo, inc_hi):
             d, lo, hi = _pcg64_next_double(lo, hi, inc_lo, inc_hi)
             if (((fi_double[idx - 1] - fi_double[idx]) * d + fi_double[idx]) < np.exp(-0.5 * x * x)):
                 return x, lo, hi
+        x, rabs, idx, lo, hi = _ziggurat_draw(lo, hi, inc_lo, inc_hi)
+        if rabs < ki_double[idx]:
+            return x, lo, hi
+
+
+@njit(cache=True, inline="always")
+def _ziggurat_draw(lo, hi, inc_lo, inc_hi):
+    """One 64-bit draw of the ziggurat: (x, rabs, rectangle idx, state lo, state hi); x is the number when
+    rabs < ki[idx]."""
+    r, lo, hi = _pcg64_next64(lo, hi, inc_lo, inc_hi)
+    idx = r & np.uint64(0xff)
+    r >>= np.uint64(8)
+    # rabs < 2⁵² and the tables' ki < 2⁵², so this integer comparison agrees with numba's (in floats); the
+    # sign as a factor ±1 (exact: x·(−1) is −x, also for 0) rather than a branch taken half the time
+    rabs = (r >> np.uint64(1)) & np.uint64(0x000fffffffffffff)
+    return rabs * wi_double[idx] * _SIGNS[r & np.uint64(1)], rabs, idx, lo, hi
+
+
+@njit(cache=True, inline="always")
+def _pcg64_standard_normal(lo, hi, inc_lo, inc_hi):
+    """``Generator.standard_normal()`` of numpy: numba's ``random_standard_normal`` (the same ziggurat, tables
+    and steps) on an inline PCG64 instead of the bit generator's function pointers. (number, state lo, hi)."""
+    x, rabs, idx, lo, hi = _ziggurat_draw(lo, hi, inc_lo, inc_hi)
+    if rabs < ki_double[idx]:
+        return x, lo, hi
+    return _ziggurat_rest(lo, hi, inc_lo, inc_hi, idx, rabs, x)
 
 
 @njit(cache=True)
