@@ -201,7 +201,7 @@ def benchmark(n_runs: int = 1000, n_plain: int = 10, scaling=(1, 4, 16), progres
     from tqdm import tqdm
 
     out: dict = {"n_runs": n_runs, "n_plain_runs": n_plain, "n_numpy_runs": n_runs, "speed_rounds": SPEED_ROUNDS,
-                 "noise_fast_path": RunStreams().fast}
+                 "noise_fast_path": RunStreams().fast, "noise_path": RunStreams().path}
     plain_seeds = run_seeds(12345, n_plain)
     fns = []
     for drv in DRIVERS:
@@ -253,4 +253,7 @@ def format_benchmark(b: dict) -> str:
     if not b["noise_fast_path"]:
         lines.append("noise: numpy's PCG64 seeding or state layout was not recognised; each run used the "
                      "public (slower) state setter")
+    elif b.get("noise_path") == "container":
+        lines.append("noise: the compiled PCG64/ziggurat did not reproduce numpy's numbers here; the runs' numbers "
+                     "came from numba's Generator (slower)")
     return "\n".join(lines)
