@@ -1,12 +1,15 @@
 """Each run's random numbers: the standard normals of ``Generator(PCG64(SeedSequence))``, run by run.
 
 A run draws one stream: its sensory block, then its motor block (``draw_noise``). ``RunStreams``
-draws the same numbers for all runs of a chunk in one compiled call. It keeps one container
-``Generator`` and writes each run's PCG64 state into it, which spares building and unboxing a
-``Generator`` per run (about 13 µs of a run's 75, docs/benchmarks.md). The state is PCG64's own
-seeding of the run's ``SeedSequence.generate_state`` words. Both the seeding and the state's memory
-layout are checked against numpy's ``PCG64`` when a ``RunStreams`` is built. If either differs (another
-numpy build or version), every run gets numpy's public path: the same numbers, drawn more slowly.
+draws the same numbers for all runs of a chunk in one compiled call, ``_fill_runs_inline``: it derives
+each run's ``SeedSequence.generate_state(8)`` words from the SeedSequence's entropy pool, seeds PCG64
+from them as numpy does, and draws with a compiled copy of PCG64's step and output and of numba's
+ziggurat for ``standard_normal`` (numba's own implementation of numpy's), with no call through the bit
+generator's function pointers. Every part is checked against numpy when a ``RunStreams`` is built (the
+words, the seeding, and 16 runs' first 4000 numbers); if a check fails (another numpy or numba), the
+numbers come from one container ``Generator`` whose PCG64 state memory each run's state is written into,
+and if numpy's state layout is not the expected one either, from numpy's public state setter: the same
+numbers each time, drawn more slowly (docs/benchmarks.md).
 """
 from __future__ import annotations
 
@@ -55,16 +58,6 @@ def draw_noise(ss: SeedSequence, n_sense: int, n_motor: int, out_sense=None, out
     out_motor = np.empty(n_motor) if out_motor is None else out_motor
     fill_standard_normal(run_generator(ss), out_sense, out_motor)
     return out_sense, out_motor
-
-
-@njit(cache=True, inline="always")
-def _mul_64(a, b):
-    """(high, low) 64-bit words of the 128-bit product of the uint64s a and b."""
-    m, s = np.uint64(0xFFFFFFFF), np.uint64(32)
-    a0, a1, b0, b1 = a & m, a >> s, b & m, b >> s
-    p00, p01, p10, p11 = a0 * b0, a0 * b1, a1 * b0, a1 * b1
-    mid = (p00 >> s) + (p01 & m) + (p10 & m)
-    return p11 + (p01 >> s) + (p10 >> s) + (mid >> s), (mid << s) | (p00 & m)
 
 
 @intrinsic
