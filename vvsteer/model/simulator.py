@@ -326,9 +326,10 @@ def _batch_params(prep: Prepared, values: dict):
     return prm, iprm, W_vis
 
 
-#: Fewest runs a chunk sends through the lock-step kernel, which always steps all CHUNK rows (about
-#: 1.2 ms); the scalar kernel, at about 80 µs per run, is faster below this. Both give the same numbers.
-LOCKSTEP_MIN_RUNS = 16
+#: Fewest runs a chunk sends through the lock-step kernel, which always steps all CHUNK rows; the scalar
+#: kernel is faster below this (measured on the AMD EPYC host, 2026-12-17: the lock-step chunk costs as much
+#: as about 11 intermittent or 9 continuous runs in the scalar kernel). Both give the same numbers.
+LOCKSTEP_MIN_RUNS = 12
 
 
 class _ChunkBuffers:
