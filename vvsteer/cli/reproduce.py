@@ -57,10 +57,10 @@ def _settings(args):
 
     make = ReproduceSettings.quick if args.quick else ReproduceSettings.full
     kw = dict(seed=args.seed, optimiser=args.optimiser)
-    for opt, name in ((args.runs, "n_runs"), (args.grid_runs, "n_grid_runs")):
+    for opt, name, flag in ((args.runs, "n_runs", "--runs"), (args.grid_runs, "n_grid_runs", "--grid-runs")):
         if opt is not None:
             if opt < 2:
-                raise ValueError(f"--{name.replace('n_', '').replace('_', '-')} must be >= 2, got {opt}")
+                raise ValueError(f"{flag} must be >= 2, got {opt}")
             kw[name] = opt
     return make(**kw)
 

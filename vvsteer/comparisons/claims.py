@@ -154,10 +154,10 @@ def interpolated_argmin(alphas, values, axis: int = 0):
     return np.where((i == 0) | (i == n - 1), a[i], x)
 
 
-def _grid_argmin(J_runs, values: list, rs: Resampler, set_name: str):
-    """Selected grid value (point, bootstrap) for a 1-D grid of per-run costs (points, runs)."""
+def _grid_argmin(J_runs, values, rs: Resampler, set_name: str):
+    """Selected grid value (point, bootstrap) for per-run costs (points, runs) at the grid ``values``."""
     p, b = rs.mean(np.asarray(J_runs, float), set_name)
-    vals = np.asarray(values, float)
+    vals = np.asarray(values)
     return vals[int(np.argmin(p))], vals[np.argmin(b, axis=0)]
 
 
@@ -241,10 +241,12 @@ def _rel_range(p, b):
     return (p.max() - p.min()) / p.mean(), (b.max(axis=0) - b.min(axis=0)) / b.mean(axis=0)
 
 
-def _slope(al, p, b):
-    """Least-squares slope over α of a curve, relative to its mean (per unit α)."""
+def _slope(al, p, b, relative: bool = True):
+    """Least-squares slope over α of a curve (per unit α), relative to its mean unless ``relative=False``."""
     x = al - al.mean()
     w = x / np.sum(x * x)
+    if not relative:
+        return float(w @ p), w @ b
     return float(w @ p / p.mean()), (w @ b) / b.mean(axis=0)
 
 
@@ -386,13 +388,12 @@ def _selected(d, mech, name, alphas):
 
 
 def _initial_selected(d):
+    """(point, bootstrap) of the (k0, K0) selected by the α = 1 grid."""
     ini = d.R["initial"]["grid"]
     J = np.asarray(ini["J_tot_runs"], float)
-    nk, nK = J.shape[:2]
-    p, b = d.rs.mean(J.reshape(nk * nK, -1), "select:initial_grid")
-    kv, Kv = np.meshgrid(ini["values"]["k"], ini["values"]["K_s"], indexing="ij")
-    i, ib = int(np.argmin(p)), np.argmin(b, axis=0)
-    return {"k": (kv.ravel()[i], kv.ravel()[ib]), "K_s": (Kv.ravel()[i], Kv.ravel()[ib])}
+    i, ib = _grid_argmin(J.reshape(-1, J.shape[-1]), np.arange(J.shape[0] * J.shape[1]), d.rs, "select:initial_grid")
+    kv, Kv = (m.ravel() for m in np.meshgrid(ini["values"]["k"], ini["values"]["K_s"], indexing="ij"))
+    return {"k": (kv[i], kv[ib]), "K_s": (Kv[i], Kv[ib])}
 
 
 def _c8(d):
@@ -568,11 +569,9 @@ def _c15(d):
 
 def _c16(d):
     al, p, b = d.curve("main", "none", "lead_s")
-    x = al - al.mean()
-    w = x / np.sum(x * x)
     lead = {f"{a:g}": float(v) for a, v in zip(al, p)}
-    return [subtest("none: slope of the path lead over alpha < 0 (phase earlier as alpha falls)", float(w @ p), w @ b, "<",
-                    0.0, unit="s per unit alpha")], {"lead_s": lead}
+    return [subtest("none: slope of the path lead over alpha < 0 (phase earlier as alpha falls)",
+                    *_slope(al, p, b, relative=False), "<", 0.0, unit="s per unit alpha")], {"lead_s": lead}
 
 
 _CLAIMS = [

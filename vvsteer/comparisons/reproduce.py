@@ -172,7 +172,7 @@ def _mechanism_task(config, mechanism, alpha, n_runs, seed, k0, K0, grids, n_con
     out["summary"]["amplitude_ratio"] = float(np.nanmean([p["amplitude_m"] for p in phases])
                                               / config.path_amplitude_m)
     ts0 = res.runs.timeseries[0]
-    out["summary"]["yaw_estimation"] = yaw_estimation_stats(ts0)
+    out["summary"]["yaw_estimation"] = yaw[0]
     if keep_timeseries:
         out["timeseries"] = {k: np.asarray(ts0[k]).tolist() for k in _TS_KEEP}
     return out
@@ -344,11 +344,11 @@ def reproduce(config: SteeringConfig | None = None, settings: ReproduceSettings 
 
     if searched:  # intermittent C, D, E, F: casadi surrogate optimum, then the reported runs with it
         t = time.perf_counter()
+        # the surrogate's runs come from their own entropy, disjoint from every reported run
+        sel_seed = int(SeedSequence(settings.seed, spawn_key=(99, STUDIES["main"])).generate_state(1)[0])
         for m in (m for m in settings.mechanisms if m in searched):
             rows = []
             for a in settings.alphas:
-                # the surrogate's runs come from their own entropy, disjoint from every reported run
-                sel_seed = int(SeedSequence(settings.seed, spawn_key=(99, STUDIES["main"])).generate_state(1)[0])
                 opt = _casadi_mechanism(base, m, a, sel_seed, settings.n_grid_runs)
                 casadi_info[f"intermittent {m}@{a:g}"] = opt
                 p = opt["optimum"]
