@@ -8,5 +8,81 @@
 - ``onsets``: accumulator (Wald, and the model's own discrete accumulator) fitted to steering-onset times.
 - ``real_data``: reproduces ``docs/real_data.md``.
 
-See ``docs/lab_logs.md``.
+:func:`fit` is the single entry point of the two model fits (what ``vvsteer fit`` runs). See
+``docs/lab_logs.md``.
 """
+from __future__ import annotations
+
+import os
+
+__all__ = ["FIT_MODELS", "fit"]
+
+#: The driver models :func:`fit` can fit, with their default free parameters.
+FIT_MODELS = {"continuous": ("K", "T_P", "c"), "intermittent": ("K", "c")}
+
+
+def fit(log, model: str = "continuous", free=None, config=None, **options):
+    """Fit the continuous or the intermittent driver model to a lab log.
+
+    Dispatches to :func:`vvsteer.identification.continuous.fit_continuous` (prediction error of the
+    steering rate, paper §2.2) or :func:`vvsteer.identification.intermittent.fit_intermittent`
+    (adjustment amplitudes and timing, paper §2.1.2), as ``vvsteer fit LOG --model MODEL`` does.
+
+    Parameters
+    ----------
+    log : LabLog or str or os.PathLike
+        The log, or the path of a ``.csv``, ``.parquet`` or ``.mat`` file with canonical columns,
+        read with :func:`vvsteer.identification.logs.read_log` (see ``docs/lab_logs.md``).
+    model : {"continuous", "intermittent"}, optional
+        The driver model to fit (default ``"continuous"``).
+    free : str or sequence of str, optional
+        Free parameters, e.g. ``"K,T_P,c"``. Continuous: some of K (gain K [s]), T_P (preview time
+        T_P [s]), c (perceived-yaw-rate gain c = W_vis + W_ves·α [-]), delay (τ [s]), rate_gain
+        (g [1/s]); default K, T_P, c. Intermittent: some of K, c, T_P; the accumulator gain k
+        [1/(rad·s)] is always fitted; default K, c.
+    config : SteeringConfig, optional
+        Values of the parameters that are not free (default ``SteeringConfig(driver=model)``);
+        its ``driver`` is set to ``model``.
+    **options
+        Passed on to the fitter: ``initial``, ``path``, ``omega_star_mode`` for both; ``bounds``,
+        ``t_range_s`` (continuous); ``tol_rad_s``, ``window``, ``min_amplitude_rad``
+        (intermittent).
+
+    Returns
+    -------
+    FitResult
+        Estimates with Gauss-Newton standard errors, the variance accounted for, the data behind
+        the fit (``plot()``, ``to_json_dict()``).
+
+    Raises
+    ------
+    ValueError
+        For an unknown model or free parameter, or a log the fit cannot use.
+
+    Examples
+    --------
+    >>> from vvsteer import fit
+    >>> result = fit("drive.csv", model="continuous", free="K,T_P,c")  # doctest: +SKIP
+    >>> result.values["K_s"], result.stderr["K_s"], result.vaf  # doctest: +SKIP
+    """
+    if model not in FIT_MODELS:
+        raise ValueError(f"model={model!r}; expected one of {sorted(FIT_MODELS)}")
+    if isinstance(log, (str, os.PathLike)):
+        from .logs import read_log
+
+        log = read_log(log)
+    if config is None:
+        from vvsteer.model import SteeringConfig
+
+        config = SteeringConfig(driver=model)
+    elif config.driver != model:
+        config = config.replace(driver=model)
+    if free is None:
+        free = FIT_MODELS[model]
+    if model == "continuous":
+        from .continuous import fit_continuous
+
+        return fit_continuous(log, free, config=config, **options)
+    from .intermittent import fit_intermittent
+
+    return fit_intermittent(log, free, config=config, **options)
