@@ -1,4 +1,4 @@
-"""The statistical claim tests C1–C16 (vvsteer.comparisons.claims) on synthetic, paper-like results.
+"""The statistical claim tests C1–C16 (vvsteer.comparisons.reproduce.claims) on synthetic, paper-like results.
 
 No simulation: ``build_results(paper_spec())`` turns condition means into per-run values,
 
@@ -18,8 +18,7 @@ import zlib
 import numpy as np
 import pytest
 
-from vvsteer.comparisons import claims as claims_module
-from vvsteer.comparisons.claims import Resampler, decide, evaluate_claims, interpolated_argmin
+from vvsteer.comparisons.reproduce.claims import CLAIMS, Resampler, decide, evaluate_claims, interpolated_argmin
 from vvsteer.model import SteeringConfig
 
 ALPHAS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
@@ -215,9 +214,7 @@ def claims_of(results) -> dict:
 
 def evaluate_one(results, cid: str) -> dict:
     """``evaluate_claims`` restricted to one claim (the claims are independent; this keeps the file fast)."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(claims_module, "_CLAIMS", [c for c in claims_module._CLAIMS if c[0] == cid])
-        (out,) = evaluate_claims(results)
+    (out,) = evaluate_claims(results, ids=[cid])
     assert out["id"] == cid
     return out
 
@@ -515,6 +512,20 @@ def test_c8_uninformative_grid_does_not_hold():
 def test_reversed_and_noise_cases_cover_every_claim():
     assert sorted({c for c, _ in REVERSED}, key=IDS.index) == IDS
     assert [c for c, _, _ in NOISE] == IDS
+
+
+def test_claim_table_and_selection(baseline, baseline_claims):
+    """One rule per claim in the table, in order; deciding a subset gives the same numbers as the whole."""
+    assert list(CLAIMS) == IDS and all(CLAIMS[c].id == c and callable(CLAIMS[c].evaluate) for c in IDS)
+    assert len({CLAIMS[c].evaluate for c in IDS}) == len(IDS)
+    some = evaluate_claims(baseline, ids=["C16", "C3"])
+    assert [c["id"] for c in some] == ["C3", "C16"]
+    full = {c["id"]: c for c in baseline_claims}
+    for c in some:
+        assert [s["effect"] for s in c["subtests"]] == [s["effect"] for s in full[c["id"]]["subtests"]]
+        assert [s["ci_low"] for s in c["subtests"]] == [s["ci_low"] for s in full[c["id"]]["subtests"]]
+    with pytest.raises(ValueError, match="C17"):
+        evaluate_claims(baseline, ids=["C17"])
 
 
 # ----------------------------------------------------------------------------------- primitives

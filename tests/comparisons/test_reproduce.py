@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from vvsteer.io import json_ready
-from vvsteer.comparisons import reproduce as R
-from vvsteer.comparisons.claims import evaluate_claims
 from vvsteer.comparisons.reproduce import (FIGURES, ReproduceSettings, default_config, path_phase, reproduce,
                                            shift_grid, yaw_estimation_stats)
+from vvsteer.comparisons.reproduce.claims import evaluate_claims
+from vvsteer.comparisons.reproduce.rows import row
+from vvsteer.model.adaptation import MECHANISMS
 
 TINY = ReproduceSettings(name="tiny", n_runs=3, n_grid_runs=3, grid_k=(200.0, 300.0, 600.0),
                          grid_K=(1.2, 1.6, 2.04, 2.4), grid_W=(0.0, 0.5, 0.8, 1.0),
@@ -33,7 +34,7 @@ def test_tiny_protocol_structure(tiny):
         for t in c["subtests"]:
             assert set(t) >= {"effect", "ci_low", "ci_high", "verdict"} and t["ci_low"] <= t["ci_high"]
     main = res["studies"]["main"]["-"]
-    assert set(main) == set(R.MECHANISMS)
+    assert set(main) == set(MECHANISMS)
     assert all(len(rows) == 6 for rows in main.values())
     assert set(res["studies"]["continuous"]["-"]) == {"none", "A", "B", "C", "E"}
     assert set(res["studies"]["cone_spacing"]) == {"42.5", "52.5", "62.5"}
@@ -63,6 +64,22 @@ def test_save_writes_every_output(tiny, tmp_path):
     assert set(paths) >= {"results", "claims", "report"}
 
 
+def test_figure_table(tiny):
+    """Every figure comes from its own builder in the table; an unknown name is a clear error."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    assert len(set(FIGURES.values())) == len(FIGURES) == 10
+    for name in ("fig05_adaptation_costs", "fig08_cone_spacing"):
+        fig = tiny.plot(name)
+        assert fig.axes and fig._suptitle.get_text().startswith("Fig. " + name[3:5].lstrip("0") + ":")
+        plt.close(fig)
+    with pytest.raises(ValueError, match="fig11"):
+        tiny.plot("fig11")
+
+
 def test_jobs_1_and_2_identical(tiny):
     two = reproduce(default_config(), TINY, n_jobs=2, progress=False)
     a, b = tiny.results, two.results
@@ -74,8 +91,8 @@ def test_jobs_1_and_2_identical(tiny):
 def test_golden_numbers(tiny):
     """Fixed-seed numbers of the tiny protocol with the reproduction default; change = model changed."""
     res = tiny.results
-    got = (res["initial"]["k"], res["initial"]["K_s"], R._row(res, "main", "none", 1.0)["J_tot"],
-           R._row(res, "main", "A", 0.4)["W_vis"])
+    got = (res["initial"]["k"], res["initial"]["K_s"], row(res, "main", "none", 1.0)["J_tot"],
+           row(res, "main", "A", 0.4)["W_vis"])
     assert got[:2] == GOLDEN[:2]
     np.testing.assert_allclose(got[2:], GOLDEN[2:], rtol=1e-6)
 
@@ -236,13 +253,13 @@ def test_independent_noise_option(tiny):
     from dataclasses import replace
 
     indep = reproduce(default_config(), replace(TINY, common_random_numbers=False), progress=False)
-    a = R._row(tiny.results, "main", "A", 0.4)["J_tot_runs"]
-    b = R._row(indep.results, "main", "A", 0.4)["J_tot_runs"]
+    a = row(tiny.results, "main", "A", 0.4)["J_tot_runs"]
+    b = row(indep.results, "main", "A", 0.4)["J_tot_runs"]
     assert a != b and indep.results["seed"]["common_random_numbers"] is False
 
 
 def test_stability_and_calibration_search(tmp_path):
-    from vvsteer.comparisons.calibration import calibration_report, calibration_search, stability
+    from vvsteer.comparisons.reproduce.calibration import calibration_report, calibration_search, stability
 
     st = stability(default_config(), TINY, seeds=(1,), offsets=(0.0, 0.5), progress=False)
     assert len(st.repetitions) == 2 and {r["offset"] for r in st.repetitions} == {0.0, 0.5}
@@ -266,7 +283,7 @@ def test_docs_state_the_rules_in_force():
     """docs/reproduction.md lists exactly the rules the code applies."""
     from pathlib import Path
 
-    from vvsteer.comparisons.claims import rules_table
+    from vvsteer.comparisons.reproduce.claims import rules_table
 
     doc = Path(__file__).resolve().parents[2] / "docs" / "reproduction.md"
     assert rules_table() in doc.read_text()

@@ -88,7 +88,7 @@ def run(args) -> int:
     if args.calibrate:
         return _calibrate(args, settings)
     if args.stability:
-        from vvsteer.comparisons.calibration import stability
+        from vvsteer.comparisons.reproduce.calibration import stability
 
         seeds = tuple(int(s) for s in _floats(args.seeds, "--seeds"))
         offsets = _floats(args.offsets, "--offsets")
@@ -117,7 +117,7 @@ def run(args) -> int:
 def _calibrate(args, settings) -> int:
     from pathlib import Path
 
-    from vvsteer.comparisons.calibration import calibration_report, calibration_search, screen_settings
+    from vvsteer.comparisons.reproduce.calibration import calibration_report, calibration_search, screen_settings
     from vvsteer.io import atomic_write_text
 
     out = Path(args.out)

@@ -21,9 +21,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..model import SteeringConfig
-from ..model.sweep import run_tasks
-from .reproduce import ReproduceSettings, default_config, reproduce
+from ...model import SteeringConfig
+from ...model.sweep import run_tasks
+from .protocol import ReproduceSettings, default_config, reproduce
 
 __all__ = ["AMBIGUITIES", "LEADS", "READINGS", "Stability", "calibration_report", "calibration_search", "claim_margin",
            "incompatible_claims", "pareto_front", "score", "screen_settings", "stability"]
@@ -156,7 +156,7 @@ class Stability:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from ..io import atomic_savefig, atomic_write_json, atomic_write_text, json_ready
+        from ...io import atomic_savefig, atomic_write_json, atomic_write_text, json_ready
 
         out = Path(out_dir)
         fig = self.plot()
@@ -237,7 +237,7 @@ def calibration_search(start: dict | None = None, settings: ReproduceSettings | 
     """
     from tqdm.auto import tqdm
 
-    from ..io import atomic_write_json, json_ready
+    from ...io import atomic_write_json, json_ready
 
     settings = settings or screen_settings()
     space = dict(READINGS if readings is None else readings, **(AMBIGUITIES if ambiguities is None else ambiguities))

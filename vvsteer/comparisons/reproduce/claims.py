@@ -25,11 +25,14 @@ from __future__ import annotations
 
 import math
 import zlib
+from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from numpy.random import SeedSequence
 
-__all__ = ["LEVEL", "N_BOOT", "Resampler", "decide", "evaluate_claims", "interpolated_argmin", "rules_table"]
+__all__ = ["CLAIMS", "LEVEL", "N_BOOT", "Claim", "Resampler", "decide", "evaluate_claims", "interpolated_argmin",
+           "rules_table"]
 
 #: Two-sided level of every interval.
 LEVEL = 0.95
@@ -251,25 +254,46 @@ def _slope(al, p, b, relative: bool = True):
 
 
 # ----------------------------------------------------------------------------------- the claims
-def evaluate_claims(results: dict, seed: int | None = None, n_boot: int = N_BOOT) -> list[dict]:
-    """Claims C1–C16, each {"id", "statement", "rule", "verdict", "holds", "subtests", "n_runs",
-    "n_select_runs", "margin", "measured"}.
+def evaluate_claims(results: dict, seed: int | None = None, n_boot: int = N_BOOT, ids=None) -> list[dict]:
+    """Decide the claims C1–C16 (``CLAIMS``) on a reproduction's results.
 
-    results: ``Reproduction.results`` (or its JSON); seed: of the bootstrap (default: the experiment's
-    root seed). A claim whose conditions were not run is ``undecided`` with the reason in ``measured``.
+    A claim whose conditions were not run is ``undecided`` with the reason in ``measured``.
+
+    Parameters
+    ----------
+    results : dict
+        ``Reproduction.results`` (or its JSON).
+    seed : int, optional
+        Seed of the bootstrap (default: the experiment's root seed).
+    n_boot : int
+        Bootstrap resamples per seed set.
+    ids : sequence of str, optional
+        Only these claims (e.g. ``["C6"]``), in table order; the verdicts do not depend on the selection.
+
+    Returns
+    -------
+    list of dict
+        One per claim: {"id", "statement", "rule", "verdict", "holds", "subtests", "n_runs",
+        "n_select_runs", "margin", "measured"}.
     """
     seed = int(results["seed"]["entropy"]) if seed is None else int(seed)
+    if ids is not None:
+        unknown = sorted(set(ids) - set(CLAIMS))
+        if unknown:
+            raise ValueError(f"unknown claim id(s) {unknown}; expected some of {list(CLAIMS)}")
     d = _Data(results, Resampler(seed, n_boot))
     out = []
-    for cid, statement, rule, margin, fn in _CLAIMS:
+    for claim in CLAIMS.values():
+        if ids is not None and claim.id not in ids:
+            continue
         try:
-            subtests, measured = fn(d)
+            subtests, measured = claim.evaluate(d)
         except (KeyError, ValueError, IndexError) as exc:
             subtests, measured = [], {"error": f"not evaluable: {exc}"}
         verdict = claim_verdict(subtests)
-        out.append({"id": cid, "statement": statement, "rule": rule, "verdict": verdict,
+        out.append({"id": claim.id, "statement": claim.statement, "rule": claim.rule, "verdict": verdict,
                     "holds": verdict == "holds", "subtests": subtests, "n_runs": d.n_runs(),
-                    "n_select_runs": d.n_grid_runs(), "margin": margin, "measured": measured})
+                    "n_select_runs": d.n_grid_runs(), "margin": claim.margin, "measured": measured})
     return out
 
 
@@ -284,7 +308,7 @@ def _c1(d):
 
 
 def _k_steer(d, cfg_key):
-    from ..model import SteeringConfig
+    from ...model import SteeringConfig
 
     return SteeringConfig.from_dict(d.R[cfg_key]).k_steer_effective
 
@@ -574,71 +598,83 @@ def _c16(d):
                     *_slope(al, p, b, relative=False), "<", 0.0, unit="s per unit alpha")], {"lead_s": lead}
 
 
-_CLAIMS = [
-    ("C1", "The alpha = 1 grid optimum is k = 300, K = 2.04 s.",
-     f"bootstrap of the selected (k0, K0) over the grid's selection runs: k0 - 300 within +-{C1_K_TOL:g} and "
-     f"K0 - 2.04 s within +-{C1_KS_TOL:g} s", {"k": C1_K_TOL, "K_s": C1_KS_TOL}, _c1),
-    ("C2", "k_path = 1 and k_steer = 10 (0.1 continuous) give J_path and k_steer*J_steer of similar magnitude.",
-     f"alpha = 1, no adaptation, each driver with its configured k_steer: log10(k_steer*J_steer/J_path) within "
-     f"+-{SIMILAR_MAGNITUDE_LOG10}", SIMILAR_MAGNITUDE_LOG10, _c2),
-    ("C3", "Fig. 3: unbiased at alpha=1; strongly biased towards zero at 0.4 without adaptation; bias all but gone with "
-     "(A); unbiased but noisier with (B).",
-     "per reported run, first 10 s, gain = sum(omega_hat*omega)/sum(omega^2): gain(none,1)-1 and gain(B,0.4)-1 within "
-     f"+-{C3_UNBIASED_TOL}; gain(none,0.4) < {C3_BIASED_MAX}; gain(A,0.4) > {C3_ALL_BUT_GONE_MIN}; vestibular noise "
-     f"std (B,0.4)/(none,1) > {C3_NOISE_FACTOR}",
-     {"unbiased": C3_UNBIASED_TOL, "biased_max": C3_BIASED_MAX, "all_but_gone_min": C3_ALL_BUT_GONE_MIN,
-      "noise_factor": C3_NOISE_FACTOR}, _c3),
-    ("C4", "Fig. 4: without adaptation costs rise at alpha=0.4; (A) and (B) counteract it but steering stays above "
-     "alpha=1; lowest J_path with (A) at 0.4; apex late at alpha=1, aligned with (A) at 0.4.",
-     "paired relative differences of condition means > 0 for each ordering; lead(none,1) < 0; |lead(none,1)| - "
-     f"|lead(A,0.4)| > 0; lead(A,0.4) within +-{C4_ALIGNED_S} s", {"ordering": 0.0, "aligned_s": C4_ALIGNED_S}, _c4),
-    ("C5", "J_steer increases as alpha decreases, especially without adaptation; every mechanism (A)-(E) lowers the "
-     "costs relative to non-adapted.",
-     "none: relative slope of J_steer over alpha < 0; the rise J_steer(0) - J_steer(1) of none exceeds that of each of "
-     "A-E; each of A-E lowers the mean J_tot over alpha < 1 (held-out runs). Spec extras: J_steer lowered too, "
-     "none's J_steer(alpha) > J_steer(1) at every alpha < 1", 0.0, _c5),
-    ("C6", "J_path has a local minimum at alpha in [0.6, 0.8] for none, A, C, D and E.",
-     "for each: min(J_path(0.4), J_path(1)) / min(J_path(0.6), J_path(0.8)) - 1 > 0", 0.0, _c6),
-    ("C7", "With (B) there is close to zero effect of motion scaling on J_path.",
-     f"(max - min)/mean of J_path(B, alpha) over alpha < {CLOSE_TO_ZERO_REL_RANGE}", CLOSE_TO_ZERO_REL_RANGE, _c7),
-    ("C8", "Adapted optimal gains increase for alpha < 1: k_opt >= 300 and K_opt >= 2.04 s.",
-     "bootstrap over the selection runs: mean over alpha < 1 of K(C) minus K(C) at alpha = 1 > 0, and the same for "
-     "k(D). Spec extra: the adapted gains >= 2.04 s / 300 at every alpha < 1", 0.0, _c8),
-    ("C9", "W_vis from (A) is relatively close to the J_tot-optimal W_vis of (F) at every alpha; W_vis(1) ~ 0.5 and "
-     "W_vis rises as alpha falls.",
-     f"at every alpha: J_tot of (F)'s selection grid at W_A exceeds its minimum by < {C9_REGRET_MAX:.0%}; W_A(1) - 0.5 "
-     f"within +-{C9_W1_TOL}; W_A(0) - W_A(1) > 0. Spec extra: |W_A - W_F| <= {C9_SPEC_W_TOL}",
-     {"regret": C9_REGRET_MAX, "W1": C9_W1_TOL}, _c9),
-    ("C10", "Two reweighting runs are enough for convergence.",
-     f"(A), every alpha: mean reported W_vis - W_vis after the convergence runs within +-{C10_TOL}", C10_TOL, _c10),
-    ("C11", "Cone spacing: same qualitative pattern for 42.5/52.5/62.5 m, and the J_path optimum in alpha moves lower "
-     "for shorter spacing (none and A).",
-     "none and A, every spacing: J_path(1) / min over alpha < 1 - 1 > 0; alpha*(62.5) - alpha*(42.5) > "
-     f"{ALPHA_SHIFT_MIN} (interpolated argmin). Spec extras: none's J_steer(0) > J_steer(1); alpha* monotone through "
-     "52.5 m", {"subunity": 0.0, "alpha_shift": ALPHA_SHIFT_MIN}, _c11),
-    ("C12", "With sigma_vis = sigma_ves, scaling both leaves the shape of J_path(alpha) and J_steer(alpha) unchanged; "
-     "the curves move up or down with the noise.",
-     f"none and A, J_path and J_steer: shape deviation of the log curve from sigma = 0.5 deg/s < {C12_SHAPE_LOG}; the "
-     "alpha-mean of the log cost rises with sigma", C12_SHAPE_LOG, _c12),
-    ("C13", "sigma_ves in {0.5, 1, 1.5} deg/s (sigma_vis = 0.5): qualitative effects kept, impact of alpha reduced, "
-     "J_path optimum shifts to lower alpha as sigma_ves rises (none and A).",
-     "none and A: an interior J_path optimum at every sigma_ves; range of J_path over alpha smaller at 1.5 than at 0.5; "
-     f"alpha*(0.5) - alpha*(1.5) > {ALPHA_SHIFT_MIN}. Spec extras: both monotone through 1 deg/s",
-     {"interior": 0.0, "range": 0.0, "alpha_shift": ALPHA_SHIFT_MIN}, _c13),
-    ("C14", "Continuous model: non-adapted J_steer rises for alpha < 1 and the sub-unity J_path optimum persists; after "
-     "any adaptation (A, B, C, E) alpha has close to zero effect on steering costs.",
-     f"none: relative slope of J_steer < 0, interior J_path optimum; A, B, C, E: relative range of J_steer < "
-     f"{CLOSE_TO_ZERO_REL_RANGE}. Spec extra: J_steer(alpha) > J_steer(1) at every alpha < 1", CLOSE_TO_ZERO_REL_RANGE,
-     _c14),
-    ("C15", "(B) alone does not reproduce the sub-unity optimum; (A), (C) and (D) are promising individually.",
-     f"B's relative J_path dip < {C15_NO_DIP}; A, C, D: dip > 0 and lower mean J_tot over alpha < 1 than none",
-     {"no_dip": C15_NO_DIP, "dip": 0.0}, _c15),
-    ("C16", "The vehicle's path phase shifts earlier as alpha decreases (none).",
-     "none: least-squares slope of the path lead (s, sinusoid fit, positive = early) over alpha < 0", 0.0, _c16),
-]
+@dataclass(frozen=True)
+class Claim:
+    """One checkable claim: ``evaluate(data) -> (subtests, measured)`` decides it on a reproduction's data."""
+
+    id: str
+    statement: str
+    rule: str
+    margin: object
+    evaluate: Callable
+
+
+#: The claims in order, id → ``Claim`` (statement as in the paper, rule as decided here, thresholds, rule function).
+CLAIMS: dict = {c.id: c for c in (
+    Claim("C1", "The alpha = 1 grid optimum is k = 300, K = 2.04 s.",
+          f"bootstrap of the selected (k0, K0) over the grid's selection runs: k0 - 300 within +-{C1_K_TOL:g} and "
+          f"K0 - 2.04 s within +-{C1_KS_TOL:g} s", {"k": C1_K_TOL, "K_s": C1_KS_TOL}, _c1),
+    Claim("C2", "k_path = 1 and k_steer = 10 (0.1 continuous) give J_path and k_steer*J_steer of similar magnitude.",
+          f"alpha = 1, no adaptation, each driver with its configured k_steer: log10(k_steer*J_steer/J_path) within "
+          f"+-{SIMILAR_MAGNITUDE_LOG10}", SIMILAR_MAGNITUDE_LOG10, _c2),
+    Claim("C3", "Fig. 3: unbiased at alpha=1; strongly biased towards zero at 0.4 without adaptation; bias all but gone with "
+          "(A); unbiased but noisier with (B).",
+          "per reported run, first 10 s, gain = sum(omega_hat*omega)/sum(omega^2): gain(none,1)-1 and gain(B,0.4)-1 within "
+          f"+-{C3_UNBIASED_TOL}; gain(none,0.4) < {C3_BIASED_MAX}; gain(A,0.4) > {C3_ALL_BUT_GONE_MIN}; vestibular noise "
+          f"std (B,0.4)/(none,1) > {C3_NOISE_FACTOR}",
+          {"unbiased": C3_UNBIASED_TOL, "biased_max": C3_BIASED_MAX, "all_but_gone_min": C3_ALL_BUT_GONE_MIN,
+           "noise_factor": C3_NOISE_FACTOR}, _c3),
+    Claim("C4", "Fig. 4: without adaptation costs rise at alpha=0.4; (A) and (B) counteract it but steering stays above "
+          "alpha=1; lowest J_path with (A) at 0.4; apex late at alpha=1, aligned with (A) at 0.4.",
+          "paired relative differences of condition means > 0 for each ordering; lead(none,1) < 0; |lead(none,1)| - "
+          f"|lead(A,0.4)| > 0; lead(A,0.4) within +-{C4_ALIGNED_S} s", {"ordering": 0.0, "aligned_s": C4_ALIGNED_S}, _c4),
+    Claim("C5", "J_steer increases as alpha decreases, especially without adaptation; every mechanism (A)-(E) lowers the "
+          "costs relative to non-adapted.",
+          "none: relative slope of J_steer over alpha < 0; the rise J_steer(0) - J_steer(1) of none exceeds that of each of "
+          "A-E; each of A-E lowers the mean J_tot over alpha < 1 (held-out runs). Spec extras: J_steer lowered too, "
+          "none's J_steer(alpha) > J_steer(1) at every alpha < 1", 0.0, _c5),
+    Claim("C6", "J_path has a local minimum at alpha in [0.6, 0.8] for none, A, C, D and E.",
+          "for each: min(J_path(0.4), J_path(1)) / min(J_path(0.6), J_path(0.8)) - 1 > 0", 0.0, _c6),
+    Claim("C7", "With (B) there is close to zero effect of motion scaling on J_path.",
+          f"(max - min)/mean of J_path(B, alpha) over alpha < {CLOSE_TO_ZERO_REL_RANGE}", CLOSE_TO_ZERO_REL_RANGE, _c7),
+    Claim("C8", "Adapted optimal gains increase for alpha < 1: k_opt >= 300 and K_opt >= 2.04 s.",
+          "bootstrap over the selection runs: mean over alpha < 1 of K(C) minus K(C) at alpha = 1 > 0, and the same for "
+          "k(D). Spec extra: the adapted gains >= 2.04 s / 300 at every alpha < 1", 0.0, _c8),
+    Claim("C9", "W_vis from (A) is relatively close to the J_tot-optimal W_vis of (F) at every alpha; W_vis(1) ~ 0.5 and "
+          "W_vis rises as alpha falls.",
+          f"at every alpha: J_tot of (F)'s selection grid at W_A exceeds its minimum by < {C9_REGRET_MAX:.0%}; W_A(1) - 0.5 "
+          f"within +-{C9_W1_TOL}; W_A(0) - W_A(1) > 0. Spec extra: |W_A - W_F| <= {C9_SPEC_W_TOL}",
+          {"regret": C9_REGRET_MAX, "W1": C9_W1_TOL}, _c9),
+    Claim("C10", "Two reweighting runs are enough for convergence.",
+          f"(A), every alpha: mean reported W_vis - W_vis after the convergence runs within +-{C10_TOL}", C10_TOL, _c10),
+    Claim("C11", "Cone spacing: same qualitative pattern for 42.5/52.5/62.5 m, and the J_path optimum in alpha moves lower "
+          "for shorter spacing (none and A).",
+          "none and A, every spacing: J_path(1) / min over alpha < 1 - 1 > 0; alpha*(62.5) - alpha*(42.5) > "
+          f"{ALPHA_SHIFT_MIN} (interpolated argmin). Spec extras: none's J_steer(0) > J_steer(1); alpha* monotone through "
+          "52.5 m", {"subunity": 0.0, "alpha_shift": ALPHA_SHIFT_MIN}, _c11),
+    Claim("C12", "With sigma_vis = sigma_ves, scaling both leaves the shape of J_path(alpha) and J_steer(alpha) unchanged; "
+          "the curves move up or down with the noise.",
+          f"none and A, J_path and J_steer: shape deviation of the log curve from sigma = 0.5 deg/s < {C12_SHAPE_LOG}; the "
+          "alpha-mean of the log cost rises with sigma", C12_SHAPE_LOG, _c12),
+    Claim("C13", "sigma_ves in {0.5, 1, 1.5} deg/s (sigma_vis = 0.5): qualitative effects kept, impact of alpha reduced, "
+          "J_path optimum shifts to lower alpha as sigma_ves rises (none and A).",
+          "none and A: an interior J_path optimum at every sigma_ves; range of J_path over alpha smaller at 1.5 than at 0.5; "
+          f"alpha*(0.5) - alpha*(1.5) > {ALPHA_SHIFT_MIN}. Spec extras: both monotone through 1 deg/s",
+          {"interior": 0.0, "range": 0.0, "alpha_shift": ALPHA_SHIFT_MIN}, _c13),
+    Claim("C14", "Continuous model: non-adapted J_steer rises for alpha < 1 and the sub-unity J_path optimum persists; after "
+          "any adaptation (A, B, C, E) alpha has close to zero effect on steering costs.",
+          f"none: relative slope of J_steer < 0, interior J_path optimum; A, B, C, E: relative range of J_steer < "
+          f"{CLOSE_TO_ZERO_REL_RANGE}. Spec extra: J_steer(alpha) > J_steer(1) at every alpha < 1", CLOSE_TO_ZERO_REL_RANGE,
+          _c14),
+    Claim("C15", "(B) alone does not reproduce the sub-unity optimum; (A), (C) and (D) are promising individually.",
+          f"B's relative J_path dip < {C15_NO_DIP}; A, C, D: dip > 0 and lower mean J_tot over alpha < 1 than none",
+          {"no_dip": C15_NO_DIP, "dip": 0.0}, _c15),
+    Claim("C16", "The vehicle's path phase shifts earlier as alpha decreases (none).",
+          "none: least-squares slope of the path lead (s, sinusoid fit, positive = early) over alpha < 0", 0.0, _c16),
+)}
 
 
 def rules_table() -> str:
     """Markdown table of every claim's rule (as in docs/reproduction.md)."""
     esc = lambda t: t.replace("|", "\\|")  # noqa: E731
-    return "\n".join(["| id | rule |", "|---|---|"] + [f"| {cid} | {esc(rule)} |" for cid, _, rule, _, _ in _CLAIMS])
+    return "\n".join(["| id | rule |", "|---|---|"] + [f"| {c.id} | {esc(c.rule)} |" for c in CLAIMS.values()])
