@@ -1,4 +1,4 @@
-"""Continuous-driver fit (paper §2.2, Eq. 1; spec §4, §7) by prediction error with casadi.
+"""Continuous-driver fit (paper §2.2, Eq. 1) by prediction error with casadi.
 
 The continuous driver steers at the rate
 
@@ -6,7 +6,7 @@ The continuous driver steers at the rate
 
 with rate gain g = 1/ΔT [1/s] and delay τ = ΔT/2 [s] in the paper (2.5 1/s, 0.2 s), steering response gain K [s],
 preview time T_P [s] and perceived-yaw-rate gain c [-] (ω̂ = c·r plus noise). ω* is the arc (or small-angle arc)
-yaw rate through the path point v·T_P ahead (spec §4). Given a log of the vehicle states (X, Y, ψ, r) and the
+yaw rate through the path point v·T_P ahead (paper §2.1.3). Given a log of the vehicle states (X, Y, ψ, r) and the
 steering-wheel angle δ, the measured rate is the forward difference (δ_{i+1} − δ_i)/Δt — exactly the model's
 δ̇_i under its Euler update — and the residual is the one-step prediction error of δ. The free parameters are
 chosen explicitly; the rest stay at the values of the ``SteeringConfig``. Estimates minimise the residual sum of
@@ -26,14 +26,36 @@ import numpy as np
 
 from .logs import LabLog
 
-#: free-parameter short names -> reported names
+__all__ = ["DEFAULT_BOUNDS", "PARAMETERS", "FitResult", "PathModel", "fit_continuous", "gauss_newton_stderr",
+           "log_speed", "omega_star_expr", "parse_free", "perceived_gain_alpha", "plot_fit", "vaf"]
+
+#: Free-parameter short names -> reported names.
 PARAMETERS = {"K": "K_s", "T_P": "T_P_s", "c": "c", "delay": "delay_s", "rate_gain": "rate_gain_per_s"}
+#: Search bounds (lower, upper) of each free parameter, in its reported unit.
 DEFAULT_BOUNDS = {"K": (0.05, 20.0), "T_P": (0.2, 5.0), "c": (0.0, 3.0), "delay": (0.0, 1.0),
                   "rate_gain": (0.05, 50.0)}
 
 
 def parse_free(spec, allowed=tuple(PARAMETERS)) -> tuple[str, ...]:
-    """``"K,T_P,c"`` (or a sequence) -> validated tuple of free-parameter names."""
+    """Validated tuple of free-parameter names from ``"K,T_P,c"`` or a sequence.
+
+    Parameters
+    ----------
+    spec : str or sequence of str or None
+        Comma-separated names or a sequence; reported names (``K_s``) are accepted as aliases.
+    allowed : tuple of str, optional
+        The names that may be free (default: the keys of :data:`PARAMETERS`).
+
+    Returns
+    -------
+    tuple of str
+        Short names, in the given order; () for None.
+
+    Raises
+    ------
+    ValueError
+        For an unknown or repeated name, or an empty list.
+    """
     if spec is None:
         return ()
     items = [s.strip() for s in (spec.split(",") if isinstance(spec, str) else spec)]
@@ -54,7 +76,33 @@ def parse_free(spec, allowed=tuple(PARAMETERS)) -> tuple[str, ...]:
 
 @dataclass
 class FitResult:
-    """Estimates (``values``, with NaN ``stderr`` for fixed parameters), fit quality and the data behind it."""
+    """Estimates, standard errors, fit quality and the data behind a model fit.
+
+    Parameters
+    ----------
+    model : str
+        ``"continuous"`` or ``"intermittent"``.
+    values : dict
+        Reported name (``K_s``, ``T_P_s``, ``c``, ...) -> estimate or fixed value.
+    stderr : dict
+        Reported name -> standard error (NaN for fixed parameters).
+    free : tuple
+        Short names of the free parameters.
+    vaf : float
+        Variance accounted for by the model (see :func:`vaf`).
+    n_samples : int
+        Samples used.
+    config : dict
+        The ``SteeringConfig`` of the fixed values, as a dict.
+    t_s, measured, predicted : numpy.ndarray, optional
+        Times, measured and predicted signal of the residuals.
+    derived : dict, optional
+        Name -> (value, standard error) of derived quantities (``W_vis`` from c and α).
+    quality : dict, optional
+        Further quality measures and settings of the fit.
+    notes : list, optional
+        Warnings about the fit (parameters at bounds, non-identifiable quantities).
+    """
 
     model: str
     values: dict
@@ -72,9 +120,11 @@ class FitResult:
 
     @property
     def residuals(self) -> np.ndarray:
+        """Measured minus predicted signal."""
         return self.measured - self.predicted
 
     def to_json_dict(self) -> dict:
+        """The fit as JSON-ready data (``fit.json`` of ``vvsteer fit``; non-finite numbers as None)."""
         def num(x):
             x = float(x)
             return x if math.isfinite(x) else None
@@ -90,6 +140,7 @@ class FitResult:
 
     @property
     def free_names(self) -> tuple:
+        """Reported names of the free parameters."""
         return tuple(PARAMETERS.get(f, f) for f in self.free)
 
     def plot(self, path=None, title=None):
@@ -98,6 +149,22 @@ class FitResult:
 
 
 def plot_fit(fit: FitResult, path=None, title=None):
+    """Figure of a fit: measured and predicted signal, residuals over time, residual histogram.
+
+    Parameters
+    ----------
+    fit : FitResult
+        A continuous or intermittent fit.
+    path : str or os.PathLike, optional
+        Save the figure there, atomically, and close it.
+    title : str, optional
+        Title of the first panel (default: model, VAF and sample count).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -137,13 +204,32 @@ def plot_fit(fit: FitResult, path=None, title=None):
 # ------------------------------------------------------------------------------------------- helpers
 
 def default_config():
+    """``SteeringConfig(driver="continuous")``: the paper's values for the parameters that are not free."""
     from vvsteer.model import SteeringConfig
 
     return SteeringConfig(driver="continuous")
 
 
 def log_speed(log: LabLog, config) -> float:
-    """Constant forward speed v [m/s]: the log's speed_m_s (must be near constant) or the config's."""
+    """Constant forward speed v [m/s]: the log's speed_m_s (within 5 % of its mean) or the config's.
+
+    Parameters
+    ----------
+    log : LabLog
+        The log.
+    config : SteeringConfig
+        Gives ``speed_m_s`` when the log has no speed column.
+
+    Returns
+    -------
+    float
+        v [m/s].
+
+    Raises
+    ------
+    ValueError
+        If the logged speed is not positive or not near constant.
+    """
     if log.has("speed_m_s"):
         v = log["speed_m_s"]
         vm = float(np.mean(v))
@@ -159,7 +245,25 @@ def log_speed(log: LabLog, config) -> float:
 
 
 def perceived_gain_alpha(log: LabLog, config) -> float:
-    """Motion scaling α of the log (constant alpha column) or of the config."""
+    """Motion scaling α of the log (constant alpha column) or of the config.
+
+    Parameters
+    ----------
+    log : LabLog
+        The log.
+    config : SteeringConfig
+        Gives ``alpha`` when the log has no alpha column.
+
+    Returns
+    -------
+    float
+        α [-].
+
+    Raises
+    ------
+    ValueError
+        If α changes within the log.
+    """
     if log.has("alpha"):
         a = log["alpha"]
         if np.ptp(a) > 1e-9:
@@ -171,7 +275,17 @@ def perceived_gain_alpha(log: LabLog, config) -> float:
 
 
 class PathModel:
-    """y*(x) for the fit: the log's own desired path (y_target_m against x_m) or the config's slalom."""
+    """The desired path y*(x) of a fit: the log's y_target_m against x_m, or the config's slalom.
+
+    Parameters
+    ----------
+    log : LabLog
+        The log.
+    config : SteeringConfig
+        Gives the slalom (amplitude A, cone spacing D: y* = A sin(πx/D), paper §2.1.1).
+    source : {"auto", "log", "slalom"}, optional
+        Where the path comes from; ``"auto"`` takes the log's if it has y_target_m.
+    """
 
     def __init__(self, log: LabLog, config, source: str = "auto"):
         if source not in ("auto", "log", "slalom"):
@@ -199,11 +313,13 @@ class PathModel:
             self.x_max = math.inf
 
     def numpy(self, x):
+        """y*(x) [m] of an array of x [m]."""
         if self.source == "log":
             return np.interp(x, self.x, self.y)
         return self.A * np.sin(np.pi * np.asarray(x) / self.D)
 
     def casadi(self, x):
+        """y*(x) [m] of a casadi column vector of x [m]."""
         import casadi as ca
 
         if self.source == "log":
@@ -214,7 +330,28 @@ class PathModel:
 
 
 def omega_star_expr(lib, X, Y, psi, y_t, v, T_P, mode: str):
-    """ω* (rad/s) for arrays (numpy) or casadi expressions; spec §4 ``arc`` / ``arc_small_angle``."""
+    """Desired yaw rate ω* [rad/s] (paper §2.1.3) for numpy arrays or casadi expressions.
+
+    Parameters
+    ----------
+    lib : module
+        ``numpy`` or ``casadi`` (provides ``cos``, ``sin``).
+    X, Y, psi : array_like or casadi expression
+        Vehicle position [m] and heading ψ [rad].
+    y_t : array_like or casadi expression
+        Desired lateral position y* at the preview point x + v·T_P [m].
+    v : float
+        Forward speed [m/s].
+    T_P : float or casadi expression
+        Preview time [s].
+    mode : {"arc", "arc_small_angle"}
+        The ``omega_star_mode``: the arc through the preview point, or its small-angle form.
+
+    Returns
+    -------
+    array_like or casadi expression
+        ω* [rad/s].
+    """
     dxw = v * T_P
     dyw = y_t - Y
     if mode == "arc":
@@ -228,7 +365,22 @@ def omega_star_expr(lib, X, Y, psi, y_t, v, T_P, mode: str):
 
 
 def gauss_newton_stderr(J: np.ndarray, residuals: np.ndarray) -> tuple[np.ndarray, float]:
-    """Standard errors sqrt(diag(s²(JᵀJ)⁻¹)), s² = RSS/(n − p); NaN where JᵀJ is singular."""
+    """Gauss–Newton standard errors sqrt(diag(s²(JᵀJ)⁻¹)), s² = RSS/(n − p).
+
+    Parameters
+    ----------
+    J : numpy.ndarray
+        Residual Jacobian, shape (n, p).
+    residuals : numpy.ndarray
+        Residuals at the estimate, shape (n,).
+
+    Returns
+    -------
+    stderr : numpy.ndarray
+        Shape (p,); NaN where JᵀJ is singular (condition number above 1e14).
+    s2 : float
+        Residual variance s².
+    """
     n, p = J.shape
     s2 = float(residuals @ residuals) / max(n - p, 1)
     JTJ = J.T @ J
@@ -242,7 +394,18 @@ def gauss_newton_stderr(J: np.ndarray, residuals: np.ndarray) -> tuple[np.ndarra
 
 
 def vaf(measured, predicted) -> float:
-    """Variance accounted for: 1 − var(measured − predicted)/var(measured)."""
+    """Variance accounted for: 1 − var(measured − predicted)/var(measured).
+
+    Parameters
+    ----------
+    measured, predicted : array_like
+        Signals of the same shape.
+
+    Returns
+    -------
+    float
+        VAF (1 for a perfect fit; NaN if ``measured`` is constant).
+    """
     measured = np.asarray(measured)
     v = float(np.var(measured))
     return float("nan") if v == 0 else 1.0 - float(np.var(measured - np.asarray(predicted))) / v
@@ -253,11 +416,47 @@ def vaf(measured, predicted) -> float:
 def fit_continuous(log: LabLog, free=("K", "T_P", "c"), config=None, initial: dict | None = None,
                    bounds: dict | None = None, path: str = "auto", omega_star_mode: str | None = None,
                    t_range_s: tuple[float, float] | None = None) -> FitResult:
-    """Fit the continuous driver to a log. ``free``: any of K, T_P, c, delay, rate_gain (not K with rate_gain).
+    """Fit the continuous driver δ̇ = g·Δδ(t − τ), Δδ = −K(c·r − ω*) (paper §2.2, Eq. 1) to a log.
 
-    ``config``: a ``SteeringConfig`` giving the fixed values (default the paper's: K = 2.04 s, T_P = 1.8 s,
-    c = W_vis + W_ves·α, τ = ΔT/2, g = 1/ΔT); ``initial``/``bounds``: per free parameter; ``path``: desired
-    path from the log's y_target_m ("log"), the config's slalom ("slalom") or "auto".
+    Parameters
+    ----------
+    log : LabLog
+        The log (uniformly sampled; read irregular logs with ``resample=True``).
+    free : str or sequence of str, optional
+        Free parameters: any of K (K [s]), T_P (T_P [s]), c (c [-]), delay (τ [s]), rate_gain (g [1/s]);
+        not both K and rate_gain (only g·K is identifiable). Default K, T_P, c.
+    config : SteeringConfig, optional
+        Values of the parameters that are not free (default the paper's: K = 2.04 s, T_P = 1.8 s,
+        c = W_vis + W_ves·α, τ = ΔT/2, g = 1/ΔT).
+    initial : dict, optional
+        Start values per free parameter (short names).
+    bounds : dict, optional
+        (lower, upper) per free parameter, overriding :data:`DEFAULT_BOUNDS`.
+    path : {"auto", "log", "slalom"}, optional
+        Desired path from the log's y_target_m, the config's slalom, or the log's if present.
+    omega_star_mode : {"arc", "arc_small_angle"}, optional
+        Default ``config.omega_star_mode``.
+    t_range_s : (float, float), optional
+        Use only samples with t in this range [s].
+
+    Returns
+    -------
+    FitResult
+        ``model="continuous"``; ``vaf`` is the VAF of the steering rate.
+
+    Raises
+    ------
+    ValueError
+        For bad free parameters or bounds, an unsupported ``omega_star_mode``, or a log too short.
+
+    Examples
+    --------
+    >>> from vvsteer import SteeringConfig
+    >>> from vvsteer.identification.logs import read_log
+    >>> from vvsteer.identification.continuous import fit_continuous
+    >>> log = read_log("out/run/timeseries.csv")  # doctest: +SKIP
+    >>> fit = fit_continuous(log, "K,T_P,c", config=SteeringConfig(driver="continuous", alpha=0.6))  # doctest: +SKIP
+    >>> fit.values["K_s"], fit.derived["W_vis"]  # doctest: +SKIP
     """
     import casadi as ca
 

@@ -1,13 +1,13 @@
-"""Intermittent-driver fit (paper §2.1.2; spec §6): adjustments, then K and c from amplitudes, k from timing.
+"""Intermittent-driver fit (paper §2.1.2): adjustments, then K and c from amplitudes, k from timing.
 
 1. **Decomposition.** The steering rate is a sum of bell-shaped motor primitives, δ̇(t) = Σ_j g_j Ġ(t − t_j)
-   (Ġ: truncated Gaussian of duration ΔT, unit area; spec §6.2). Onsets t_j and amplitudes g_j [rad] are found
+   (Ġ: truncated Gaussian of duration ΔT, unit area; paper §2.1.2). Onsets t_j and amplitudes g_j [rad] are found
    by a forward scan of the forward-difference rate: where the unexplained rate departs from zero, a primitive
    is placed at the best-fitting recent onset and subtracted; all amplitudes are then refitted jointly
    (sparse least squares). Overlapping primitives are separated because each one starts from Ġ(0) = 0.
 2. **Amplitudes.** At an adjustment the model sets g_j = ε̃_j, the (motor-noisy) prediction error
    ε_j = Δδ_j − P_p,j with Δδ = −K(c·r − ω*(T_P)) and P_p,j = Σ_{l<j} g_l H(t_j − t_l) (H: prediction primitive,
-   spec §6.3). So g_j + P_p,j = −K(c·r_j − ω*_j) + motor noise, a nonlinear least-squares problem for K, c (and
+   paper §2.1.2, ``docs/model.md``). So g_j + P_p,j = −K(c·r_j − ω*_j) + motor noise, a nonlinear least-squares problem for K, c (and
    optionally T_P), solved with ``scipy.optimize.least_squares``; Gauss–Newton standard errors.
 3. **Timing.** Between adjustments the accumulator integrates A_i = A_{i−1} + k ε_i Δt from 0 to |A| = 1, so the
    reconstructed evidence S_j = Σ ε_i Δt over the interval before adjustment j satisfies k·|S_j| ≈ 1.
@@ -25,7 +25,7 @@ K up by a few percent and k down by 10–20 %.
    σ_eff² = W_vis²σ_vis² + W_ves²σ_ves² (per-sample cue noise): σ̂_n² = Var(u)/mean(T) − (kKσ_eff)²Δt, a
    moment estimate with a bootstrap standard error (``accumulator_noise``).
 
-Supports ``k_acts_on="delta_error"`` and ``H_scaling="normalised"`` (the spec defaults).
+Supports ``k_acts_on="delta_error"`` and ``H_scaling="normalised"`` (the ``SteeringConfig`` defaults).
 """
 from __future__ import annotations
 
@@ -38,15 +38,42 @@ from .continuous import (FitResult, PathModel, gauss_newton_stderr, log_speed, o
                          perceived_gain_alpha, vaf)
 from .logs import LabLog
 
+__all__ = ["INTERMITTENT_FREE", "accumulator_noise", "decompose_adjustments", "fit_intermittent",
+           "predicted_adjustment"]
+
+#: The parameters that may be free in :func:`fit_intermittent` (k is always fitted).
 INTERMITTENT_FREE = ("K", "c", "T_P")
 
 
 def accumulator_noise(evidence, T_s, K, W_vis, config, n_boot: int = 500, seed: int = 0):
-    """Moment estimate of the accumulator noise σ_n (per √s) and its bootstrap standard error.
+    """Moment estimate of the accumulator noise σ_n [1/√s] and its bootstrap standard error.
 
-    evidence: the reconstructed |S_j| of the intervals ending at adjustments; T_s: their durations.
     In threshold units (k|S_j| ≈ 1 on average, k = 1/mean|S|) the relative spread u = |S|/mean|S| − 1
     has variance ≈ (σ_n² + (kKσ_eff)²Δt)·T; the sensory noise's share is subtracted (clipped at 0).
+
+    Parameters
+    ----------
+    evidence : array_like
+        The reconstructed |S_j| of the intervals ending at adjustments.
+    T_s : array_like
+        The intervals' durations T_j [s].
+    K : float
+        Steering gain K [s].
+    W_vis : float
+        Visual cue weight W_vis (W_ves = 1 − W_vis).
+    config : SteeringConfig
+        Gives σ_vis, σ_ves, Δt and the noise mode.
+    n_boot : int, optional
+        Bootstrap resamples (default 500).
+    seed : int, optional
+        Seed of the bootstrap (default 0).
+
+    Returns
+    -------
+    sigma_n : float
+        The estimate [1/√s].
+    stderr : float
+        Its bootstrap standard error.
     """
     from vvsteer.model.perception import per_sample_std
 
@@ -66,6 +93,7 @@ def accumulator_noise(evidence, T_s, K, W_vis, config, n_boot: int = 500, seed: 
 
 
 def default_config():
+    """``SteeringConfig(driver="intermittent")``: the paper's values for the parameters that are not free."""
     from vvsteer.model import SteeringConfig
 
     return SteeringConfig(driver="intermittent")
@@ -76,13 +104,39 @@ def decompose_adjustments(rate_rad_s, dt_s: float, Gdot, min_amplitude_rad: floa
                           refit: bool = True):
     """Onset indices and amplitudes [rad] of bell-shaped adjustments explaining a steering-rate signal.
 
-    ``Gdot`` [1/s] is the primitive sampled at ``dt_s`` (unit area, Ġ[0] = 0). The signal is scanned forwards;
-    where the residual (signal minus the primitives found so far) first exceeds ``tol_rad_s``, a primitive is
-    placed at the onset among the last ``lookback`` samples that best fits the next ``window`` samples (least
-    squares) and subtracted. Primitives smaller than ``min_amplitude_rad`` are then dropped and all amplitudes
-    refitted jointly (sparse least squares). ``tol_rad_s`` defaults to 1e-7 × max|δ̇|, right for noise-free
-    (simulated) steering; for measured steering set it to about 5× the rate-noise std and ``window`` to about 10.
-    Returns (onsets, amplitudes, reconstructed rate).
+    The signal is scanned forwards; where the residual (signal minus the primitives found so far) first
+    exceeds ``tol_rad_s``, a primitive is placed at the onset among the last ``lookback`` samples that best
+    fits the next ``window`` samples (least squares) and subtracted. Primitives smaller than
+    ``min_amplitude_rad`` are then dropped and all amplitudes refitted jointly (sparse least squares).
+
+    Parameters
+    ----------
+    rate_rad_s : array_like
+        Steering rate δ̇ [rad/s], uniformly sampled, at least twice the primitive's length.
+    dt_s : float
+        Sample interval Δt [s].
+    Gdot : array_like
+        The motor primitive Ġ [1/s] sampled at ``dt_s`` (unit area, Ġ[0] = 0; paper §2.1.2).
+    min_amplitude_rad : float, optional
+        Smallest amplitude kept [rad] (default 1e-5).
+    tol_rad_s : float, optional
+        Residual rate that starts a new adjustment [rad/s]; default 1e-7 × max|δ̇|, right for noise-free
+        (simulated) steering; for measured steering about 5× the rate-noise std.
+    window : int, optional
+        Samples after the onset used to place it (default 4; about 10 for measured steering).
+    lookback : int, optional
+        Samples before the detection searched for the onset (default half the primitive's length).
+    refit : bool, optional
+        Refit all amplitudes jointly at the end (default True).
+
+    Returns
+    -------
+    onsets : numpy.ndarray
+        Onset sample indices, ascending.
+    amplitudes : numpy.ndarray
+        Amplitudes g_j [rad].
+    reconstructed : numpy.ndarray
+        Σ_j g_j Ġ(t − t_j) at the samples of ``rate_rad_s``.
     """
     from scipy.sparse import csc_matrix
     from scipy.sparse.linalg import lsqr
@@ -174,7 +228,26 @@ def _primitives(config):
 
 
 def predicted_adjustment(onsets, amps, H, n: int) -> np.ndarray:
-    """P_p,i = Σ_{l: i_l < i} g_l H(i − i_l) at every sample (before the adjustment at i is added)."""
+    """Predicted adjustment P_p,i = Σ_{l: i_l < i} g_l H(i − i_l) at every sample.
+
+    The value at an onset excludes that onset's own adjustment (H[0] = 0).
+
+    Parameters
+    ----------
+    onsets : array_like of int
+        Onset sample indices.
+    amps : array_like
+        Amplitudes g_l [rad].
+    H : numpy.ndarray
+        The prediction primitive H sampled at Δt (paper §2.1.2).
+    n : int
+        Number of samples.
+
+    Returns
+    -------
+    numpy.ndarray
+        P_p [rad], shape (n,).
+    """
     Pp = np.zeros(n + H.size)
     for i, a in zip(onsets, amps):
         Pp[i + 1:i + H.size] += a * H[1:]  # H[0] = 0
@@ -185,7 +258,48 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
                      path: str = "auto", omega_star_mode: str | None = None,
                      min_amplitude_rad: float = 1e-5, tol_rad_s: float | None = None,
                      window: int = 4) -> FitResult:
-    """Fit K, c (and optionally T_P) from adjustment amplitudes and k from their timing."""
+    """Fit the intermittent driver (paper §2.1.2): K, c (and T_P) from adjustment amplitudes, k from timing.
+
+    Parameters
+    ----------
+    log : LabLog
+        The log, sampled at ``config.dt_s``.
+    free : str or sequence of str, optional
+        Some of K (K [s]), c (c [-]), T_P (T_P [s]); the accumulator gain k [1/(rad·s)] is always fitted
+        (a ``"k"`` in the list is ignored). Default K, c.
+    config : SteeringConfig, optional
+        Values of the parameters that are not free, Δt, ΔT and the vehicle of the primitives
+        (default ``SteeringConfig(driver="intermittent")``); with ``sigma_n > 0`` σ_n is estimated too.
+    initial : dict, optional
+        Start values per free parameter (short names, and ``"k"``).
+    path : {"auto", "log", "slalom"}, optional
+        Desired path from the log's y_target_m, the config's slalom, or the log's if present.
+    omega_star_mode : {"arc", "arc_small_angle"}, optional
+        Default ``config.omega_star_mode``.
+    min_amplitude_rad, tol_rad_s, window
+        Settings of :func:`decompose_adjustments`.
+
+    Returns
+    -------
+    FitResult
+        ``model="intermittent"``; ``vaf`` is the VAF of the adjustment amplitudes; also
+        ``onsets_s`` and ``amplitudes_rad`` of the decomposition.
+
+    Raises
+    ------
+    ValueError
+        For bad free parameters, a sample interval other than ``config.dt_s``, irregular sampling,
+        options the fit does not support, or fewer than 5 adjustments.
+
+    Examples
+    --------
+    >>> from vvsteer import SteeringConfig
+    >>> from vvsteer.identification.logs import read_log
+    >>> from vvsteer.identification.intermittent import fit_intermittent
+    >>> log = read_log("out/run/timeseries.csv")  # doctest: +SKIP
+    >>> fit = fit_intermittent(log, "K,c", config=SteeringConfig(alpha=0.6))  # doctest: +SKIP
+    >>> fit.values["K_s"], fit.values["k"], fit.quality["n_adjustments"]  # doctest: +SKIP
+    """
     if isinstance(free, str):
         free = [f.strip() for f in free.split(",")]
     free = [f for f in free if f != "k"]  # k is always estimated (from the timing)
@@ -237,7 +351,7 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
 
     def evidence(d):
         eps = model_dd(d, all_i) - Pp
-        S = np.concatenate(([0.0], np.cumsum(eps[1:] * dt)))  # no accumulation at i = 0 (spec §6.6)
+        S = np.concatenate(([0.0], np.cumsum(eps[1:] * dt)))  # no accumulation at i = 0 (the engine's step order, docs/model.md)
         return np.abs(S[bnd[1:]] - S[bnd[:-1]])[use]  # intervals ending at adjustments with valid preview
 
     def resid(p, w_amp, w_time):

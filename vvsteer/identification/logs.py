@@ -29,12 +29,20 @@ import numpy as np
 
 from ..io import atomic_write_bytes
 
+__all__ = ["CANONICAL_COLUMNS", "CUE_COLUMNS", "OPTIONAL_COLUMNS", "REQUIRED_COLUMNS", "UNITS", "LabLog",
+           "conversion_factor", "log_from_columns", "parse_column_map", "read_log", "read_mat_vectors", "unit_of",
+           "validate", "write_log"]
+
+#: Columns every log must have (SI units and radians).
 REQUIRED_COLUMNS = ("t_s", "x_m", "y_m", "psi_rad", "yaw_rate_rad_s", "steering_wheel_angle_rad")
+#: Optional cue columns: ω̂_vis, ω̂_ves, ω̂ (Eq. 2) and ω̂* [rad/s].
 CUE_COLUMNS = ("omega_vis_rad_s", "omega_ves_rad_s", "omega_hat_rad_s", "omega_star_rad_s")
+#: Optional columns: desired path y*, speed v, motion scaling α, and the cues.
 OPTIONAL_COLUMNS = ("y_target_m", "speed_m_s", "alpha") + CUE_COLUMNS
+#: Every column the format knows, in canonical order.
 CANONICAL_COLUMNS = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
 
-# unit suffix -> (dimension, factor to SI). Longest suffixes are matched first, so "_deg_s" wins over "_s".
+#: Unit suffix -> (dimension, factor to SI). Longest suffixes are matched first, so "_deg_s" wins over "_s".
 UNITS: dict[str, tuple[str, float]] = {
     "deg_s": ("angular_rate", math.pi / 180.0),
     "rad_s": ("angular_rate", 1.0),
@@ -67,7 +75,18 @@ DEFAULT_IRREGULAR_TOLERANCE = 0.01  # relative deviation of an interval from the
 
 
 def unit_of(name: str) -> str | None:
-    """Unit suffix of a column name (``'SWA_deg'`` -> ``'deg'``), or None if it carries no known unit."""
+    """Unit suffix of a column name (``'SWA_deg'`` -> ``'deg'``).
+
+    Parameters
+    ----------
+    name : str
+        A column name.
+
+    Returns
+    -------
+    str or None
+        The longest known suffix of :data:`UNITS`, or None if the name carries no known unit.
+    """
     for suffix in _SUFFIXES:
         if name.endswith("_" + suffix) and len(name) > len(suffix) + 1:
             return suffix
@@ -80,7 +99,25 @@ def _base_of(name: str) -> str:
 
 
 def conversion_factor(source_unit: str | None, target: str) -> float:
-    """Factor that converts values in ``source_unit`` to the SI unit of canonical column ``target``."""
+    """Factor that converts values in ``source_unit`` to the SI unit of canonical column ``target``.
+
+    Parameters
+    ----------
+    source_unit : str or None
+        A key of :data:`UNITS`, or None (no conversion).
+    target : str
+        A canonical column name; its suffix gives the target unit.
+
+    Returns
+    -------
+    float
+        The factor (1.0 when either unit is unknown).
+
+    Raises
+    ------
+    ValueError
+        For an unknown unit, or units of different dimensions.
+    """
     target_unit = unit_of(target)
     if source_unit is None or target_unit is None:
         return 1.0
@@ -95,7 +132,23 @@ def conversion_factor(source_unit: str | None, target: str) -> float:
 
 
 def parse_column_map(spec: str | Mapping[str, str] | None) -> dict[str, str]:
-    """Parse ``"target=source,target2=source2:unit"`` (or a dict) into ``{target: source[:unit]}``."""
+    """Parse a column map ``"target=source,target2=source2:unit"`` (or a dict).
+
+    Parameters
+    ----------
+    spec : str or Mapping or None
+        Comma-separated ``TARGET=SOURCE`` entries, or ``{target: source}``; None or "" for none.
+
+    Returns
+    -------
+    dict of str to str
+        ``{target: source[:unit]}``, targets checked against :data:`CANONICAL_COLUMNS`.
+
+    Raises
+    ------
+    ValueError
+        For an entry without ``=``, an unknown target or an empty source.
+    """
     if spec is None or spec == "":
         return {}
     if isinstance(spec, Mapping):
@@ -126,9 +179,23 @@ def parse_column_map(spec: str | Mapping[str, str] | None) -> dict[str, str]:
 class LabLog:
     """A validated lab log: SI arrays keyed by canonical column name, plus provenance.
 
-    ``columns`` holds float arrays of equal length N; ``sources`` maps each canonical column to the source
-    column and conversion factor it came from; ``dt_s`` is the median sample interval; ``warnings`` lists
-    everything reported while reading (irregular sampling, resampling).
+    Built by :func:`read_log`, :func:`log_from_columns` or :func:`validate`; ``log["x_m"]`` gives a
+    column (a missing one raises ``ValueError`` naming the columns there are).
+
+    Parameters
+    ----------
+    columns : dict of str to numpy.ndarray
+        Float arrays of equal length N, keyed by canonical column name.
+    source : str, optional
+        Where the log came from (file name).
+    sources : dict of str to str, optional
+        Canonical column -> the source column and conversion factor it came from.
+    dt_s : float, optional
+        Median sample interval Δt [s].
+    resampled : bool, optional
+        Whether the samples were interpolated onto a uniform grid.
+    warnings : tuple of str, optional
+        Everything reported while reading (irregular sampling, resampling).
     """
 
     columns: dict[str, np.ndarray]
@@ -146,23 +213,28 @@ class LabLog:
                              f"{sorted(self.columns)}") from None
 
     def has(self, name: str) -> bool:
+        """Whether the log has column ``name``."""
         return name in self.columns
 
     @property
     def t_s(self) -> np.ndarray:
+        """Sample times t [s]."""
         return self.columns["t_s"]
 
     @property
     def n_samples(self) -> int:
+        """Number of samples N."""
         return int(self.columns["t_s"].size)
 
     @property
     def duration_s(self) -> float:
+        """Duration t[N−1] − t[0] [s]."""
         t = self.columns["t_s"]
         return float(t[-1] - t[0])
 
     @property
     def rate_hz(self) -> float:
+        """Sample rate 1/Δt [Hz]."""
         return 1.0 / self.dt_s
 
     def to_frame(self):
@@ -197,7 +269,22 @@ def _read_table(path: Path) -> dict[str, np.ndarray]:
 def read_mat_vectors(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Numeric variables of a MATLAB v4–v7.2 file: vectors become 1-D arrays, scalars 0-d arrays.
 
-    Non-numeric variables (structs, cells, strings) are not read; a matrix that is not a vector raises.
+    Non-numeric variables (structs, cells, strings) are not read.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``.mat`` file (not v7.3/HDF5).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        Variable name -> 1-D array (vectors) or 0-d array (scalars).
+
+    Raises
+    ------
+    ValueError
+        For a v7.3 file or a numeric matrix that is not a vector.
     """
     import scipy.io
 
@@ -239,9 +326,39 @@ def read_log(path: str | os.PathLike, columns: str | Mapping[str, str] | None = 
              min_duration_s: float = 0.0, irregular_tolerance: float = DEFAULT_IRREGULAR_TOLERANCE) -> LabLog:
     """Read and validate a lab log from CSV, parquet or MATLAB .mat.
 
-    ``columns``: column map (see :func:`parse_column_map`). ``rate_hz``: build ``t_s = i/rate_hz`` when the file
-    has no time column (only when asked). ``resample``: interpolate irregular samples onto a uniform grid at the
-    median interval. ``min_samples`` / ``min_duration_s``: how long the log must be for its use.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``.csv``/``.txt``, ``.parquet``/``.pq`` or ``.mat`` file.
+    columns : str or Mapping, optional
+        Column map (see :func:`parse_column_map`); columns already named canonically, or in another
+        unit of the same quantity (``steering_wheel_angle_deg``), are found without one.
+    resample : bool, optional
+        Interpolate irregular samples linearly onto a uniform grid at the median interval.
+    rate_hz : float, optional
+        Build ``t_s = i/rate_hz`` [s] when the file has no time column (only when asked).
+    min_samples : int, optional
+        Fewest samples the log must have (default 3).
+    min_duration_s : float, optional
+        Shortest duration the log must have [s] (default 0).
+    irregular_tolerance : float, optional
+        Relative deviation of an interval from the median before it counts as irregular (default 0.01).
+
+    Returns
+    -------
+    LabLog
+        The validated log in SI units.
+
+    Raises
+    ------
+    ValueError
+        On the first problem, naming the column and row.
+
+    Examples
+    --------
+    >>> from vvsteer.identification.logs import read_log
+    >>> log = read_log("drive.csv", "steering_wheel_angle_rad=SWA_deg", resample=True)  # doctest: +SKIP
+    >>> log.n_samples, log.dt_s, log["yaw_rate_rad_s"][:3]  # doctest: +SKIP
     """
     path = Path(path)
     if not path.exists():
@@ -256,7 +373,29 @@ def log_from_columns(raw: Mapping[str, np.ndarray], columns: str | Mapping[str, 
                      source: str = "", resample: bool = False, rate_hz: float | None = None,
                      min_samples: int = 3, min_duration_s: float = 0.0,
                      irregular_tolerance: float = DEFAULT_IRREGULAR_TOLERANCE) -> LabLog:
-    """Map, convert and validate raw columns (``{name: array}``) into a :class:`LabLog`."""
+    """Map, convert and validate raw columns into a :class:`LabLog`.
+
+    Parameters
+    ----------
+    raw : Mapping of str to array_like
+        Source columns ``{name: array}``, e.g. a file's table.
+    columns : str or Mapping, optional
+        Column map (see :func:`parse_column_map`).
+    source : str, optional
+        Name of the source, used in messages.
+    resample, rate_hz, min_samples, min_duration_s, irregular_tolerance
+        As in :func:`read_log`.
+
+    Returns
+    -------
+    LabLog
+        The validated log in SI units.
+
+    Raises
+    ------
+    ValueError
+        For a missing required column or any problem :func:`validate` finds.
+    """
     cmap = parse_column_map(columns)
     where = f" in {source}" if source else ""
     selected: dict[str, np.ndarray] = {}
@@ -314,7 +453,32 @@ def log_from_columns(raw: Mapping[str, np.ndarray], columns: str | Mapping[str, 
 def validate(columns: Mapping[str, np.ndarray], *, source: str = "", sources: Mapping[str, str] | None = None,
              resample: bool = False, min_samples: int = 3, min_duration_s: float = 0.0,
              irregular_tolerance: float = DEFAULT_IRREGULAR_TOLERANCE) -> LabLog:
-    """Check canonical SI columns and return a :class:`LabLog` (raises ValueError on the first problem)."""
+    """Check canonical SI columns and return a :class:`LabLog`.
+
+    Checks lengths, finite values, strictly increasing time, plausible units (e.g. degrees passed as
+    radians), heading jumps, α ≥ 0, and reports (or, with ``resample``, removes) irregular sampling.
+
+    Parameters
+    ----------
+    columns : Mapping of str to array_like
+        Canonical columns in SI units.
+    source : str, optional
+        Name of the source, used in messages.
+    sources : Mapping of str to str, optional
+        Provenance of each column (kept in the log).
+    resample, min_samples, min_duration_s, irregular_tolerance
+        As in :func:`read_log`.
+
+    Returns
+    -------
+    LabLog
+        The validated log.
+
+    Raises
+    ------
+    ValueError
+        On the first problem, naming the column and row.
+    """
     where = f" in {source}" if source else ""
     cols = {k: np.asarray(v, dtype=float).reshape(-1) for k, v in columns.items()}
     for c in REQUIRED_COLUMNS:
@@ -390,7 +554,20 @@ def validate(columns: Mapping[str, np.ndarray], *, source: str = "", sources: Ma
 
 
 def write_log(log: LabLog, path: str | os.PathLike) -> Path:
-    """Write a log as CSV or parquet (by extension), atomically (temp file + os.replace)."""
+    """Write a log as CSV or parquet (by extension), atomically (temporary file + ``os.replace``).
+
+    Parameters
+    ----------
+    log : LabLog
+        The log.
+    path : str or os.PathLike
+        A ``.csv``, ``.parquet`` or ``.pq`` file name.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+    """
     path = Path(path)
     frame = log.to_frame()
     suffix = path.suffix.lower()

@@ -23,10 +23,27 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
+__all__ = ["ReversalResult", "adjustment_rate", "high_frequency_fraction", "lowpass", "reversal_rate",
+           "stationary_points"]
+
 
 @dataclass(frozen=True)
 class ReversalResult:
-    """Outcome of :func:`reversal_rate`. Indices refer to samples of the input signal."""
+    """Outcome of :func:`reversal_rate`. Indices refer to samples of the input signal.
+
+    Parameters
+    ----------
+    reversal_rate_per_min : float
+        Upward plus downward reversals per minute.
+    n_reversals, n_upward, n_downward : int
+        Counts of all, upward and downward reversals.
+    duration_min : float
+        Duration (N − 1)/f_s [min].
+    reversals : tuple of (int, int)
+        (reference index, reversal index) pairs, upward then downward.
+    filtered : numpy.ndarray
+        The low-pass filtered signal θ (same unit as the input).
+    """
 
     reversal_rate_per_min: float
     n_reversals: int
@@ -56,9 +73,25 @@ def _check_rate(rate_hz: float) -> float:
 
 
 def lowpass(x, rate_hz: float, cutoff_hz: float | None, order: int = 2) -> np.ndarray:
-    """Zero-phase Butterworth low-pass (``butter`` + ``filtfilt``); ``cutoff_hz=None`` returns x unchanged.
+    """Zero-phase Butterworth low-pass (``scipy.signal.butter`` + ``filtfilt``).
 
     The edge padding is 3·(filter length − 1) samples with odd reflection, the convention of MATLAB's filtfilt.
+
+    Parameters
+    ----------
+    x : array_like
+        A 1-D signal sampled uniformly.
+    rate_hz : float
+        Sample rate f_s [Hz].
+    cutoff_hz : float or None
+        Cut-off frequency [Hz] in (0, f_s/2); None returns a copy of ``x`` unfiltered.
+    order : int, optional
+        Filter order (default 2; applied twice, forwards and backwards).
+
+    Returns
+    -------
+    numpy.ndarray
+        The filtered signal, same length as ``x``.
     """
     x = _check_signal("signal", x)
     rate_hz = _check_rate(rate_hz)
@@ -74,7 +107,18 @@ def lowpass(x, rate_hz: float, cutoff_hz: float | None, order: int = 2) -> np.nd
 
 
 def stationary_points(theta) -> np.ndarray:
-    """Indices of the stationary points of θ (sign flips of the backward difference, or zero difference)."""
+    """Indices of the stationary points of θ: sign flips of the backward difference, or zero difference.
+
+    Parameters
+    ----------
+    theta : array_like
+        A 1-D (filtered) signal.
+
+    Returns
+    -------
+    numpy.ndarray
+        Sample indices, ascending (the first sample counts, its difference being 0).
+    """
     theta = np.asarray(theta, dtype=float)
     d = np.concatenate(([0.0], np.diff(theta)))
     s = np.sign(d)
@@ -102,7 +146,39 @@ def reversal_rate(angle_rad, rate_hz: float, gap_rad: float = math.radians(3.0),
     """Steering-wheel reversal rate (reversals/min) of δ sampled uniformly at ``rate_hz``.
 
     Standard settings (Markkula & Engström 2006): gap 3° with a 0.6 Hz low-pass (large reversals, visual load);
-    gap 0.1° with 2 Hz (small reversals, cognitive load). ``gap_rad`` is in the unit of ``angle_rad``.
+    gap 0.1° with 2 Hz (small reversals, cognitive load).
+
+    Parameters
+    ----------
+    angle_rad : array_like
+        Steering-wheel angle δ, 1-D, uniformly sampled [rad].
+    rate_hz : float
+        Sample rate f_s [Hz].
+    gap_rad : float, optional
+        Reversal gap, in the unit of ``angle_rad`` (default 3° in radians).
+    cutoff_hz : float or None, optional
+        Low-pass cut-off [Hz] (default 0.6); None for no filter.
+    order : int, optional
+        Butterworth order (default 2).
+
+    Returns
+    -------
+    ReversalResult
+        Rate, counts, reversal indices and the filtered signal.
+
+    Raises
+    ------
+    ValueError
+        For a signal that is not 1-D and finite, or a bad rate, gap or cut-off.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from vvsteer.identification.metrics import reversal_rate
+    >>> t = np.arange(0, 60, 0.01)
+    >>> r = reversal_rate(np.radians(10 * np.sin(2 * np.pi * 0.2 * t)), 100.0)
+    >>> r.n_reversals, round(r.reversal_rate_per_min)
+    (24, 24)
     """
     x = _check_signal("angle_rad", angle_rad)
     rate_hz = _check_rate(rate_hz)
@@ -122,7 +198,20 @@ def reversal_rate(angle_rad, rate_hz: float, gap_rad: float = math.radians(3.0),
 
 
 def adjustment_rate(onsets_s, duration_s: float) -> float:
-    """Steering adjustments per minute, from adjustment onset times (s) over a log of ``duration_s``."""
+    """Steering adjustments per minute.
+
+    Parameters
+    ----------
+    onsets_s : array_like
+        Adjustment onset times [s] (only their number is used).
+    duration_s : float
+        Duration of the log [s].
+
+    Returns
+    -------
+    float
+        Adjustments per minute.
+    """
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise ValueError(f"duration_s must be positive, got {duration_s!r}")
     return float(np.asarray(onsets_s).size) / (duration_s / 60.0)
@@ -130,9 +219,25 @@ def adjustment_rate(onsets_s, duration_s: float) -> float:
 
 def high_frequency_fraction(angle_rad, rate_hz: float, above_hz: float = 0.6,
                             nperseg: int | None = None) -> float:
-    """Fraction of steering-angle power above ``above_hz`` (Welch PSD, mean removed; 0..1).
+    """Fraction of steering-angle power above ``above_hz`` (Welch PSD, mean removed).
 
     The high-frequency steering content of the slalom literature (e.g. Feenstra et al. 2010).
+
+    Parameters
+    ----------
+    angle_rad : array_like
+        Steering-wheel angle δ, 1-D, uniformly sampled [rad].
+    rate_hz : float
+        Sample rate f_s [Hz].
+    above_hz : float, optional
+        Lower edge of the high band [Hz] (default 0.6).
+    nperseg : int, optional
+        Welch segment length (default about 8 periods of ``above_hz``).
+
+    Returns
+    -------
+    float
+        Power fraction in [0, 1].
     """
     x = _check_signal("angle_rad", angle_rad)
     rate_hz = _check_rate(rate_hz)

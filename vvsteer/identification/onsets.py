@@ -24,11 +24,34 @@ from pathlib import Path
 import numpy as np
 from scipy import optimize, stats
 
+__all__ = ["PARAMS", "TRACKSIM_HEADINGS_DEG", "OnsetData", "OnsetFit", "accumulator_cdf", "first_passage_cdf",
+           "fit_accumulator", "fit_all", "fit_wald", "load_onsets", "load_tracksim", "plot_cdf_comparison", "plot_fit",
+           "wald_distribution"]
+
+#: Fitted parameters: accumulator gain k [1/(rad·s)], noise σ [1/√s], non-decision time t0 [s].
 PARAMS = ("k_per_rad_s", "sigma_per_sqrt_s", "t0_s")
 
 
 @dataclass(frozen=True)
 class OnsetData:
+    """Steering-onset trials.
+
+    Parameters
+    ----------
+    heading_rad : numpy.ndarray
+        |Heading offset| h per trial [rad].
+    onset_s : numpy.ndarray
+        Time to first steering per trial [s].
+    participant : numpy.ndarray
+        Participant id per trial.
+    n_excluded_early : int, optional
+        Early (anticipatory) responses excluded.
+    source : str, optional
+        The file read.
+    notes : tuple of str, optional
+        What was excluded, and why.
+    """
+
     heading_rad: np.ndarray   # |heading offset| per trial, rad
     onset_s: np.ndarray       # time to first steering, s
     participant: np.ndarray   # participant id per trial
@@ -39,7 +62,29 @@ class OnsetData:
 
 @dataclass
 class OnsetFit:
-    """Maximum-likelihood estimates with standard errors (s.e.); ``converged`` and the fit's diagnostics."""
+    """Maximum-likelihood estimates of (k, σ, t0) with standard errors, and the fit's diagnostics.
+
+    Parameters
+    ----------
+    values : dict
+        :data:`PARAMS` name -> estimate.
+    stderr : dict
+        :data:`PARAMS` name -> standard error (NaN if the information matrix is not positive definite).
+    neg_log_likelihood : float
+        −log L at the estimate.
+    n_trials : int
+        Trials fitted.
+    converged : bool
+        Whether an optimiser reported success.
+    t0_at_bound : bool
+        Whether t0 ended at a bound (0, or just below the earliest onset).
+    bin_s : float
+        Width of the time bins of the likelihood [s] (0: density).
+    group : str, optional
+        ``"pooled"`` or ``"participant N"``.
+    extra : dict, optional
+        Inputs of an accumulator fit (for :func:`accumulator_cdf`).
+    """
 
     values: dict
     stderr: dict
@@ -52,13 +97,32 @@ class OnsetFit:
     extra: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
+        """The fit as JSON-ready data (without ``extra``)."""
         return {"group": self.group, "n_trials": self.n_trials, "neg_log_likelihood": self.neg_log_likelihood,
                 "converged": self.converged, "t0_at_bound": self.t0_at_bound, "bin_s": self.bin_s,
                 "parameters": {p: {"value": self.values[p], "stderr": self.stderr[p]} for p in PARAMS}}
 
 
 def load_onsets(path: str | Path, exclude_early: bool = True) -> OnsetData:
-    """Read ``magnitudedata.csv``; check columns and units; convert headings from degrees to radians."""
+    """Read ``magnitudedata.csv``; check columns and units; convert headings from degrees to radians.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The CSV file (columns heading [deg], FirstSteeringTime [s], pNum, optionally EarlyResponses).
+    exclude_early : bool, optional
+        Drop trials flagged in EarlyResponses (default True).
+
+    Returns
+    -------
+    OnsetData
+        The trials.
+
+    Raises
+    ------
+    ValueError
+        For a missing file or column, non-numbers, or implausible units.
+    """
     import pandas as pd
 
     path = Path(path)
@@ -96,7 +160,24 @@ def load_onsets(path: str | Path, exclude_early: bool = True) -> OnsetData:
 
 
 def wald_distribution(k: float, sigma: float, t0: float, heading_rad):
-    """Frozen ``scipy.stats.invgauss`` of the onset time for drift k·h, noise σ, threshold 1, shift t0."""
+    """Onset-time distribution: shifted Wald (inverse Gaussian) for drift k·h, noise σ, threshold 1.
+
+    Parameters
+    ----------
+    k : float
+        Accumulator gain k [1/(rad·s)].
+    sigma : float
+        Accumulator noise σ [1/√s].
+    t0 : float
+        Non-decision time [s].
+    heading_rad : float or array_like
+        Heading offset h [rad].
+
+    Returns
+    -------
+    scipy.stats.rv_continuous
+        A frozen ``scipy.stats.invgauss`` (mean 1/(k h) + t0).
+    """
     h = np.asarray(heading_rad, float)
     lam = 1.0 / sigma**2
     mean = 1.0 / (k * h)
@@ -146,7 +227,30 @@ def _values_and_stderr(f, xhat, step):
 
 
 def fit_wald(heading_rad, onset_s, bin_s: float = 1 / 60, group: str = "pooled") -> OnsetFit:
-    """Maximum-likelihood (k, σ, t0) of the shifted-Wald accumulator for trials (h_i, T_i)."""
+    """Maximum-likelihood (k, σ, t0) of the shifted-Wald accumulator for trials (h_i, T_i).
+
+    Parameters
+    ----------
+    heading_rad : array_like
+        |Heading offset| h_i [rad], positive.
+    onset_s : array_like
+        Onset times T_i [s], positive; at least 5 trials.
+    bin_s : float, optional
+        Time quantisation of the data [s] (default one 60 Hz frame); 0 for the density.
+    group : str, optional
+        Label of the fit (default ``"pooled"``).
+
+    Returns
+    -------
+    OnsetFit
+        Estimates with standard errors from the observed information.
+
+    Examples
+    --------
+    >>> from vvsteer.identification.onsets import fit_wald, load_onsets
+    >>> data = load_onsets("steering_onsets/magnitudedata.csv")  # doctest: +SKIP
+    >>> fit_wald(data.heading_rad, data.onset_s).values  # doctest: +SKIP
+    """
     h = np.asarray(heading_rad, float).reshape(-1)
     t = np.asarray(onset_s, float).reshape(-1)
     if h.size != t.size or h.size < 5:
@@ -177,7 +281,22 @@ def fit_wald(heading_rad, onset_s, bin_s: float = 1 / 60, group: str = "pooled")
 
 
 def fit_all(data: OnsetData, bin_s: float = 1 / 60) -> tuple[OnsetFit, list[OnsetFit]]:
-    """Pooled fit and one fit per participant."""
+    """Pooled shifted-Wald fit and one fit per participant.
+
+    Parameters
+    ----------
+    data : OnsetData
+        The trials.
+    bin_s : float, optional
+        Time quantisation [s] (default 1/60).
+
+    Returns
+    -------
+    pooled : OnsetFit
+        The fit to all trials.
+    per_participant : list of OnsetFit
+        One fit per participant, in ascending id order.
+    """
     pooled = fit_wald(data.heading_rad, data.onset_s, bin_s, "pooled")
     per = []
     for pid in np.unique(data.participant):
@@ -187,7 +306,24 @@ def fit_all(data: OnsetData, bin_s: float = 1 / 60) -> tuple[OnsetFit, list[Onse
 
 
 def plot_fit(data: OnsetData, pooled: OnsetFit, per: list[OnsetFit] | None = None, path=None):
-    """Observed onset-time histograms per heading with the pooled and per-participant-mixture predictions."""
+    """Observed onset-time histograms and CDFs per heading with the pooled and per-participant predictions.
+
+    Parameters
+    ----------
+    data : OnsetData
+        The trials.
+    pooled : OnsetFit
+        The pooled fit.
+    per : list of OnsetFit, optional
+        Per-participant fits (drawn as their mixture).
+    path : str or os.PathLike, optional
+        Save the figure there, atomically.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -246,11 +382,25 @@ TRACKSIM_HEADINGS_DEG = (0.5, 1.0, 1.5, 2.0)
 
 
 def load_tracksim(path: str | Path, frame_hz: float = 60.0) -> tuple[np.ndarray, dict]:
-    """A ``TrackSim*.csv`` perceptual input: (t_s, {heading_deg: θ(t) in rad}); one column per heading offset.
+    """Read a ``TrackSim*.csv`` perceptual input, one column per heading offset.
 
     The files hold no header; columns are the offsets 0.5, 1.0, 1.5, 2.0° and values are visual angles in degrees,
     sampled at the 60 Hz frame rate (240 rows = 4 s: the lateral drift at 8 m/s gives 0.4°/s per 0.5° of heading
     for a point 10 m ahead, which is what the corrected angle grows by per 60 rows).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The CSV file.
+    frame_hz : float, optional
+        Sample rate of the rows [Hz] (default 60).
+
+    Returns
+    -------
+    t_s : numpy.ndarray
+        Sample times [s].
+    inputs : dict of float to numpy.ndarray
+        Heading offset [deg] -> θ(t) [rad].
     """
     path = Path(path)
     if not path.exists():
@@ -268,12 +418,34 @@ def load_tracksim(path: str | Path, frame_hz: float = 60.0) -> tuple[np.ndarray,
 
 def first_passage_cdf(drift_per_s, sigma: float, dt_s: float, threshold: float = 1.0, n_grid: int = 2048,
                       lower: float = -8.0):
-    """P(first passage of A ≤ t_i), t_i = iΔt, for A_i = A_{i−1} + μ_i Δt + σ√Δt n_i from A_0 = 0, |A| ≥ 1 absorbs.
+    """First-passage CDF of the model's discrete accumulator: P(passage by t_i), t_i = iΔt.
 
-    The model's own discrete accumulator (spec §6.4, upper threshold; the lower one at −1 is ignored, which is
+    A_i = A_{i−1} + μ_i Δt + σ√Δt n_i from A_0 = 0; reaching the threshold absorbs.
+
+    The model's own discrete accumulator (paper §2.1.2, upper threshold; the lower one at −1 is ignored, which is
     exact while the drift is positive and the lower crossings are negligible). The density of A is propagated on a
     grid by FFT convolution with the Gaussian step kernel (``scipy.signal.fftconvolve``); mass at or above the
     threshold is absorbed each step.
+
+    Parameters
+    ----------
+    drift_per_s : array_like
+        Drift μ_i per step [1/s] (k times the input).
+    sigma : float
+        Noise σ [1/√s].
+    dt_s : float
+        Step Δt [s].
+    threshold : float, optional
+        Threshold (default 1).
+    n_grid : int, optional
+        Points of the density grid (default 2048).
+    lower : float, optional
+        Lower end of the grid (default −8).
+
+    Returns
+    -------
+    numpy.ndarray
+        CDF at t_0 = 0, ..., t_n, shape (len(drift_per_s) + 1,).
     """
     from scipy.signal import fftconvolve
 
@@ -336,11 +508,32 @@ def _accumulator_nll(theta, h_levels, counts_lo, counts_hi, inputs, dt_s):
 
 def fit_accumulator(data: OnsetData, inputs_t_s, inputs: dict, bin_s: float = 1 / 60, dt_s: float = 0.01,
                     group: str = "pooled", x0=None) -> OnsetFit:
-    """Maximum-likelihood (k, σ, t0) of the model's own accumulator driven by a time-varying input θ_h(t) [rad].
+    """Maximum-likelihood (k, σ, t0) of the model's own accumulator driven by a time-varying input θ_h(t).
 
-    ``inputs`` maps heading [deg] to θ(t) sampled at ``inputs_t_s``; the accumulator runs at ``dt_s`` (the
-    model's Δt) with drift k·θ(t − ...) starting at the perturbation, onset = t0 + first passage. Headings of the
-    data must be keys of ``inputs``.
+    The accumulator runs at ``dt_s`` (the model's Δt) with drift k·θ(t) from the perturbation; the
+    onset is t0 plus the first passage (:func:`first_passage_cdf`).
+
+    Parameters
+    ----------
+    data : OnsetData
+        The trials; their headings must be keys of ``inputs``.
+    inputs_t_s : numpy.ndarray
+        Sample times of the inputs [s].
+    inputs : dict of float to numpy.ndarray
+        Heading offset [deg] -> θ(t) [rad] (e.g. from :func:`load_tracksim`).
+    bin_s : float, optional
+        Time quantisation of the data [s] (default 1/60).
+    dt_s : float, optional
+        Accumulator step Δt [s] (default 0.01).
+    group : str, optional
+        Label of the fit.
+    x0 : array_like, optional
+        Start (log k, log σ, t0); default the best of a small grid.
+
+    Returns
+    -------
+    OnsetFit
+        Estimates with standard errors; ``extra`` holds the resampled inputs.
     """
     h_deg = np.round(np.degrees(data.heading_rad), 6)
     levels = tuple(sorted(set(h_deg.tolist())))
@@ -390,7 +583,22 @@ def fit_accumulator(data: OnsetData, inputs_t_s, inputs: dict, bin_s: float = 1 
 
 
 def accumulator_cdf(fit: OnsetFit, heading_deg: float, t_s):
-    """Predicted onset CDF of a :func:`fit_accumulator` fit at times ``t_s``."""
+    """Predicted onset CDF of a :func:`fit_accumulator` fit.
+
+    Parameters
+    ----------
+    fit : OnsetFit
+        An accumulator fit.
+    heading_deg : float
+        A heading offset of the fit's inputs [deg].
+    t_s : array_like
+        Times [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        P(onset ≤ t) at ``t_s``.
+    """
     dt = fit.extra["dt_s"]
     theta = fit.extra["inputs"][heading_deg]
     cdf = first_passage_cdf(fit.values["k_per_rad_s"] * theta, fit.values["sigma_per_sqrt_s"], dt)
@@ -398,7 +606,24 @@ def accumulator_cdf(fit: OnsetFit, heading_deg: float, t_s):
 
 
 def plot_cdf_comparison(data: OnsetData, curves: dict, path=None, title: str | None = None):
-    """Observed onset CDFs and densities per heading against model curves {label: cdf(heading_deg, t_s)}."""
+    """Observed onset CDFs and densities per heading against model curves.
+
+    Parameters
+    ----------
+    data : OnsetData
+        The trials.
+    curves : dict
+        Label -> ``cdf(heading_deg, t_s)``.
+    path : str or os.PathLike, optional
+        Save the figure there, atomically, and close it.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

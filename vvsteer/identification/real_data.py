@@ -15,13 +15,33 @@ from pathlib import Path
 
 import numpy as np
 
+__all__ = ["SEQUENCES", "SETTINGS", "find_data", "main", "onset_fits", "reversal_rates"]
+
+#: The three steering recordings of ``steering_reversal/TestSequences.mat`` (angles in degrees).
 SEQUENCES = ("TestSequence_CurvedRoadBaseline_deg", "TestSequence_CurvedRoadVisualTask_deg",
              "TestSequence_CurvedRoadCognitiveTask_deg")
+#: The two standard reversal settings: (gap [deg], low-pass cut-off [Hz]).
 SETTINGS = ((3.0, 0.6), (0.1, 2.0))
 
 
 def find_data(explicit: str | None = None) -> Path:
-    """$VVSTEER_DATA, else ../shared/data beside the repository root (or ``explicit``)."""
+    """The real-data folder: ``explicit``, else $VVSTEER_DATA, else ../shared/data beside the repository.
+
+    Parameters
+    ----------
+    explicit : str, optional
+        A folder to use first.
+
+    Returns
+    -------
+    pathlib.Path
+        The first of these that is a folder.
+
+    Raises
+    ------
+    ValueError
+        If none is.
+    """
     candidates = [Path(explicit)] if explicit else []
     if os.environ.get("VVSTEER_DATA"):
         candidates.append(Path(os.environ["VVSTEER_DATA"]))
@@ -33,6 +53,18 @@ def find_data(explicit: str | None = None) -> Path:
 
 
 def reversal_rates(data: Path) -> list[dict]:
+    """Reversal rates of the three recordings at both standard settings.
+
+    Parameters
+    ----------
+    data : pathlib.Path
+        The real-data folder (see :func:`find_data`).
+
+    Returns
+    -------
+    list of dict
+        One row per recording and setting: name, gap, cut-off, counts and rate per minute.
+    """
     from .logs import read_mat_vectors
     from .metrics import reversal_rate
 
@@ -49,6 +81,22 @@ def reversal_rates(data: Path) -> list[dict]:
 
 
 def onset_fits(data: Path, out: Path, per_participant_accumulator: bool = False) -> dict:
+    """Shifted-Wald and accumulator fits to the steering-onset data, with their figures.
+
+    Parameters
+    ----------
+    data : pathlib.Path
+        The real-data folder (see :func:`find_data`).
+    out : pathlib.Path
+        Folder of the figures ``onset_fit.png`` and ``onset_accumulators.png``.
+    per_participant_accumulator : bool, optional
+        Also fit the egocentric-angle accumulator per participant (about 10 min).
+
+    Returns
+    -------
+    dict
+        The fits as JSON-ready data.
+    """
     from . import onsets as O
 
     d = O.load_onsets(data / "steering_onsets" / "magnitudedata.csv")
@@ -84,6 +132,7 @@ def onset_fits(data: Path, out: Path, per_participant_accumulator: bool = False)
 
 
 def main(argv=None) -> int:
+    """Command line of the module (see the module docstring); returns the exit status 0."""
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--data", default=None)
     p.add_argument("--out", default="docs/figures")

@@ -1,4 +1,4 @@
-"""vvsteer.ocp: casadi/ipopt optimisation of the driver model (issue 4).
+"""vvsteer.ocp: casadi/ipopt optimisation of the driver model.
 
 - ``ExpectedCost``, ``evaluate_expected_cost``: exact E[J_path], E[J_steer], E[J_tot] of the continuous driver
   (symbolic, differentiable in K, W_vis, T_P, α and the noise levels).
@@ -7,6 +7,7 @@
 - ``optimal_steering``: the perfect-knowledge multiple-shooting lower bound.
 - ``optimise_mechanism``: the entry point of ``vvsteer reproduce --optimiser casadi``.
 - ``grid_search``: the reference exhaustive search over simulations.
+- ``study``: the optimisation study of ``docs/optimisation.md`` (``python -m vvsteer.ocp.study``).
 """
 from .expected_cost import PARAMS, ExpectedCost, evaluate_expected_cost, expected_cost_for
 from .mechanisms import MECHANISM_PARAMS, optimise_mechanism

@@ -1,11 +1,11 @@
-"""Optimal-steering lower bound: direct multiple shooting in casadi (issue 4, item 4).
+"""Optimal-steering lower bound: direct multiple shooting in casadi.
 
 With perfect knowledge (no perception noise, no delay, no intermittency) the best any driver can
 do on the slalom under the continuous-rate cost (paper Eq. 5 with Eq. 6) is
 
     min_{δ̇_0..δ̇_{N−1}}  k_path (1/N) Σ_i (Y_i − y*(X_i))²  +  k_steer (1/(NΔt)) Σ_i δ̇_i²
 
-subject to the simulator's own Euler vehicle and kinematics (spec §3.2) from the start state
+subject to the simulator's own Euler vehicle and kinematics (``vvsteer.model.vehicle``, ``docs/model.md``) from the start state
 (X₀, Y₀, ψ₀, v_y = r = δ = 0): q_i = q_{i−1} + (A q_{i−1} + bδ_{i−1})Δt, δ_i = δ_{i−1} + δ̇_{i−1}Δt,
 and X, Y, ψ as in ``vvsteer.model.vehicle.kinematics_step`` (``kinematics="exact"`` or
 ``"small_angle"``). The horizon is split into shooting intervals of ``samples_per_interval``
@@ -24,14 +24,46 @@ import casadi as ca
 import numpy as np
 
 from ..model import SteeringConfig
-from ..model.task import path_from_config
+from ..model.manoeuvres import path_from_config
 from ..model.vehicle import discretise, vehicle_from_config
 from .optimise import solve_ipopt
+
+__all__ = ["OptimalSteering", "optimal_steering"]
 
 
 @dataclass
 class OptimalSteering:
-    """The optimal steering trajectory and its cost terms (J_steer in the continuous-rate form)."""
+    """The optimal steering trajectory and its cost terms (J_steer in the continuous-rate form).
+
+    Parameters
+    ----------
+    J_tot, J_path, J_steer : float
+        k_path·J_path + k_steer·J_steer, and its terms (Eqs. 5-6).
+    n_samples : int
+        Horizon N.
+    kinematics : str
+        ``"exact"`` or ``"small_angle"``.
+    cone_spacing_m : float
+        Cone spacing D [m].
+    k_path, k_steer : float
+        Cost weights.
+    n_intervals : int
+        Shooting intervals.
+    n_iterations : int
+        ipopt iterations.
+    wall_s : float
+        Wall time [s].
+    status : str
+        ipopt's return status.
+    t_s, x_m, y_m : numpy.ndarray
+        Times [s] and positions [m] of the optimal trajectory.
+    steering_wheel_angle_rad : numpy.ndarray
+        δ [rad].
+    steering_rate_rad_s : numpy.ndarray
+        δ̇ [rad/s], the controls.
+    config : dict
+        The ``SteeringConfig``, as a dict.
+    """
 
     J_tot: float
     J_path: float
@@ -53,6 +85,7 @@ class OptimalSteering:
     config: dict
 
     def to_dict(self, trajectories: bool = False) -> dict:
+        """The result as JSON-ready data; the trajectories (as lists) only with ``trajectories=True``."""
         d = asdict(self)
         for k in ("t_s", "x_m", "y_m", "steering_wheel_angle_rad", "steering_rate_rad_s"):
             if trajectories:
@@ -74,13 +107,41 @@ def _euler_step(s, u, F, g, v, dt, small_angle):
 def optimal_steering(config: SteeringConfig | None = None, n_samples: int | None = None,
                      samples_per_interval: int = 10, k_steer: float = 0.1, verbose: bool = False
                      ) -> OptimalSteering:
-    """Solve the perfect-knowledge optimal steering OCP on the config's slalom.
+    """Solve the perfect-knowledge optimal steering problem on the config's slalom.
 
-    config: task, vehicle, kinematics (``exact`` or ``small_angle``), k_path; n_samples: horizon N
-    (default: the samples a run takes at constant X speed v, i.e. ceil(n_cones·D/(vΔt)); pass the
-    simulated runs' count for exact kinematics); samples_per_interval: shooting interval length;
-    k_steer: weight of the continuous-rate J_steer (the continuous driver's 0.1).
-    Raises OptimisationError if ipopt fails.
+    Parameters
+    ----------
+    config : SteeringConfig, optional
+        Task, vehicle, kinematics (``exact`` or ``small_angle``), k_path (default ``SteeringConfig()``);
+        slalom, no sideslip, ``start_state="tangent"``.
+    n_samples : int, optional
+        Horizon N (default the samples a run takes at constant X speed v, ceil(n_cones·D/(vΔt)); pass
+        the simulated runs' count for exact kinematics).
+    samples_per_interval : int, optional
+        Samples per shooting interval (default 10).
+    k_steer : float, optional
+        Weight of the continuous-rate J_steer (default 0.1, the continuous driver's).
+    verbose : bool, optional
+        Print ipopt's progress.
+
+    Returns
+    -------
+    OptimalSteering
+        The floor J_tot, its terms and the optimal trajectory.
+
+    Raises
+    ------
+    ValueError
+        For a task or option the bound does not model.
+    OptimisationError
+        If ipopt fails.
+
+    Examples
+    --------
+    >>> from vvsteer import SteeringConfig
+    >>> from vvsteer.ocp import optimal_steering
+    >>> floor = optimal_steering(SteeringConfig(driver="continuous"))  # doctest: +SKIP
+    >>> floor.J_tot, floor.n_samples  # doctest: +SKIP
     """
     c = config or SteeringConfig()
     if c.manoeuvre != "slalom":

@@ -1,5 +1,5 @@
-"""ipopt optimisation of the continuous driver's gains and cue weights on the exact expected cost
-(issue 4, item 2), and the reference grid search over simulations.
+"""ipopt optimisation of the continuous driver's gains and cue weights on the exact expected cost,
+and the reference grid search over simulations.
 
 ``optimise_continuous(config, ("K_s",), alpha)`` minimises E[J_tot] (``ExpectedCost``) with ipopt
 (exact Hessian from casadi). Mechanism (C) frees K, (F) frees W_vis, and both together give the joint
@@ -22,12 +22,19 @@ import numpy as np
 from ..model import SteeringConfig, per_run_values, prepare, run_prepared, run_seeds
 from .expected_cost import PARAMS, ExpectedCost, expected_cost_for
 
+__all__ = ["BOUNDS", "CONVERGED", "GRID_K", "GRID_TP", "GRID_W", "GRID_k", "GridResult", "OptimisationError",
+           "OptimisationResult", "default_grid", "expected_reweighted_W_vis", "grid_search", "n_evaluations",
+           "optimise_continuous", "run_solver", "solve_ipopt"]
+
 #: Default search boxes of the free parameters.
 BOUNDS = {"K_s": (0.1, 10.0), "W_vis": (0.0, 1.0), "T_P_s": (0.2, 6.0), "alpha": (0.0, 2.0),
           "sigma_vis_rad_s": (0.0, 1.0), "sigma_ves_rad_s": (0.0, 1.0), "k": (5.0, 5000.0)}
-#: Grids of the reproduction (spec §9), recorded in every result that uses them.
+#: Grids of the reproduction's mechanisms (paper §2.1.5), recorded in every result that uses them.
+#: K_s [s] from 1 to 3 in steps of 0.04 (mechanisms C, E).
 GRID_K = tuple(float(x) for x in np.round(np.arange(1.0, 3.0 + 1e-9, 0.04), 2))
+#: W_vis from 0 to 1 in steps of 0.05 (mechanism F).
 GRID_W = tuple(float(x) for x in np.round(np.arange(0.0, 1.0 + 1e-9, 0.05), 2))
+#: Accumulator gain k [1/(rad·s)] from 50 to 1000 in steps of 50, then 1200, 1600, 2000 (mechanisms D, E).
 GRID_k = tuple(float(x) for x in np.r_[np.arange(50.0, 1000.0 + 1, 50.0), [1200.0, 1600.0, 2000.0]])
 #: Preview-time grid for T_P (not a mechanism of the paper; for ``vvsteer optimise --params T_P``).
 GRID_TP = tuple(float(x) for x in np.round(np.arange(1.0, 3.0 + 1e-9, 0.05), 2))
@@ -43,8 +50,31 @@ class OptimisationError(RuntimeError):
 class OptimisationResult:
     """Optimum and cost accounting of one optimisation.
 
-    ``n_cost_evaluations`` counts objective + gradient + Hessian evaluations of the cost model;
-    ``n_simulated_runs`` the simulator runs used (0 for the exact expected cost).
+    Parameters
+    ----------
+    optimum : dict
+        Parameter name -> optimal value.
+    J_tot, J_path, J_steer : float or None
+        Costs at the optimum (Eqs. 5-6): exact expected costs, or the surrogate's prediction of J_tot
+        (then J_path and J_steer are None).
+    n_iterations : int
+        Optimiser iterations.
+    n_cost_evaluations : int
+        Objective + gradient + Hessian evaluations of the cost model (simulated runs for the surrogate).
+    n_simulated_runs : int
+        Simulator runs used (0 for the exact expected cost).
+    wall_s : float
+        Wall time [s].
+    status : str
+        The optimiser's final status.
+    method : str
+        What was optimised, in words.
+    alpha : float
+        Motion scaling α.
+    config : dict
+        The ``SteeringConfig``, as a dict.
+    details : dict, optional
+        Method-specific details (evaluation counts, bounds, start, history).
     """
 
     optimum: dict
@@ -62,12 +92,37 @@ class OptimisationResult:
     details: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
+        """The result as a dict (``dataclasses.asdict``)."""
         return asdict(self)
 
 
 @dataclass
 class GridResult:
-    """Grid search over simulations: mean J_tot of ``n_runs`` common-random-number runs per point."""
+    """Grid search over simulations: mean J_tot of ``n_runs`` common-random-number runs per point.
+
+    Parameters
+    ----------
+    names : tuple
+        Names of the searched parameters.
+    axes : dict
+        Name -> grid values.
+    J_tot, J_path, J_steer : numpy.ndarray
+        Mean costs, shape ``tuple(len(axis) for axis in axes)``.
+    optimum : dict
+        Name -> value at the smallest mean J_tot.
+    J_opt : float
+        That mean J_tot (in-sample).
+    n_points, n_runs_per_point, n_simulated_runs : int
+        Grid points, runs per point, and their product.
+    wall_s : float
+        Wall time [s].
+    alpha : float
+        Motion scaling α.
+    seed : int
+        Root seed of the runs.
+    config : dict
+        The ``SteeringConfig``, as a dict.
+    """
 
     names: tuple
     axes: dict
@@ -85,6 +140,7 @@ class GridResult:
     config: dict
 
     def to_dict(self) -> dict:
+        """The result as JSON-ready data (arrays as nested lists)."""
         d = asdict(self)
         for k in ("J_tot", "J_path", "J_steer"):
             d[k] = np.asarray(getattr(self, k)).tolist()
@@ -114,9 +170,34 @@ def _ipopt_opts(verbose=False, extra=None) -> dict:
 
 
 def run_solver(solver, x0, lbx, ubx, lbg=None, ubg=None, p=None):
-    """Call a casadi ipopt solver; returns (x_opt, f_opt, stats, wall_s).
+    """Call a casadi ipopt solver and check that it converged.
 
-    Raises OptimisationError when ipopt does not converge or returns a non-finite point.
+    Parameters
+    ----------
+    solver : casadi.Function
+        An ``nlpsol`` solver.
+    x0, lbx, ubx : array_like
+        Start point and bounds of x.
+    lbg, ubg : array_like, optional
+        Bounds of the constraints g(x).
+    p : array_like, optional
+        Values of the NLP parameters.
+
+    Returns
+    -------
+    x_opt : numpy.ndarray
+        The solution.
+    f_opt : float
+        The objective there.
+    stats : dict
+        ``solver.stats()``.
+    wall_s : float
+        Solve time [s].
+
+    Raises
+    ------
+    OptimisationError
+        When ipopt does not converge or returns a non-finite point.
     """
     args = {"x0": x0, "lbx": lbx, "ubx": ubx}
     if lbg is not None:
@@ -139,9 +220,40 @@ def run_solver(solver, x0, lbx, ubx, lbg=None, ubg=None, p=None):
 
 
 def solve_ipopt(f, x, x0, lbx, ubx, g=None, lbg=None, ubg=None, verbose=False, ipopt_options=None):
-    """Minimise f(x) s.t. lbx ≤ x ≤ ubx (and lbg ≤ g(x) ≤ ubg) with ipopt; casadi exact derivatives.
+    """Minimise f(x) subject to lbx ≤ x ≤ ubx (and lbg ≤ g(x) ≤ ubg) with ipopt, exact casadi derivatives.
 
-    Returns (x_opt, f_opt, stats, wall_s); raises OptimisationError when ipopt does not converge.
+    Parameters
+    ----------
+    f : casadi.SX or casadi.MX
+        Objective, a scalar expression of ``x``.
+    x : casadi.SX or casadi.MX
+        Decision variables (a column symbol).
+    x0, lbx, ubx : array_like
+        Start point and bounds of x.
+    g : casadi.SX or casadi.MX, optional
+        Constraint expressions.
+    lbg, ubg : array_like, optional
+        Their bounds.
+    verbose : bool, optional
+        Print ipopt's progress.
+    ipopt_options : dict, optional
+        Further ipopt options (with or without the ``ipopt.`` prefix).
+
+    Returns
+    -------
+    x_opt : numpy.ndarray
+        The solution.
+    f_opt : float
+        The objective there.
+    stats : dict
+        ``solver.stats()``.
+    wall_s : float
+        Solve time [s].
+
+    Raises
+    ------
+    OptimisationError
+        When ipopt does not converge.
     """
     nlp = {"x": x, "f": f}
     if g is not None:
@@ -151,7 +263,18 @@ def solve_ipopt(f, x, x0, lbx, ubx, g=None, lbg=None, ubg=None, verbose=False, i
 
 
 def n_evaluations(stats) -> dict:
-    """Objective, gradient and Hessian evaluation counts of an ipopt run."""
+    """Objective, gradient and Hessian evaluation counts of an ipopt run.
+
+    Parameters
+    ----------
+    stats : dict
+        ``solver.stats()`` of a casadi ipopt solver.
+
+    Returns
+    -------
+    dict
+        ``n_f``, ``n_grad_f``, ``n_hess``, their ``total``, and ``n_iterations``.
+    """
     n_f = int(stats.get("n_call_nlp_f", 0))
     n_g = int(stats.get("n_call_nlp_grad_f", 0))
     n_h = int(stats.get("n_call_nlp_hess_l", 0))
@@ -160,8 +283,25 @@ def n_evaluations(stats) -> dict:
 
 
 def expected_reweighted_W_vis(ec: ExpectedCost, p, sum_r2):
-    """Mechanism (A) fixed point in expectation: W_vis = r_vis/(r_vis + r_ves) with
-    r_vis⁻¹ = Nσ_vis²/(N−1), r_ves⁻¹ = (Nσ_ves² + (1−α)² E[Σr²])/(N−1) (Eq. 4; σ² /α² under B)."""
+    """Mechanism (A) fixed point in expectation: W_vis = r_vis/(r_vis + r_ves) (Eqs. 3-4).
+
+    With r_vis⁻¹ = Nσ_vis²/(N−1) and r_ves⁻¹ = (Nσ_ves² + (1−α)² E[Σr²])/(N−1) (σ_ves²/α² under
+    vestibular rescaling, mechanism B).
+
+    Parameters
+    ----------
+    ec : ExpectedCost
+        The expected-cost model (gives N, the noise factor and the rescaling option).
+    p : casadi.MX
+        The full parameter vector, ordered as ``PARAMS``.
+    sum_r2 : casadi.MX
+        E[Σ r²], the expected sum of squared yaw rates [rad²/s²].
+
+    Returns
+    -------
+    casadi.MX
+        W_vis.
+    """
     loop = ec.loop
     N = loop.N
     s_vis = loop.noise_factor * p[4]
@@ -208,12 +348,51 @@ def optimise_continuous(config: SteeringConfig, params=("K_s",), alpha: float | 
                         ) -> OptimisationResult:
     """Minimise the exact expected J_tot of the continuous driver over ``params`` with ipopt.
 
-    config: a continuous-driver config (exact when ``kinematics="small_angle"`` and
-    ``omega_star_mode="arc_small_angle"``, otherwise the small-angle surrogate); params: names from
-    ``PARAMS``; alpha: motion scaling (default config.alpha); x0: start values (default: config);
-    bounds: {name: (lo, hi)} overriding ``BOUNDS``; reweighting: tie W_vis to the expected
-    reliability fixed point (mechanism A; W_vis must then not be in params).
-    Raises OptimisationError if ipopt fails.
+    Mechanism (C) frees K_s, (F) W_vis; both together give the joint optimum (paper §2.1.5).
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        A continuous-driver config: exact when ``kinematics="small_angle"`` and
+        ``omega_star_mode="arc_small_angle"``, otherwise optimised on the small-angle surrogate.
+    params : sequence of str, optional
+        Free parameters, names from ``PARAMS`` (default ``("K_s",)``).
+    alpha : float, optional
+        Motion scaling α (default ``config.alpha``).
+    x0 : array_like, optional
+        Start values, one per parameter (default the config's).
+    bounds : dict, optional
+        Name -> (lower, upper), overriding :data:`BOUNDS`.
+    reweighting : bool, optional
+        Tie W_vis to the expected reliability fixed point (mechanism A, Eqs. 3-4); W_vis must then not
+        be in ``params``.
+    verbose : bool, optional
+        Print ipopt's progress.
+    ipopt_options : dict, optional
+        Further ipopt options.
+    expected_cost : ExpectedCost, optional
+        A model built for ``config`` to reuse (its solvers are cached on it).
+
+    Returns
+    -------
+    OptimisationResult
+        The optimum, its expected J_tot, J_path, J_steer, and evaluation counts
+        (``n_simulated_runs`` = 0).
+
+    Raises
+    ------
+    ValueError
+        For a driver other than continuous, bad ``params`` or ``x0``.
+    OptimisationError
+        If ipopt does not converge.
+
+    Examples
+    --------
+    >>> from vvsteer import SteeringConfig
+    >>> from vvsteer.ocp import optimise_continuous
+    >>> cfg = SteeringConfig(driver="continuous", kinematics="small_angle", omega_star_mode="arc_small_angle")
+    >>> res = optimise_continuous(cfg, ("K_s", "W_vis"), alpha=0.4)  # doctest: +SKIP
+    >>> res.optimum, res.J_tot, res.n_cost_evaluations  # doctest: +SKIP
     """
     params = _check_params(params)
     if config.driver != "continuous":
@@ -259,8 +438,36 @@ def grid_search(config: SteeringConfig, grids: dict, alpha: float | None = None,
                 seed: int = 0, progress: bool = True, fixed: dict | None = None) -> GridResult:
     """Exhaustive search: mean J_tot over ``n_runs`` runs at every point of the product of ``grids``.
 
-    grids: {per-run parameter name: values}; every point uses the same seeds (common random numbers,
-    runs ``run_seeds(seed, n_runs)``); fixed: other per-run parameters held at a value.
+    Every point uses the same seeds, ``run_seeds(seed, n_runs)`` (common random numbers).
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        The driver and task.
+    grids : dict
+        Per-run parameter name -> grid values (e.g. ``{"K_s": GRID_K}``).
+    alpha : float, optional
+        Motion scaling α (default ``config.alpha``).
+    n_runs : int, optional
+        Runs per point (default 10).
+    seed : int, optional
+        Root seed (default 0).
+    progress : bool, optional
+        Show a progress bar.
+    fixed : dict, optional
+        Other per-run parameters held at a value.
+
+    Returns
+    -------
+    GridResult
+        Mean costs on the grid and the optimum.
+
+    Examples
+    --------
+    >>> from vvsteer import SteeringConfig
+    >>> from vvsteer.ocp import grid_search, default_grid
+    >>> g = grid_search(SteeringConfig(alpha=0.4), {"K_s": default_grid("K_s")}, n_runs=10)  # doctest: +SKIP
+    >>> g.optimum, g.J_opt  # doctest: +SKIP
     """
     from tqdm import tqdm
 
@@ -306,7 +513,23 @@ def grid_search(config: SteeringConfig, grids: dict, alpha: float | None = None,
 
 
 def default_grid(name: str) -> tuple:
-    """The reproduction's grid for a parameter (spec §9)."""
+    """The reproduction's grid for a parameter (the mechanisms' grids, paper §2.1.5).
+
+    Parameters
+    ----------
+    name : {"K_s", "W_vis", "k", "T_P_s"}
+        A per-run parameter.
+
+    Returns
+    -------
+    tuple of float
+        :data:`GRID_K`, :data:`GRID_W`, :data:`GRID_k` or :data:`GRID_TP`.
+
+    Raises
+    ------
+    ValueError
+        For a parameter without a default grid.
+    """
     grids = {"K_s": GRID_K, "W_vis": GRID_W, "k": GRID_k, "T_P_s": GRID_TP}
     if name not in grids:
         raise ValueError(f"no default grid for {name!r}; expected one of {sorted(grids)}")

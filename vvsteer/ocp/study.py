@@ -18,8 +18,16 @@ from .optimal_steering import optimal_steering
 from .optimise import GRID_K, GRID_W, GRID_k, grid_search, optimise_continuous
 from .surrogate import surrogate_optimise
 
+__all__ = ["ALPHAS", "EXACT", "GRID_K_FINE", "GRID_W_FINE", "MECHS", "continuous_comparison", "continuous_rate_cost",
+           "expected_vs_montecarlo", "intermittent_comparison", "intermittent_mechanisms",
+           "intermittent_seed_robustness", "lower_bound_gaps", "main", "markdown_tables", "plot_continuous_C",
+           "plot_lower_bound", "run_study"]
+
+#: Motion scalings α of the study.
 ALPHAS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+#: Options under which the expected-cost model is exact (small-angle kinematics and desired yaw rate).
 EXACT = dict(driver="continuous", kinematics="small_angle", omega_star_mode="arc_small_angle")
+#: Continuous-driver mechanisms compared: C (K_s), F (W_vis) and both together.
 MECHS = {"C": ("K_s",), "F": ("W_vis",), "K+W_vis": ("K_s", "W_vis")}
 
 
@@ -29,7 +37,24 @@ def _se(x):
 
 
 def expected_vs_montecarlo(config: SteeringConfig, alphas=ALPHAS, n_runs: int = 1000, seed: int = 2024) -> list:
-    """E[J] from ``ExpectedCost`` against the simulator's mean of ``n_runs`` runs at each α."""
+    """E[J] from ``ExpectedCost`` against the simulator's mean of ``n_runs`` runs at each α.
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        A continuous-driver config.
+    alphas : sequence of float, optional
+        Motion scalings α (default :data:`ALPHAS`).
+    n_runs : int, optional
+        Simulated runs per α (default 1000).
+    seed : int, optional
+        Root seed (default 2024).
+
+    Returns
+    -------
+    list of dict
+        Per α: expected and Monte Carlo J_path, J_steer, J_tot with standard errors and z-scores.
+    """
     ec = ExpectedCost(config)
     rows = []
     for a in alphas:
@@ -47,7 +72,9 @@ def expected_vs_montecarlo(config: SteeringConfig, alphas=ALPHAS, n_runs: int = 
     return rows
 
 
+#: K_s [s] from 1 to 3 in steps of 0.02 (finer than the reproduction's grid).
 GRID_K_FINE = tuple(float(x) for x in np.round(np.arange(1.0, 3.0 + 1e-9, 0.02), 2))
+#: W_vis from 0 to 1 in steps of 0.01.
 GRID_W_FINE = tuple(float(x) for x in np.round(np.arange(0.0, 1.0 + 1e-9, 0.01), 2))
 
 
@@ -58,6 +85,30 @@ def continuous_comparison(config: SteeringConfig, alphas=ALPHAS, grid_runs: int 
 
     Both optima are evaluated with the exact model and with ``eval_runs`` fresh common-random-number
     simulations (seeds disjoint from the grid's).
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        A continuous-driver config.
+    alphas : sequence of float, optional
+        Motion scalings α (default :data:`ALPHAS`).
+    grid_runs : int, optional
+        Runs per grid point (default 10).
+    grid_seed : int, optional
+        Root seed of the grid's runs (default 0).
+    eval_runs : int, optional
+        Fresh runs judging both optima (default 1000).
+    eval_seed : int, optional
+        Root seed of the fresh runs (default 777).
+    progress : bool, optional
+        Show progress bars.
+    fine : bool, optional
+        Use :data:`GRID_K_FINE` and :data:`GRID_W_FINE`, one-parameter mechanisms only.
+
+    Returns
+    -------
+    list of dict
+        Per α and mechanism: both optima, their costs, evaluation counts and wall times.
     """
     ec = ExpectedCost(config)
     rows = []
@@ -94,7 +145,32 @@ def continuous_comparison(config: SteeringConfig, alphas=ALPHAS, grid_runs: int 
 def intermittent_comparison(config: SteeringConfig, alphas=(1.0, 0.4), eval_runs: int = 200,
                             eval_seed: int = 4242, grid_seed: int = 0, search_seed: int = 12345,
                             grids: dict | None = None, progress: bool = True) -> list:
-    """The (k, K, W_vis) surrogate optimum against the exhaustive 3-D grid, both judged on fresh runs."""
+    """The (k, K, W_vis) surrogate optimum against the exhaustive 3-D grid, both judged on fresh runs.
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        An intermittent-driver config.
+    alphas : sequence of float, optional
+        Motion scalings α (default 1.0 and 0.4).
+    eval_runs : int, optional
+        Fresh runs judging both optima (default 200).
+    eval_seed : int, optional
+        Root seed of the fresh runs (default 4242).
+    grid_seed : int, optional
+        Root seed of the grid's runs (default 0).
+    search_seed : int, optional
+        Root seed of the surrogate search (default 12345).
+    grids : dict, optional
+        Name -> grid (default the reproduction's k, K_s, W_vis grids).
+    progress : bool, optional
+        Show progress bars.
+
+    Returns
+    -------
+    list of dict
+        Per α: both optima, their fresh-run costs, run counts and wall times.
+    """
     grids = grids or {"k": GRID_k, "K_s": GRID_K, "W_vis": GRID_W}
     rows = []
     for a in alphas:
@@ -126,7 +202,22 @@ def intermittent_comparison(config: SteeringConfig, alphas=(1.0, 0.4), eval_runs
 
 
 def continuous_rate_cost(result, k_path: float = 1.0, k_steer: float = 0.1) -> np.ndarray:
-    """Per-run k_path J_path + k_steer Σδ̇²/T of recorded runs (the lower bound's cost)."""
+    """Per-run k_path·J_path + k_steer·Σδ̇²/T of recorded runs (the lower bound's cost).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        Runs simulated with ``record=True``.
+    k_path : float, optional
+        Path-cost weight (default 1).
+    k_steer : float, optional
+        Weight of the continuous-rate steering cost (default 0.1).
+
+    Returns
+    -------
+    numpy.ndarray
+        One cost per run.
+    """
     out = []
     dt = result.config.dt_s
     for j, ts in enumerate(result.timeseries):
@@ -138,7 +229,26 @@ def continuous_rate_cost(result, k_path: float = 1.0, k_steer: float = 0.1) -> n
 
 def lower_bound_gaps(config: SteeringConfig = None, spacings=(42.5, 52.5, 62.5), alphas=ALPHAS,
                      n_runs: int = 100, seed: int = 99) -> list:
-    """Per cone spacing: the optimal-steering floor and each driver's mean cost (continuous-rate form)."""
+    """Per cone spacing: the optimal-steering floor and each driver's mean cost (continuous-rate form).
+
+    Parameters
+    ----------
+    config : SteeringConfig, optional
+        The base config (default ``SteeringConfig()``).
+    spacings : sequence of float, optional
+        Cone spacings D [m] (default 42.5, 52.5, 62.5).
+    alphas : sequence of float, optional
+        Motion scalings α (default :data:`ALPHAS`).
+    n_runs : int, optional
+        Runs per driver and α (default 100).
+    seed : int, optional
+        Root seed (default 99).
+
+    Returns
+    -------
+    list of dict
+        Per spacing: the floor and, per α, each driver's cost, gap and ratio to the floor.
+    """
     base = config or SteeringConfig()
     rows = []
     for D in spacings:
@@ -168,7 +278,24 @@ def lower_bound_gaps(config: SteeringConfig = None, spacings=(42.5, 52.5, 62.5),
 
 
 def plot_continuous_C(config: SteeringConfig, alpha: float = 0.4, grid_runs: int = 10, seed: int = 0):
-    """E[J_tot](K) from the exact model, the grid's 10-run means, and the ipopt optimum."""
+    """Figure: E[J_tot](K) from the exact model, the grid's means, and the ipopt optimum (mechanism C).
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        A continuous-driver config.
+    alpha : float, optional
+        Motion scaling α (default 0.4).
+    grid_runs : int, optional
+        Runs per grid point (default 10).
+    seed : int, optional
+        Root seed of the grid (default 0).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -193,7 +320,22 @@ def plot_continuous_C(config: SteeringConfig, alpha: float = 0.4, grid_runs: int
 
 
 def plot_lower_bound(config: SteeringConfig = None, alpha: float = 1.0, seed: int = 99):
-    """Lateral position of the optimal-steering floor and of both drivers, first 15 s."""
+    """Figure: lateral position and steering of the optimal-steering floor and of both drivers, first 15 s.
+
+    Parameters
+    ----------
+    config : SteeringConfig, optional
+        The base config (default ``SteeringConfig()``).
+    alpha : float, optional
+        Motion scaling α of the drivers (default 1).
+    seed : int, optional
+        Root seed (default 99).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -226,8 +368,36 @@ def plot_lower_bound(config: SteeringConfig = None, alpha: float = 1.0, seed: in
 
 def run_study(out_dir="docs/figures", quick: bool = False, progress: bool = True, only=None,
               resume: bool = False, figures: bool = True) -> dict:
-    """Run the parts of the study (``only``: a subset of names), writing the JSON after each part;
-    ``resume`` starts from an existing JSON in ``out_dir`` and keeps its parts."""
+    """Run the optimisation study of ``docs/optimisation.md``, writing its JSON after each part.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike, optional
+        Folder of ``optimisation_study.json`` and the figures (default ``docs/figures``).
+    quick : bool, optional
+        Fewer α values, spacings and runs.
+    progress : bool, optional
+        Show progress bars.
+    only : sequence of str, optional
+        Run only these parts (``expected_vs_mc``, ``continuous_exact``, ``continuous_exact_fine_grid``,
+        ``continuous_default_config``, ``intermittent``, ``intermittent_mechanisms``,
+        ``intermittent_seeds``, ``lower_bound``).
+    resume : bool, optional
+        Start from an existing JSON in ``out_dir`` and keep its parts.
+    figures : bool, optional
+        Write the figures (default True).
+
+    Returns
+    -------
+    dict
+        The study, as written to ``optimisation_study.json``.
+
+    Examples
+    --------
+    >>> from vvsteer.ocp.study import run_study, markdown_tables
+    >>> study = run_study("out/optimisation", quick=True, only=["expected_vs_mc"])  # doctest: +SKIP
+    >>> print(markdown_tables(study))  # doctest: +SKIP
+    """
     from pathlib import Path
 
     from ..io import atomic_savefig, atomic_write_json
@@ -271,6 +441,7 @@ def run_study(out_dir="docs/figures", quick: bool = False, progress: bool = True
 
 
 def main(argv=None) -> int:
+    """Command line ``python -m vvsteer.ocp.study``; returns the exit status 0."""
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default="docs/figures")
     ap.add_argument("--quick", action="store_true")
@@ -288,9 +459,33 @@ def main(argv=None) -> int:
 def intermittent_mechanisms(config: SteeringConfig = None, alphas=(0.4,), mechanisms=("C", "D", "F", "E"),
                             eval_runs: int = 200, eval_seed: int = 4242, grid_seed: int = 0,
                             progress: bool = True) -> list:
-    """``optimise_mechanism`` (surrogate) for the intermittent one-/two-parameter mechanisms against
-    their grids (C: K, D: k, F: W_vis; E: (k, K) with reweighting, compared with a fixed-W grid at the
-    surrogate's converged W), all judged on the same fresh runs."""
+    """``optimise_mechanism`` (surrogate) for the intermittent mechanisms against their grids.
+
+    C: K, D: k, F: W_vis; E: (k, K) with reweighting, compared with a fixed-W grid at the surrogate's
+    converged W; all judged on the same fresh runs.
+
+    Parameters
+    ----------
+    config : SteeringConfig, optional
+        An intermittent-driver config (default ``SteeringConfig()``).
+    alphas : sequence of float, optional
+        Motion scalings α (default 0.4).
+    mechanisms : sequence of str, optional
+        Mechanisms (default C, D, F, E).
+    eval_runs : int, optional
+        Fresh runs judging both optima (default 200).
+    eval_seed : int, optional
+        Root seed of the fresh runs (default 4242).
+    grid_seed : int, optional
+        Root seed of the grids' runs (default 0).
+    progress : bool, optional
+        Show progress bars.
+
+    Returns
+    -------
+    list of dict
+        Per α and mechanism: both optima, run counts, wall times and fresh-run costs.
+    """
     from .mechanisms import MECHANISM_PARAMS, optimise_mechanism
 
     base = config or SteeringConfig()
@@ -319,8 +514,21 @@ def intermittent_mechanisms(config: SteeringConfig = None, alphas=(0.4,), mechan
 
 
 def markdown_tables(study: dict, sections: bool = False):
-    """The comparison tables of ``docs/optimisation.md`` from a study result (one string, or a dict
-    {section name: markdown} with ``sections=True``)."""
+    """The comparison tables of ``docs/optimisation.md`` from a study result.
+
+    Parameters
+    ----------
+    study : dict
+        What :func:`run_study` returned (or its JSON).
+    sections : bool, optional
+        Return the tables by section instead of one string.
+
+    Returns
+    -------
+    str or dict
+        Markdown; with ``sections=True`` {section name: markdown} for the sections ``expected``,
+        ``continuous``, ``intermittent``, ``intermittent_mech`` and ``bound``.
+    """
     out = []
     marks = {}
     out.append("| α | E[J_path] | MC J_path (± SE) | z | E[J_steer] | MC J_steer (± SE) | z | E[J_tot] | MC J_tot (± SE) | z |")
@@ -418,20 +626,28 @@ def markdown_tables(study: dict, sections: bool = False):
     return res
 
 
-def fill_document(template: str, study: dict) -> str:
-    """Replace the TABLE_EXPECTED/… placeholders of a markdown template by the study's tables."""
-    t = markdown_tables(study, sections=True)
-    for name, key in (("TABLE_EXPECTED", "expected"), ("TABLE_CONTINUOUS", "continuous"),
-                      ("TABLE_INTERMITTENT_MECH", "intermittent_mech"), ("TABLE_INTERMITTENT", "intermittent"),
-                      ("TABLE_BOUND", "bound")):
-        template = template.replace(name, t[key])
-    return template
-
-
 def intermittent_seed_robustness(config: SteeringConfig, grid_optima: dict, seeds=(1, 2, 3, 4, 5),
                                  eval_runs: int = 200, eval_seed: int = 4242) -> list:
-    """Repeat the (k, K, W_vis) surrogate search with other search seeds; each optimum against the grid
-    optimum ({α: optimum}) on the same fresh runs."""
+    """Repeat the (k, K, W_vis) surrogate search with other search seeds; each optimum against the grid's.
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        An intermittent-driver config.
+    grid_optima : dict
+        α -> the grid optimum {name: value}.
+    seeds : sequence of int, optional
+        Search seeds (default 1 to 5).
+    eval_runs : int, optional
+        Fresh runs judging each optimum (default 200).
+    eval_seed : int, optional
+        Root seed of the fresh runs (default 4242).
+
+    Returns
+    -------
+    list of dict
+        Per α and search seed: the optimum, its run count, fresh-run costs and the ratio to the grid's.
+    """
     fresh = run_seeds(eval_seed, eval_runs)
     rows = []
     for a, gopt in grid_optima.items():

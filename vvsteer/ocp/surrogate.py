@@ -1,4 +1,4 @@
-"""Intermittent driver: a differentiable surrogate optimised with ipopt (issue 4, item 3).
+"""Intermittent driver: a differentiable surrogate optimised with ipopt.
 
 The threshold-and-reset accumulator makes J_tot(k, K, W_vis) of one noise realisation piecewise
 constant/discontinuous, so its pathwise gradient is useless. The route taken here is a
@@ -31,6 +31,8 @@ import numpy as np
 from ..model import SteeringConfig, per_run_values, prepare, run_prepared, run_seeds
 from .optimise import GRID_K, GRID_W, GRID_k, OptimisationError, OptimisationResult, optimise_continuous, solve_ipopt
 
+__all__ = ["BOX", "design_points", "fit_quadratic", "quadratic_features", "surrogate_optimise"]
+
 #: The search box of each parameter (the reproduction's grid ranges) and whether it is searched in log.
 BOX = {"k": (min(GRID_k), max(GRID_k), True), "K_s": (min(GRID_K), max(GRID_K), False),
        "W_vis": (min(GRID_W), max(GRID_W), False)}
@@ -51,7 +53,20 @@ def _to_unit(name, value, box):
 
 
 def design_points(centre: np.ndarray, radius: float) -> np.ndarray:
-    """Central composite design (centre, ±ρ axial, ±ρ/√d corners for d ≥ 2; ±ρ/2 extra for d = 1)."""
+    """Central composite design: centre, ±ρ axial points, ±ρ/√d corners for d ≥ 2 (±ρ/2 extra for d = 1).
+
+    Parameters
+    ----------
+    centre : numpy.ndarray
+        Centre c in normalised coordinates, shape (d,).
+    radius : float
+        Trust-region radius ρ.
+
+    Returns
+    -------
+    numpy.ndarray
+        Design points, one per row, the centre first.
+    """
     d = centre.size
     pts = [np.zeros(d)]
     for j in range(d):
@@ -67,7 +82,18 @@ def design_points(centre: np.ndarray, radius: float) -> np.ndarray:
 
 
 def quadratic_features(du: np.ndarray) -> np.ndarray:
-    """[1, du_j, ½du_j², du_i du_j (i<j)] per row."""
+    """Features of a full quadratic: [1, du_j, ½du_j², du_i du_j (i < j)] per row.
+
+    Parameters
+    ----------
+    du : numpy.ndarray
+        Offsets from the centre, shape (n, d).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n, 1 + 2d + d(d−1)/2).
+    """
     n, d = du.shape
     cols = [np.ones(n)] + [du[:, j] for j in range(d)] + [0.5 * du[:, j] ** 2 for j in range(d)]
     cols += [du[:, i] * du[:, j] for i in range(d) for j in range(i + 1, d)]
@@ -75,7 +101,24 @@ def quadratic_features(du: np.ndarray) -> np.ndarray:
 
 
 def fit_quadratic(du: np.ndarray, J: np.ndarray):
-    """Least-squares quadratic surrogate m(du) = a + gᵀdu + ½duᵀH du; returns (a, g, H)."""
+    """Least-squares quadratic surrogate m(du) = a + gᵀdu + ½duᵀH du.
+
+    Parameters
+    ----------
+    du : numpy.ndarray
+        Offsets of the design points from the centre, shape (n, d).
+    J : numpy.ndarray
+        Mean J_tot at the design points, shape (n,).
+
+    Returns
+    -------
+    a : float
+        Value at the centre.
+    g : numpy.ndarray
+        Gradient, shape (d,).
+    H : numpy.ndarray
+        Hessian, shape (d, d).
+    """
     d = du.shape[1]
     coef, *_ = np.linalg.lstsq(quadratic_features(du), J, rcond=None)
     a, g = coef[0], coef[1:1 + d]
@@ -133,15 +176,55 @@ def surrogate_optimise(config: SteeringConfig, params=("k", "K_s", "W_vis"), alp
                        seed: int = 12345,
                        warm_start: bool = True, box: dict | None = None, reweighting: bool = False,
                        verbose: bool = False) -> OptimisationResult:
-    """Trust-region response-surface optimisation of mean J_tot of the intermittent simulator.
+    """Trust-region response-surface optimisation of the intermittent simulator's mean J_tot.
 
-    params: some of ("k", "K_s", "W_vis"); alpha: motion scaling (default config.alpha);
-    x0: start values (default: config values, with W_vis from the continuous warm start);
-    n_runs_per_point: CRN runs per design point; seed: root of the search's seeds (iteration j uses
-    child j); box: {name: (lo, hi, log)} overriding ``BOX``; reweighting: before each iteration set
-    W_vis by ``n_convergence_runs`` reliability reweighting runs at the centre (mechanism E).
-    Returns an OptimisationResult whose J_tot is the surrogate's prediction at the optimum
-    (evaluate on fresh runs to judge it). Raises OptimisationError if ipopt fails.
+    Parameters
+    ----------
+    config : SteeringConfig
+        An intermittent-driver config.
+    params : sequence of str, optional
+        Some of ("k", "K_s", "W_vis") (default all three).
+    alpha : float, optional
+        Motion scaling α (default ``config.alpha``).
+    x0 : dict, optional
+        Start values (default the config's, with W_vis from the continuous warm start).
+    n_runs_per_point : int, optional
+        Common-random-number runs per design point, at least 2 (default 20).
+    max_iter : int, optional
+        Iterations at most (default 20).
+    radius0, radius_min, radius_max : float, optional
+        Initial, stopping and largest trust-region radius ρ in normalised coordinates.
+    seed : int, optional
+        Root of the search's seeds; iteration j uses child j (default 12345).
+    warm_start : bool, optional
+        Start W_vis at the continuous driver's expected-cost optimum (default True).
+    box : dict, optional
+        Name -> (lower, upper, log), overriding :data:`BOX`.
+    reweighting : bool, optional
+        Before each iteration set W_vis by ``config.n_convergence_runs`` reliability reweighting runs
+        at the centre (mechanism E); W_vis must then not be in ``params``.
+    verbose : bool, optional
+        Print ipopt's progress.
+
+    Returns
+    -------
+    OptimisationResult
+        The optimum; J_tot is the surrogate's prediction there (evaluate on fresh runs to judge it);
+        ``n_simulated_runs`` counts every run; ``details["history"]`` the iterations.
+
+    Raises
+    ------
+    ValueError
+        For bad ``params``, too few runs per point, or a driver other than intermittent.
+    OptimisationError
+        If an ipopt sub-problem fails.
+
+    Examples
+    --------
+    >>> from vvsteer import SteeringConfig
+    >>> from vvsteer.ocp import surrogate_optimise
+    >>> res = surrogate_optimise(SteeringConfig(), ("k", "K_s"), alpha=0.4, seed=1)  # doctest: +SKIP
+    >>> res.optimum, res.n_simulated_runs  # doctest: +SKIP
     """
     from numpy.random import SeedSequence
 
