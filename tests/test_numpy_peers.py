@@ -11,7 +11,7 @@ import pytest
 
 from vvsteer.model import SteeringConfig, prepare, run_seeds, simulate
 from vvsteer.model.simulator import noise_block_tiers
-from vvsteer.model.streams import RunStreams
+from vvsteer.model.engine.streams import RunStreams
 from vvsteer.numpy_peers import (
     draw_noise_numpy,
     simulate_continuous_numpy,

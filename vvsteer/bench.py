@@ -17,9 +17,10 @@ import time
 import numpy as np
 
 from .model import SteeringConfig, prepare, run_prepared, run_seeds, per_run_values
-from .model.lockstep import CHUNK, run_lockstep
-from .model.simulator import _batch_params, _ChunkBuffers, _fill_chunk, noise_block_sizes, noise_block_tiers
-from .model.streams import RunStreams, draw_noise
+from .model.engine.dispatch import CHUNK, ChunkBuffers, fill_chunk, noise_block_sizes, noise_block_tiers
+from .model.engine.lockstep import run_lockstep
+from .model.engine.packing import batch_params
+from .model.engine.streams import RunStreams, draw_noise
 from .model.primitives import motor_primitive_rate, prediction_primitive
 from .model.vehicle import discretise, steady_state_yaw_gain, vehicle_from_config
 
@@ -168,15 +169,15 @@ def engine_breakdown(config: SteeringConfig, n_runs: int = 256, repeat: int = 3)
     prep = prepare(config)
     seeds = run_seeds(12345, n_runs)
     values = per_run_values(config, n_runs, {})
-    buf = _ChunkBuffers(prep, noise_block_tiers(prep)[0])
-    batch = _batch_params(prep, values)
+    buf = ChunkBuffers(prep, noise_block_tiers(prep)[0])
+    batch = batch_params(prep, values)
     chunks = [list(range(s, min(s + CHUNK, n_runs))) for s in range(0, n_runs, CHUNK)]
     best = (math.inf, math.inf)
     for _ in range(repeat + 1):  # the first pass compiles / warms up
         t_fill = t_loop = 0.0
         for idx in chunks:
             t0 = time.perf_counter()
-            _fill_chunk(prep, seeds, values, idx, 0, buf, batch)
+            fill_chunk(prep, seeds, values, idx, 0, buf, batch)
             t1 = time.perf_counter()
             run_lockstep(buf.prm, buf.iprm, len(idx), buf.noise_s, buf.noise_m, prep.Gdot, buf.H, prep.table,
                          buf.adj_t, buf.adj_amp, buf.out)

@@ -8,8 +8,9 @@ import pytest
 from vvsteer.bench import plain_run
 from vvsteer.model import DEG, SteeringConfig, prepare, run_seeds, simulate
 from vvsteer.model.primitives import motor_primitive, motor_primitive_rate, prediction_primitive
-from vvsteer.model.simulator import _run_chunk, noise_block_sizes, per_run_values
-from vvsteer.model.streams import RunStreams
+from vvsteer.model.engine.dispatch import noise_block_sizes, run_chunk
+from vvsteer.model.engine.streams import RunStreams
+from vvsteer.model.simulator import per_run_values
 from vvsteer.model.task import desired_yaw_rate, slalom_path
 from vvsteer.model.vehicle import (discretise, fitted_2state, single_track, steady_state_yaw_gain)
 
@@ -132,7 +133,7 @@ def test_continuous_delay_is_exactly_0_2_s():
             b[0] = 0.0
         RunStreams.fill = fake_fill
         try:
-            out, adj, ts = _run_chunk(prep, run_seeds(0, 1), vals, [0], 1, (n_s, n_m))
+            out, adj, ts = run_chunk(prep, run_seeds(0, 1), vals, [0], 1, (n_s, n_m))
         finally:
             RunStreams.fill = orig
         ddots.append(ts[0]["steering_rate_rad_s"])

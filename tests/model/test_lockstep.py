@@ -60,7 +60,7 @@ def test_lockstep_handles_diverging_and_exhausted_runs():
 def test_first_motor_draw_does_not_change_results(monkeypatch):
     """Runs with more than MOTOR_FIRST adjustments are repeated with the whole motor block: the same
     numbers as when the whole block is drawn at once."""
-    import vvsteer.model.simulator as S
+    import vvsteer.model.engine.dispatch as S
 
     c = SteeringConfig()
     k = np.repeat([300.0, 1200.0, 3000.0], 6)  # about 120, 300 and 600 adjustments per run
@@ -80,7 +80,7 @@ def test_configurations_outside_lockstep_use_scalar_kernel():
 
 def test_chunks_choose_the_kernel_by_their_number_of_runs(monkeypatch):
     """Chunks of at least LOCKSTEP_MIN_RUNS runs go through the lock-step kernel, smaller ones do not."""
-    import vvsteer.model.simulator as S
+    import vvsteer.model.engine.dispatch as S
 
     calls = []
     real = S.run_lockstep
@@ -91,14 +91,14 @@ def test_chunks_choose_the_kernel_by_their_number_of_runs(monkeypatch):
 
 
 def test_large_buffers_are_reused_only_after_release():
-    import vvsteer.model.simulator as S
+    import vvsteer.model.engine.dispatch as S
 
     prep = prepare(SteeringConfig())
     blocks = S.noise_block_tiers(prep)[0]
-    b1, b2 = S._ChunkBuffers(prep, blocks), S._ChunkBuffers(prep, blocks)
+    b1, b2 = S.ChunkBuffers(prep, blocks), S.ChunkBuffers(prep, blocks)
     assert b1.noise_s is not b2.noise_s  # two batches at once never share
     b1.release()
-    assert S._ChunkBuffers(prep, blocks).noise_s is b1.noise_s
+    assert S.ChunkBuffers(prep, blocks).noise_s is b1.noise_s
     c = SteeringConfig()
     first = simulate(c, 40, seed=1, k=np.linspace(200.0, 2000.0, 40))  # some runs retried with larger blocks
     simulate(c, 5, seed=2)

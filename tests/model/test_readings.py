@@ -209,11 +209,11 @@ def test_persisting_H_primitive():
 def test_other_loops_follow_or_refuse_the_new_options():
     """The LQG driver starts at ``start_state``; the linear analyses refuse what they do not model."""
     from vvsteer.model.linear import driver_loop
-    from vvsteer.model.lqg import simulate_lqg
+    from vvsteer.model.lqg import LQGDriver
     from vvsteer.ocp.expected_cost import ExpectedCost
     from vvsteer.ocp.optimal_steering import optimal_steering
 
-    ts = simulate_lqg(SteeringConfig(start_state="apex"), n_runs=1, seed=1, record=True).timeseries[0]
+    ts = LQGDriver(SteeringConfig(start_state="apex")).simulate(n_runs=1, seed=1, record=True).timeseries[0]
     assert (ts["x_m"][0], ts["y_m"][0], ts["psi_rad"][0]) == (31.25, 3.0, 0.0)
     course = SteeringConfig(driver="continuous", omega_star_reference="course")
     for build in (lambda: driver_loop(course), lambda: ExpectedCost(course)):

@@ -4,7 +4,7 @@ import pytest
 from numpy.random import MT19937, PCG64, Philox, SFC64, SeedSequence
 
 from vvsteer.model import run_seeds
-from vvsteer.model.streams import (RunStreams, _pcg64_state_views, _pcg64_words, draw_noise, pcg64_seeded_state,
+from vvsteer.model.engine.streams import (RunStreams, _pcg64_state_views, _pcg64_words, draw_noise, pcg64_seeded_state,
                                    run_generator)
 
 
@@ -58,7 +58,7 @@ def test_state_views_refuse_other_layouts(bit_generator):
 
 def test_seed_words_from_pool_equal_generate_state():
     """The compiled SeedSequence.generate_state(8), from the pool, for 2000 SeedSequences."""
-    from vvsteer.model.streams import seed_words_from_pool
+    from vvsteer.model.engine.streams import seed_words_from_pool
 
     out = np.empty(8, np.uint32)
     seeds = (SeedSequence(8).spawn(1000) + run_seeds(2**100 + 5, 500, offset=10**6)
@@ -71,7 +71,7 @@ def test_seed_words_from_pool_equal_generate_state():
 def test_inline_generator_equals_numpy_generator():
     """The compiled PCG64 and ziggurat: 64 runs' first 20 000 numbers each, among them about 2500 through the
     ziggurat's wedges and 90 through its tail, equal numpy's Generator(PCG64(ss)).standard_normal."""
-    from vvsteer.model.streams import _fill_runs_inline, _inline_matches_numpy
+    from vvsteer.model.engine.streams import _fill_runs_inline, _inline_matches_numpy
 
     assert _inline_matches_numpy()
     seeds = run_seeds(20261217, 48) + [SeedSequence(i) for i in range(16)]

@@ -18,60 +18,111 @@ previewed path are seen without noise, as the paper's ω̂* is.
 """
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import control as ct
 import numpy as np
-from numba import njit
+from numpy.random import SeedSequence
 
 from .config import SteeringConfig
 from .costs import J_tot as J_total
-from .engine import _linear_filter_step, accumulate_run_sums
-from .perception import per_sample_std, vestibular_cue
-from .simulator import SimulationResult, prepare, run_generators, run_seeds, seed_record
-from .task import PATH_SINE, path_y
-from .vehicle import kinematics_step, vehicle_from_config, vehicle_step
+from .engine import slots as E
+from .engine.lqg import LQG_SIGNALS, lqg_kernel
+from .engine.packing import batch_params, per_run_values
+from .engine.streams import RunStreams
+from .result import SimulationResult
+from .simulator import prepare, run_seeds, seed_record
 
-#: Options of the LQG driver and their defaults.
-LQG_OPTIONS = {
-    "preview_s": 12.0,  # preview horizon N_p Δt (s); the optimal preview gains have decayed long before 12 s
-    "delay_s": None,  # control delay (s); None: ΔT/2 of the continuous driver (0.2 s)
-    "k_steer": None,  # weight of J_steer,cont in the LQR cost; None: the continuous driver's 0.1
-}
-
-# prm slots
-(L_DT, L_V, L_ALPHA, L_SIGVIS, L_SIGVES, L_EMAX, L_LENGTH, L_X0, L_Y0, L_PSI0, L_A11, L_A12, L_A21,
- L_A22, L_B1, L_B2, L_PATHA, L_PATHD, L_PATHDX) = range(19)
-N_LPRM = 19
-(LI_SIDESLIP, LI_SMALLANGLE, LI_PATHKIND, LI_NMAX, LI_DELAY, LI_RECORD) = range(6)
-N_LIPRM = 6
-#: Recorded columns of the LQG loop.
-LQG_SIGNALS = ("t_s", "x_m", "y_m", "y_target_m", "psi_rad", "yaw_rate_rad_s", "omega_vis_rad_s",
-               "omega_ves_rad_s", "omega_hat_rad_s", "steering_wheel_angle_rad", "steering_rate_rad_s", "v_y_m_s")
+__all__ = ["LQGDriver", "LQGOptions", "LQGResult", "LQG_SIGNALS", "PreviewModel", "lqr_gain", "preview_gains_recursive",
+           "preview_model", "simulate_config", "static_estimator"]
 
 
-def lqg_options(config: SteeringConfig, **overrides) -> dict:
-    """Merged, validated LQG options; ``delay_s`` and ``k_steer`` resolved to numbers."""
-    unknown = set(overrides) - set(LQG_OPTIONS)
-    if unknown:
-        raise ValueError(f"unknown LQG option(s) {sorted(unknown)}; known: {sorted(LQG_OPTIONS)}")
-    o = dict(LQG_OPTIONS, **overrides)
-    if o["delay_s"] is None:
-        o["delay_s"] = config.delta_T_s / 2
-    if o["k_steer"] is None:
-        o["k_steer"] = config.k_steer if config.k_steer is not None else 0.1
-    for key, strict in (("preview_s", True), ("delay_s", False), ("k_steer", True)):
-        v = o[key]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 or (strict and v == 0):
-            raise ValueError(f"LQG {key} must be a finite number {'>' if strict else '>='} 0, got {v!r}")
-    for key in ("preview_s", "delay_s"):
-        n = o[key] / config.dt_s
-        if abs(n - round(n)) > 1e-6:
-            raise ValueError(f"LQG {key}={o[key]} must be a whole number of dt_s={config.dt_s} steps")
-    o["n_preview"] = int(round(o["preview_s"] / config.dt_s))
-    o["n_delay"] = int(round(o["delay_s"] / config.dt_s))
-    return o
+def _check_number(name: str, v, strict: bool, optional: bool = False) -> None:
+    if optional and v is None:
+        return
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 or (strict and v == 0):
+        raise ValueError(f"LQG {name} must be a finite number {'>' if strict else '>='} 0, got {v!r}")
+
+
+@dataclass(frozen=True)
+class LQGOptions:
+    """Options of the LQG driver (frozen, validated, hashable; JSON round-trip with ``to_dict``/``from_dict``).
+
+    Parameters
+    ----------
+    preview_s : float
+        Preview horizon N_p Δt (s); the optimal preview gains have decayed long before the default 12 s.
+    delay_s : float or None
+        Control delay (s); None: ΔT/2 of the continuous driver (0.2 s by default).
+    k_steer : float or None
+        Weight of J_steer,cont in the LQR cost (Eq. 6); None: the config's ``k_steer``, else the continuous
+        driver's 0.1.
+    """
+
+    preview_s: float = 12.0
+    delay_s: float | None = None
+    k_steer: float | None = None
+
+    def __post_init__(self):
+        _check_number("preview_s", self.preview_s, strict=True)
+        _check_number("delay_s", self.delay_s, strict=False, optional=True)
+        _check_number("k_steer", self.k_steer, strict=True, optional=True)
+
+    def replace(self, **changes) -> "LQGOptions":
+        """A copy with some options changed (validated); unknown names raise ``ValueError``."""
+        unknown = set(changes) - {f.name for f in fields(self)}
+        if unknown:
+            raise ValueError(f"unknown LQG option(s) {sorted(unknown)}; known: {sorted(f.name for f in fields(self))}")
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """The options as a JSON-ready dict."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data) -> "LQGOptions":
+        """Options from a dict (unknown names raise ``ValueError``); an ``LQGOptions`` is returned as is."""
+        if isinstance(data, cls):
+            return data
+        if not isinstance(data, dict):
+            raise ValueError(f"LQG options must be a dict or LQGOptions, got {data!r}")
+        return cls().replace(**data)
+
+    def to_json(self, **kw) -> str:
+        return json.dumps(self.to_dict(), **kw)
+
+    @classmethod
+    def from_json(cls, text: str) -> "LQGOptions":
+        return cls.from_dict(json.loads(text))
+
+    def resolve(self, config: SteeringConfig) -> dict:
+        """The options for ``config``: ``delay_s`` and ``k_steer`` as numbers, ``n_preview``/``n_delay`` in steps.
+
+        Parameters
+        ----------
+        config : SteeringConfig
+            The model (Δt, ΔT, k_steer).
+
+        Returns
+        -------
+        dict
+            preview_s, delay_s (s), k_steer, n_preview, n_delay (steps).
+        """
+        o = self.to_dict()
+        if o["delay_s"] is None:
+            o["delay_s"] = config.delta_T_s / 2
+        if o["k_steer"] is None:
+            o["k_steer"] = config.k_steer if config.k_steer is not None else 0.1
+        for key in ("preview_s", "delay_s"):
+            n = o[key] / config.dt_s
+            if abs(n - round(n)) > 1e-6:
+                raise ValueError(f"LQG {key}={o[key]} must be a whole number of dt_s={config.dt_s} steps")
+        o["n_preview"] = int(round(o["preview_s"] / config.dt_s))
+        o["n_delay"] = int(round(o["delay_s"] / config.dt_s))
+        return o
 
 
 @dataclass
@@ -182,114 +233,6 @@ def static_estimator(config: SteeringConfig, F: np.ndarray, g: np.ndarray):
     return F.copy(), g.copy(), H, np.outer(g / g[1], w), np.zeros(2)
 
 
-@njit(cache=True)
-def lqg_kernel(prm, iprm, rng_sense, table, vesA, vesB, vesC, vesD, estF, estG, estH, estK, est_x0,
-               Kx, Kb, Kp, Kp_sine, record, out):
-    """One run of the LQG driver; ``out`` = [n, Σe², Σδ̇², diverged, Σ(z_vis−r)², Σ(z_ves−r)², Σr², peak |r|].
-
-    For the sine path the preview term Σ_j Kp_j A sin(k(X + j v Δt)) is A[sin(kX) C + cos(kX) S] with
-    ``Kp_sine`` = (C, S) = (Σ Kp_j cos(k j v Δt), Σ Kp_j sin(k j v Δt)); other paths sum the points.
-    """
-    dt = prm[L_DT]
-    v = prm[L_V]
-    alpha = prm[L_ALPHA]
-    n_max = iprm[LI_NMAX]
-    d = iprm[LI_DELAY]
-    kind = iprm[LI_PATHKIND]
-    pA, pD, pdx = prm[L_PATHA], prm[L_PATHD], prm[L_PATHDX]
-    Np1 = Kp.size
-    ves_state = np.zeros(vesA.shape[0])
-    est_x = est_x0.copy()
-    buf = np.zeros(d + 1)
-    X, Y, psi = prm[L_X0], prm[L_Y0], prm[L_PSI0]
-    vy = 0.0
-    r = 0.0
-    delta = 0.0
-    delta_prev = 0.0
-    rate = 0.0
-    sum_e2 = 0.0
-    steer = 0.0
-    ssq_vis = 0.0
-    ssq_ves = 0.0
-    sum_r2 = 0.0
-    peak_r = 0.0
-    diverged = 0
-    n = n_max
-    do_record = iprm[LI_RECORD] != 0
-    for i in range(n_max):
-        if i > 0:
-            X, Y, psi = kinematics_step(X, Y, psi, math.cos(psi), math.sin(psi), v, vy, r, dt,
-                                        iprm[LI_SIDESLIP] != 0, iprm[LI_SMALLANGLE] != 0)
-            delta_prev = delta
-            vy, r = vehicle_step(vy, r, delta, prm[L_A11], prm[L_A12], prm[L_A21], prm[L_A22],
-                                 prm[L_B1], prm[L_B2], dt)
-            delta = delta + rate * dt
-        if X >= prm[L_LENGTH]:
-            n = i
-            break
-        y_star = path_y(X, kind, pA, pD, pdx, table)
-        e = Y - y_star
-        if not (abs(e) <= prm[L_EMAX]) or math.cos(psi) <= 0.0 or not math.isfinite(delta):
-            diverged = 1
-            n = i
-            break
-        # --- perception (as the engine): noisy cues, Kalman filter with the efference copy ---------
-        nu_vis = prm[L_SIGVIS] * rng_sense.standard_normal()
-        nu_ves = prm[L_SIGVES] * rng_sense.standard_normal()
-        om_body = _linear_filter_step(ves_state, r, vesA, vesB, vesC, vesD[0])
-        om_vis = r + nu_vis
-        om_ves = vestibular_cue(om_body, alpha, nu_ves, False)
-        if i > 0:
-            est_x[:] = estF @ est_x + estG * delta_prev
-        z0 = om_vis - (estH[0] @ est_x)
-        z1 = om_ves - (estH[1] @ est_x)
-        est_x[:] = est_x + estK[:, 0] * z0 + estK[:, 1] * z1
-        # --- optimal control: u = −K s with s = [v̂_y, r̂, ψ, Y, δ, pending u, previewed path] ---------
-        u = -(Kx[0] * est_x[0] + Kx[1] * est_x[1] + Kx[2] * psi + Kx[3] * Y + Kx[4] * delta)
-        for j in range(d):
-            u -= Kb[j] * buf[j]
-        if kind == PATH_SINE:
-            ph = math.pi * X / pD
-            u -= pA * (math.sin(ph) * Kp_sine[0] + math.cos(ph) * Kp_sine[1])
-        else:
-            for j in range(Np1):
-                u -= Kp[j] * path_y(X + j * v * dt, kind, pA, pD, pdx, table)
-        if d > 0:
-            rate = buf[d - 1]
-            for j in range(d - 1, 0, -1):
-                buf[j] = buf[j - 1]
-            buf[0] = u
-        else:
-            rate = u
-        steer += rate * rate
-        sum_e2, ssq_vis, ssq_ves, sum_r2, peak_r = accumulate_run_sums(sum_e2, ssq_vis, ssq_ves, sum_r2, peak_r,
-                                                                       e, om_vis, om_ves, r)
-        if do_record:
-            rec = record[i]
-            rec[0] = i * dt
-            rec[1] = X
-            rec[2] = Y
-            rec[3] = y_star
-            rec[4] = psi
-            rec[5] = r
-            rec[6] = om_vis
-            rec[7] = om_ves
-            rec[8] = est_x[1]
-            rec[9] = delta
-            rec[10] = rate
-            rec[11] = vy
-    if not diverged and n == n_max:
-        diverged = 1
-    out[0] = n
-    out[1] = sum_e2
-    out[2] = steer
-    out[3] = diverged
-    out[4] = ssq_vis
-    out[5] = ssq_ves
-    out[6] = sum_r2
-    out[7] = peak_r
-
-
 @dataclass
 class LQGResult(SimulationResult):
     """A ``SimulationResult`` of the LQG driver (J_steer is J_steer,cont in rad²/s³), plus its options."""
@@ -305,17 +248,20 @@ class LQGResult(SimulationResult):
 class LQGDriver:
     """Prepared LQG driver for one config: the LQR gain (computed once) and the simulator inputs.
 
+    ``options`` (an ``LQGOptions`` or a dict; default ``config.lqg``) with ``changes`` (option=value) on top.
     ``config.perception`` picks the estimator ("kalman" with ``config.kalman`` options, or
     "cue_integration" as its flat-prior limit); costs use ``k_steer`` (default 0.1, as the continuous driver).
     """
 
-    def __init__(self, config: SteeringConfig, **options):
+    def __init__(self, config: SteeringConfig, options: LQGOptions | dict | None = None, **changes):
         if config.vestibular_rescaling:
             raise ValueError("the LQG driver has no vestibular_rescaling; use kalman alpha_hat='alpha'")
         if config.tau_s or config.tau_m or config.omega_star_noise:
             raise ValueError("the LQG driver supports no tau_s, tau_m or omega_star_noise (use LQG delay_s)")
+        base = LQGOptions.from_dict(options) if options is not None else getattr(config, "lqg", LQGOptions())
+        self.lqg = LQGOptions.from_dict(base).replace(**changes)
         self.config = config.replace(driver="continuous")
-        self.options = lqg_options(self.config, **options)
+        self.options = self.lqg.resolve(self.config)
         self.prep = prepare(self.config)
         self.model = preview_model(self.config, self.prep.F, self.prep.g, self.options)
         self.K = lqr_gain(self.model)
@@ -358,69 +304,109 @@ class LQGDriver:
 
     def simulate(self, n_runs: int | None = None, seed=0, seeds=None, record: bool | int = False,
                  alpha=None) -> LQGResult:
-        """``n_runs`` runs (run i: ``run_seeds(seed, n)[i]``) at motion scaling ``alpha`` (scalar or per run)."""
+        """Simulate the LQG driver.
+
+        Parameters
+        ----------
+        n_runs : int, optional
+            Number of runs (default 1, or ``len(seeds)``); run i uses ``run_seeds(seed, n_runs)[i]``.
+        seed : int or SeedSequence
+            Root of the experiment.
+        seeds : sequence of SeedSequence or int, optional
+            Explicit seeds, one per run.
+        record : bool or int
+            Keep the time series (``LQG_SIGNALS``) of all runs or of the first ``record``.
+        alpha : float or array, optional
+            Motion scaling α, scalar or per run (default ``config.alpha``).
+
+        Returns
+        -------
+        LQGResult
+            J_path (m²), J_steer,cont (rad²/s³), J_tot with the LQG ``k_steer`` (Eqs. 5–6).
+        """
         c, prep, o = self.config, self.prep, self.options
         if seeds is None:
             n_runs = 1 if n_runs is None else n_runs
             if not isinstance(n_runs, (int, np.integer)) or n_runs < 1:
                 raise ValueError(f"n_runs must be a whole number >= 1, got {n_runs!r}")
             seeds = run_seeds(seed, int(n_runs))
+        else:
+            seeds = [s if isinstance(s, SeedSequence) else SeedSequence(s) for s in seeds]
         n = len(seeds)
-        alphas = np.broadcast_to(np.asarray(c.alpha if alpha is None else alpha, float), (n,))
-        if not np.all(np.isfinite(alphas)) or np.any(alphas < 0):
-            raise ValueError(f"alpha must be finite and >= 0, got {alphas}")
-        n_max = int(1.5 * prep.n_nominal) + 200
+        values = per_run_values(c, n, {} if alpha is None else {"alpha": alpha})
+        alphas = values["alpha"]
+        prm, iprm, _ = batch_params(prep, values)
+        n_max = int(prep.iprm[E.I_NMAX])
         kind, pA, pD, pdx, table = prep.path.numba_args()
-        X0, Y0, psi0 = prep.path.start_state(c.start_state)
-        veh = vehicle_from_config(c)
-        Av, bv = np.asarray(veh.A, float), np.asarray(veh.B, float)[:, 0]
-        prm = np.zeros(N_LPRM)
-        prm[[L_DT, L_V, L_EMAX, L_LENGTH, L_X0, L_Y0, L_PSI0]] = [c.dt_s, c.speed_m_s, c.max_lateral_error_m,
-                                                                   prep.path.length_m, X0, Y0, psi0]
-        prm[L_A11:L_B2 + 1] = [Av[0, 0], Av[0, 1], Av[1, 0], Av[1, 1], bv[0], bv[1]]
-        prm[[L_PATHA, L_PATHD, L_PATHDX]] = [pA, pD, pdx]
-        prm[L_SIGVIS] = per_sample_std(c.sigma_vis_rad_s, c.dt_s, c.noise_mode)
-        prm[L_SIGVES] = per_sample_std(c.sigma_ves_rad_s, c.dt_s, c.noise_mode)
-        iprm = np.zeros(N_LIPRM, np.int64)
-        iprm[[LI_SIDESLIP, LI_SMALLANGLE, LI_PATHKIND, LI_NMAX, LI_DELAY]] = [
-            int(c.sideslip), int(c.kinematics == "small_angle"), kind, n_max, o["n_delay"]]
         d = o["n_delay"]
         Kx, Kb, Kp = self.K[:5].copy(), self.K[5:5 + d].copy(), self.K[5 + d:].copy()
         ph = math.pi / pD * c.speed_m_s * c.dt_s * np.arange(Kp.size)
         Kp_sine = np.array([np.dot(Kp, np.cos(ph)), np.dot(Kp, np.sin(ph))])
         vesA, vesB, vesC, vesD = prep.ves_filter
         n_rec = n if record is True else int(record)
-        outs = np.zeros((n, 8))
+        outs = np.zeros((n, E.N_OUT))
         timeseries = []
-        for i, ss in enumerate(seeds):
-            p = prm.copy()
-            p[L_ALPHA] = alphas[i]
-            ip = iprm.copy()
-            ip[LI_RECORD] = int(i < n_rec)
-            rec = np.zeros((n_max, len(LQG_SIGNALS))) if i < n_rec else np.zeros((1, len(LQG_SIGNALS)))
-            est = self.estimator(float(alphas[i]))
-            rs, _ = run_generators(ss)
-            lqg_kernel(p, ip, rs, table, vesA, vesB, vesC, vesD, *est, Kx, Kb, Kp, Kp_sine, rec, outs[i])
-            if i < n_rec:
-                m = int(outs[i, 0])
-                timeseries.append({name: rec[:m, j].copy() for j, name in enumerate(LQG_SIGNALS)})
-        n_s = outs[:, 0]
-        div = outs[:, 3] > 0
+        # each run's sensory numbers, two per step (ν_vis, ν_ves), from its own stream as for the other drivers
+        streams = RunStreams()
+        rows = min(n, _NOISE_ROWS)
+        noise_s, noise_m = np.empty((rows, 2 * n_max)), np.empty((rows, 1))
+        for start in range(0, n, rows):
+            chunk = seeds[start:start + rows]
+            streams.fill(chunk, noise_s, noise_m)
+            for j in range(len(chunk)):
+                i = start + j
+                iprm[i, E.I_RECORD] = int(i < n_rec)
+                rec = np.zeros((n_max if i < n_rec else 1, len(LQG_SIGNALS)))
+                est = self.estimator(float(alphas[i]))
+                lqg_kernel(prm[i], iprm[i], d, noise_s[j], table, vesA, vesB, vesC, vesD, *est, Kx, Kb, Kp, Kp_sine,
+                           rec, outs[i])
+                if i < n_rec:
+                    m = int(outs[i, E.O_N])
+                    timeseries.append({name: rec[:m, q].copy() for q, name in enumerate(LQG_SIGNALS)})
+        n_s = outs[:, E.O_N]
+        div = outs[:, E.O_DIVERGED] > 0
         n_cost = np.where(div, np.maximum(n_s, prep.n_nominal), n_s)
-        sum_e2 = outs[:, 1] + np.where(div, (n_cost - n_s) * c.max_lateral_error_m ** 2, 0.0)
+        sum_e2 = outs[:, E.O_SUM_E2] + np.where(div, (n_cost - n_s) * c.max_lateral_error_m ** 2, 0.0)
         Jp = sum_e2 / n_cost
-        Js = outs[:, 2] / (n_cost * c.dt_s)
+        Js = outs[:, E.O_STEER] / (n_cost * c.dt_s)
         params = {"alpha": np.asarray(alphas, float)}
         return LQGResult(
             config=c, seeds=[seed_record(s) for s in seeds], params=params, J_path=Jp, J_steer=Js,
             J_tot=J_total(Jp, Js, c.k_path, o["k_steer"]), n_adjustments=np.zeros(n, int), diverged=div,
-            n_samples=n_s.astype(int), peak_yaw_rate_rad_s=outs[:, 7], ssq_vis=outs[:, 4], ssq_ves=outs[:, 5],
-            sum_r2=outs[:, 6], adjustments=[], timeseries=timeseries,
+            n_samples=n_s.astype(int), peak_yaw_rate_rad_s=outs[:, E.O_PEAK_R], ssq_vis=outs[:, E.O_SSQ_VIS],
+            ssq_ves=outs[:, E.O_SSQ_VES], sum_r2=outs[:, E.O_SUM_R2], adjustments=[], timeseries=timeseries,
             lqg={k: v for k, v in o.items()})
 
 
-def simulate_lqg(config: SteeringConfig | None = None, n_runs: int | None = None, seed=0, seeds=None,
-                 record: bool | int = False, alpha=None, **options) -> LQGResult:
-    """Simulate the LQG driver; ``options`` are ``LQG_OPTIONS`` (preview_s, delay_s, k_steer)."""
-    return LQGDriver(config or SteeringConfig(perception="kalman"), **options).simulate(
-        n_runs, seed=seed, seeds=seeds, record=record, alpha=alpha)
+#: Runs whose noise blocks are drawn at a time.
+_NOISE_ROWS = 32
+
+
+def simulate_config(config: SteeringConfig, seeds, values: dict, record: bool | int = False, path=None) -> LQGResult:
+    """``simulate`` for ``config.driver="lqg"`` (the driver registry's entry): options from ``config.lqg``.
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        The model, ``driver="lqg"``.
+    seeds : list of SeedSequence
+        One per run.
+    values : dict
+        ``per_run_values``; only α may vary from run to run.
+    record : bool or int
+        Time series of all runs or of the first ``record``.
+    path : None
+        The LQG driver follows the config's manoeuvre only.
+
+    Returns
+    -------
+    LQGResult
+        With ``config`` the given one.
+    """
+    if path is not None:
+        raise ValueError("the LQG driver follows the config's manoeuvre; path= is not supported")
+    for name, arr in values.items():
+        if name != "alpha" and np.any(np.asarray(arr) != getattr(config, name)):
+            raise ValueError(f"the LQG driver takes only alpha per run, not {name}")
+    res = LQGDriver(config).simulate(seeds=seeds, record=record, alpha=values["alpha"])
+    return dataclasses.replace(res, config=config)

@@ -1,6 +1,6 @@
 """The compiled loop in lock-step: all runs of a chunk advance one time step together.
 
-``run_lockstep`` computes exactly what ``engine.run_kernel`` computes (same functions, same order of
+``run_lockstep`` computes exactly what ``scalar.run_kernel`` computes (same functions, same order of
 floating-point operations, so the same numbers to the last bit), but turned inside out: each step
 is a handful of loops over the runs of the chunk. Without branches in those loops LLVM vectorises
 them across runs, which is where the speed comes from (docs/benchmarks.md). What happens rarely, an
@@ -10,7 +10,7 @@ contributes nothing more to its sums.
 
 It covers the configurations the studies run in bulk: cue integration (``perception=
 "cue_integration"``) without a motion-cueing/canal filter or lateral channel, and no time series.
-``simulator`` sends everything else to ``run_kernel``.
+``dispatch`` sends everything else to ``scalar.run_kernel``.
 
 Buffers are per run: the sensory noise block is a row of ``noise_sense`` (read one column per step),
 the primitive superpositions live in rings of a power-of-two length per run.
@@ -22,19 +22,15 @@ import math
 import numpy as np
 from numba import njit
 
-from .controllers import accumulator_step, continuous_rate, needed_adjustment
-from .engine import (I_DRIVER, I_HPERSIST, I_NDELAY, I_NM, I_NMAX, I_NS, I_OMEGAREF, I_OMODE, I_PATHKIND,
-                     I_PLANNED, I_RESCALE, I_SIDESLIP, I_SMALLANGLE, I_STARNOISE, N_STEP_MAX, O_DIVERGED,
-                     O_DIVERGED_AT, O_EXHAUSTED, O_N, O_NADJ, O_PEAK_R, O_SSQ_VES, O_SSQ_VIS, O_STEER, O_SUM_E2,
-                     O_SUM_R2, P_A11, P_A12, P_A21, P_A22, P_ALPHA, P_B1, P_B2, P_DELTAT, P_DT, P_EMAX, P_GATE,
-                     P_K, P_KACC, P_KCODE, P_LEAK, P_LENGTH, P_PATHA, P_PATHD, P_PATHDX, P_PSI0, P_REFR, P_SIGM,
-                     P_SIGN, P_SIGSTAR, P_SIGVES, P_SIGVIS, P_STEERFAC, P_THRESH, P_TP, P_V, P_WVES, P_WVIS,
-                     P_X0, P_Y0, ROTATE_SERIES_MAX, _rotate, _rotate_series)
-from .perception import integrate_cues, vestibular_cue
-from .task import (PATH_SINE, arc_small_angle_yaw_rate, arc_yaw_rate, course_direction, desired_yaw_rate, path_y,
-                   preview_offset)
-from .vehicle import kinematics_step, vehicle_step
+from ..controllers import accumulator_step, continuous_rate, needed_adjustment
+from ..perception import integrate_cues, vestibular_cue
+from ..task import (PATH_SINE, arc_small_angle_yaw_rate, arc_yaw_rate, course_direction, desired_yaw_rate, path_y,
+                    preview_offset)
+from ..vehicle import kinematics_step, vehicle_step
+from .scalar import ROTATE_SERIES_MAX, _rotate, _rotate_series
+from .slots import *  # noqa: F401,F403  the slot constants (P_*, I_*, O_*), N_STEP_MAX, KERNEL_CACHE
 
+__all__ = ["CHUNK", "run_lockstep"]
 
 #: Runs per chunk (per kernel call). A compile-time constant here, in the module that compiles the
 #: loops over it: numba's cache does not see changes to globals imported from other modules.
@@ -42,11 +38,11 @@ CHUNK = 32
 _N_ROWS = 58  # rows of W named in run_lockstep
 
 
-@njit(cache=True)
+@njit(cache=KERNEL_CACHE)
 def _ring_add(ring, j, R, start, amp, kernel, jk):
     """ring[j, (start + q) mod R] += amp·kernel[jk, q] (R a power of two), as two contiguous loops.
 
-    Unsigned indices (see ``engine.superpose``) let LLVM vectorise both loops.
+    Unsigned indices (see ``scalar.superpose``) let LLVM vectorise both loops.
     """
     ju, jku = np.uint64(j), np.uint64(jk)
     s = np.uint64(start & (R - 1))
@@ -58,9 +54,9 @@ def _ring_add(ring, j, R, start, amp, kernel, jk):
         ring[ju, q - n1] += amp * kernel[jku, q]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=KERNEL_CACHE, error_model="numpy")
 def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, adj_t, adj_amp, out):
-    """Simulate runs 0 … n_active−1 of a chunk in lock-step (arguments as in ``engine.run_kernel``)."""
+    """Simulate runs 0 … n_active−1 of a chunk in lock-step (arguments as in ``scalar.run_kernel``)."""
     L = CHUNK  # every loop runs over the whole chunk (a constant trip count vectorises best)
     p, ip = prm[0], iprm[0]  # options shared by all runs of a chunk
     dt, v = p[P_DT], p[P_V]
@@ -126,7 +122,7 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
     Gdot2 = Gdot.reshape((1, nG))
     ddot_ring = np.zeros((L, RG + 8))  # padded: rows 2^n doubles apart would share L1 cache sets
     Pp_ring = np.zeros((L, RH + 8))
-    # H_scaling="scaled_K_Gss_persist": steps ε̃·H(T_H) of the running residual sum R_res (engine._run_one)
+    # H_scaling="scaled_K_Gss_persist": steps ε̃·H(T_H) of the running residual sum R_res (scalar._run_one)
     Rp_ring = np.zeros((L, RH + 8 if persist else 1))
     ks = 0
     n_alive = n_active
@@ -293,7 +289,7 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
                 ddot_prev[j] = rate
                 steer[j] += rate * rate if alive[j] != 0.0 else 0.0
         # --- sums behind the costs and the reliabilities -------------------------------------------
-        for j in range(L):  # engine.accumulate_run_sums; an ended run adds +0.0 (its sums are never −0.0)
+        for j in range(L):  # scalar.accumulate_run_sums; an ended run adds +0.0 (its sums are never −0.0)
             on = alive[j] != 0.0
             e, r_j = Y[j] - y_star[j], r[j]
             d_vis, d_ves = om_vis[j] - r_j, om_ves[j] - r_j

@@ -2,8 +2,8 @@
 
 ``run_kernel`` only composes the small compiled functions of the model modules; each equation
 lives in its own module. One call simulates a chunk of up to ``lockstep.CHUNK`` runs, one after the other (so the
-per-call overhead is shared); every run has its own parameters (rows of ``prm``/``iprm``, slots
-named below), its own buffers and its own standard-normal numbers, drawn beforehand from the run's numpy ``Generator``
+per-call overhead is shared); every run has its own parameters (rows of ``prm``/``iprm``, columns
+named in ``slots``), its own buffers and its own standard-normal numbers, drawn beforehand from the run's numpy ``Generator``
 (see ``streams.draw_noise``): a sensory block consumed in a fixed order (per step ν_vis, ν_ves,
 [ν_star], [ν_oto], [n_acc]) and a motor block (one number per adjustment). A run's numbers are therefore the
 same whichever chunk or batch it is simulated in. A run that would need more numbers than its blocks
@@ -17,41 +17,17 @@ import math
 import numpy as np
 from numba import njit
 
-from .controllers import accumulator_step, continuous_rate, needed_adjustment
-from .perception import integrate_cues, vestibular_cue
-from .task import PATH_SINE, course_direction, desired_yaw_rate, path_y
-from .vehicle import kinematics_step, vehicle_step
+from ..controllers import accumulator_step, continuous_rate, needed_adjustment
+from ..perception import integrate_cues, vestibular_cue
+from ..task import PATH_SINE, course_direction, desired_yaw_rate, path_y
+from ..vehicle import kinematics_step, vehicle_step
+from .slots import *  # noqa: F401,F403  the slot constants (P_*, I_*, L_*, O_*), N_STEP_MAX, KERNEL_CACHE
 
-# float slots
-(P_DT, P_V, P_TP, P_ALPHA, P_WVIS, P_WVES, P_K, P_KACC, P_SIGVIS, P_SIGVES, P_SIGSTAR, P_SIGM,
- P_SIGN, P_LEAK, P_GATE, P_REFR, P_DELTAT, P_THRESH, P_KCODE, P_EMAX, P_LENGTH, P_X0, P_Y0,
- P_PSI0, P_A11, P_A12, P_A21, P_A22, P_B1, P_B2, P_PATHA, P_PATHD, P_PATHDX, P_STEERFAC) = range(34)
-N_PRM = 34
-# int slots
-(I_DRIVER, I_OMODE, I_STARNOISE, I_SIDESLIP, I_RESCALE, I_NDELAY, I_NS, I_NM, I_PATHKIND,
- I_NMAX, I_PLANNED, I_ESTIMATOR, I_RECORD, I_SMALLANGLE, I_OMEGAREF, I_HPERSIST) = range(16)
-N_IPRM = 16
-
-#: Columns of the recorded time series (``record`` array), in order.
-SIGNALS = ("t_s", "x_m", "y_m", "y_target_m", "psi_rad", "yaw_rate_rad_s", "omega_vis_rad_s",
-           "omega_ves_rad_s", "omega_hat_rad_s", "omega_star_rad_s", "steering_wheel_angle_rad",
-           "steering_rate_rad_s", "delta_error_rad", "accumulator", "v_y_m_s", "a_y_m_s2",
-           "f_y_cued_m_s2", "tilt_rad", "otolith_m_s2", "predicted_delta_rad")
-
-# lateral (otolith) channel parameters (float array `lat_prm`)
-L_ON, L_GAIN, L_TILT, L_RATE_STEP, L_G, L_SIGOTO = range(6)
-N_SIG = len(SIGNALS)
-
-# kernel outputs (float array `out`)
-(O_N, O_SUM_E2, O_STEER, O_NADJ, O_DIVERGED, O_SSQ_VIS, O_SSQ_VES, O_SUM_R2, O_PEAK_R,
- O_DIVERGED_AT, O_EXHAUSTED) = range(11)
-N_OUT = 11
-#: Most sensory numbers one step draws (ν_vis, ν_ves, ν_star, ν_oto, n_acc): a run stops as exhausted
-#: when fewer are left in its block.
-N_STEP_MAX = 5
+__all__ = ["ROTATE_SERIES_MAX", "accumulate_run_sums", "row_prefixes", "run_kernel", "superpose", "tilt_command",
+           "tilt_step_limited"]
 
 
-@njit(cache=True)
+@njit(cache=KERNEL_CACHE)
 def _linear_filter_step(x, u, A, B, C, D):
     """One step of a discrete LTI filter x⁺ = A x + B u, y = C x + D u (returns y; x updated)."""
     y = D * u
@@ -63,21 +39,21 @@ def _linear_filter_step(x, u, A, B, C, D):
     return y
 
 
-@njit(cache=True)
+@njit(cache=KERNEL_CACHE)
 def accumulate_run_sums(sum_e2, ssq_vis, ssq_ves, sum_r2, peak_r, e, om_vis, om_ves, r):
     """Per-step sums behind J_path (Σe²), Eq. 4's reliabilities (Σ(ω̂_cue − ω)²), Σω² and the peak |ω|."""
     return (sum_e2 + e * e, ssq_vis + (om_vis - r) * (om_vis - r), ssq_ves + (om_ves - r) * (om_ves - r),
             sum_r2 + r * r, max(peak_r, abs(r)))
 
 
-@njit(cache=True)
+@njit(cache=KERNEL_CACHE)
 def tilt_command(a_lowpass, g_acc):
     """Tilt-coordination command θ_cmd = asin(G_a L(s) a_y / g), clipped to ±90°."""
     x = a_lowpass / g_acc
     return math.asin(min(1.0, max(-1.0, x)))
 
 
-@njit(cache=True)
+@njit(cache=KERNEL_CACHE)
 def tilt_step_limited(theta, theta_cmd, max_step):
     """Cab tilt following its command with |θ̇| ≤ θ̇_max (max_step = θ̇_max Δt)."""
     return theta + min(max_step, max(-max_step, theta_cmd - theta))
@@ -86,7 +62,7 @@ def tilt_step_limited(theta, theta_cmd, max_step):
 ROTATE_SERIES_MAX = 0.05  # |h| below which _rotate uses the Taylor series
 
 
-@njit(cache=True, inline="always")
+@njit(cache=KERNEL_CACHE, inline="always")
 def _rotate_series(c, s, h):
     """(cos(θ+h), sin(θ+h)) from (cos θ, sin θ) with the Taylor series of sin h, cos h (|h| < 0.05)."""
     h2 = h * h
@@ -95,7 +71,7 @@ def _rotate_series(c, s, h):
     return c * ch - s * sh, s * ch + c * sh
 
 
-@njit(cache=True)
+@njit(cache=KERNEL_CACHE)
 def _rotate(c, s, h):
     """(cos(θ+h), sin(θ+h)) from (cos θ, sin θ): angle addition, with a Taylor series for small h.
 
@@ -108,7 +84,7 @@ def _rotate(c, s, h):
     return c * ch - s * sh, s * ch + c * sh
 
 
-@njit(cache=True)
+@njit(cache=KERNEL_CACHE)
 def superpose(out, start, amp, kernel):
     """out[start + q] += amp·kernel[q]: one primitive added to a buffer from its onset ``start``.
 
@@ -120,7 +96,7 @@ def superpose(out, start, amp, kernel):
         out[s + q] += amp * kernel[q]
 
 
-@njit(cache=True)
+@njit(cache=KERNEL_CACHE)
 def row_prefixes(a, b, n):
     """(2, Σn): the first n[j] entries of each row j of ``a`` (row 0) and ``b`` (row 1), run after run."""
     out = np.empty((2, n.sum()))
@@ -133,7 +109,7 @@ def row_prefixes(a, b, n):
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=KERNEL_CACHE, error_model="numpy")
 def run_kernel(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, vesC, vesD,
                lateral, lat_prm, estF, estG, estH, estK, est_x0, record, adj_t, adj_amp, out):
     """Simulate runs 0 … n_active−1 of a chunk; row j of every array belongs to run j."""
@@ -143,7 +119,7 @@ def run_kernel(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, ve
                  adj_amp[j], out[j])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=KERNEL_CACHE, error_model="numpy")
 def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, vesC, vesD,
              lateral, lat_prm, estF, estG, estH, estK, est_x0, record, adj_t, adj_amp, out):
     """One run; fills ``out`` (O_* slots), ``record`` (when ``iprm[I_RECORD]``) and the adjustments."""

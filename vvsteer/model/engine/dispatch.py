@@ -1,0 +1,231 @@
+"""Running a prepared batch: noise blocks and their retries, buffers, chunks, the choice of kernel.
+
+``run_prepared`` simulates the runs chunk by chunk (``CHUNK`` runs per kernel call). Each run draws
+its numbers from its own stream (``streams.RunStreams``): a sensory block, then a motor block. A run
+that uses up a block is repeated with the next, longer tier of blocks (``noise_block_tiers``), which
+begins with the same numbers, so a run gives the same numbers in any batch. Chunks of at least
+``LOCKSTEP_MIN_RUNS`` runs whose options the lock-step kernel covers (``Prepared.lockstep``) go
+through ``lockstep.run_lockstep``, the rest through ``scalar.run_kernel``; both give the same numbers.
+"""
+from __future__ import annotations
+
+import threading
+from functools import lru_cache
+
+import numpy as np
+from numpy.random import SeedSequence
+
+from ..costs import J_tot
+from ..result import SimulationResult
+from . import slots as E
+from .lockstep import CHUNK, run_lockstep
+from .packing import NO_ESTIMATOR, Prepared, batch_params, estimator_for, scaled_H
+from .scalar import row_prefixes, run_kernel
+from .streams import RunStreams
+
+__all__ = ["CHUNK", "LOCKSTEP_MIN_RUNS", "MOTOR_BLOCK", "MOTOR_FIRST", "ChunkBuffers", "fill_chunk",
+           "noise_block_sizes", "noise_block_tiers", "run_chunk", "run_prepared", "seed_record"]
+
+
+def seed_record(ss: SeedSequence) -> dict:
+    """A run's SeedSequence as JSON-ready ``{"entropy", "spawn_key"}``."""
+    return {"entropy": int(ss.entropy) if isinstance(ss.entropy, int) else list(ss.entropy),
+            "spawn_key": list(ss.spawn_key)}
+
+
+#: Motor numbers per intermittent run (one per adjustment): the default driver makes about 120
+#: adjustments on the 10-cone slalom, 180 at k = 500 and 280 at k = 1000 (the reproduction's grids
+#: reach k = 2000). A run that needs more is repeated with the large blocks
+#: (``noise_block_sizes(..., extra=True)``).
+MOTOR_BLOCK = 512
+#: Motor numbers drawn at first: the first ones of the run's MOTOR_BLOCK. A run that makes more
+#: adjustments is repeated with the whole block, which gives it the same numbers it would have had.
+MOTOR_FIRST = 256
+
+
+def noise_block_sizes(prep, extra: bool = False) -> tuple[int, int]:
+    """(sensory, motor) numbers of a run's stream: enough for a nominal run, or (``extra``) for the longest.
+
+    The continuous driver has no motor noise; it still gets one motor number (never used).
+    """
+    c = prep.config
+    per_step = 2 + int(c.omega_star_noise) + int(c.sigma_n > 0) + int(prep.lat_prm[E.L_ON] != 0)
+    n_steps = int(prep.iprm[E.I_NMAX]) if extra else prep.n_nominal + 64
+    if c.driver == "continuous":
+        return per_step * n_steps, 1
+    return per_step * n_steps, (n_steps if extra else MOTOR_BLOCK)
+
+
+def noise_block_tiers(prep) -> list[tuple[int, int]]:
+    """The block sizes a run is tried with in turn, each a prefix-preserving extension of the one before
+    (same sensory block, longer motor block) until the last, ``noise_block_sizes(prep, extra=True)``.
+
+    The last tier holds the numbers of a run of the step limit n_max, so no run exhausts it: a run that
+    reaches n_max ends there as diverged (its sensory buffer gets ``E.N_STEP_MAX`` more slots, never
+    drawn nor read, so that the kernels' check for the next step's numbers passes up to n_max).
+    """
+    s, m = noise_block_sizes(prep)
+    tiers = [(s, MOTOR_FIRST), (s, m)] if m > MOTOR_FIRST else [(s, m)]
+    return tiers + [noise_block_sizes(prep, extra=True)]
+
+
+#: Fewest runs a chunk sends through the lock-step kernel, which always steps all CHUNK rows; the scalar
+#: kernel is faster below this (measured on the AMD EPYC host, 2026-12-17: the lock-step chunk costs as much
+#: as about 11 intermittent or 9 continuous runs in the scalar kernel). Both give the same numbers.
+LOCKSTEP_MIN_RUNS = 12
+
+
+class ChunkBuffers:
+    """Kernel inputs and outputs of one chunk, allocated once per batch and reused chunk after chunk."""
+
+    def __init__(self, prep: Prepared, blocks, rows: int = CHUNK):
+        L, n_max = rows, int(prep.iprm[E.I_NMAX])
+        self.blocks = blocks
+        # blocks for the longest run: slack slots, left unused (see noise_block_tiers)
+        pad = E.N_STEP_MAX if blocks[0] >= noise_block_sizes(prep, extra=True)[0] else 0
+        self.prm = np.tile(prep.prm, (L, 1))
+        self.iprm = np.tile(prep.iprm, (L, 1))
+        self.H = np.tile(prep.H_normalised, (L, 1))
+        self.out = np.zeros((L, E.N_OUT))
+        # the large buffers (a few MB): those of this size a batch of this thread ``release``d, if
+        # any; every row a chunk uses is overwritten before it is read
+        self._key = (L, blocks, n_max, pad)
+        spare = _spare_buffers().pop(self._key, None)
+        if spare is None:
+            spare = (np.zeros((L, blocks[0] + pad)), np.zeros((L, blocks[1])), np.empty((L, n_max)),
+                     np.empty((L, n_max)), RunStreams())
+        self.noise_s, self.noise_m, self.adj_t, self.adj_amp, self.streams = spare
+        self.noise_s_drawn = self.noise_s[:, :blocks[0]]  # the part filled from the runs' streams
+
+    def release(self) -> None:
+        """Hand the large buffers to the thread's next batch (do not use this object afterwards)."""
+        pool = _spare_buffers()
+        pool[self._key] = (self.noise_s, self.noise_m, self.adj_t, self.adj_amp, self.streams)
+        while len(pool) > _SPARE_SIZES:
+            del pool[next(iter(pool))]  # the longest unused
+
+
+_spare = threading.local()
+_SPARE_SIZES = 4  # buffer sizes kept per thread (about 4 MB each)
+
+
+def _spare_buffers() -> dict:
+    """This thread's released large buffers, by size."""
+    if not hasattr(_spare, "pool"):
+        _spare.pool = {}
+    return _spare.pool
+
+
+def fill_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, buf: ChunkBuffers, batch):
+    """Kernel inputs of the runs ``idx`` into ``buf``: parameter rows, H, noise; returns the recorded rows."""
+    m = len(idx)
+    buf.prm[:m], buf.iprm[:m] = batch[0][idx], batch[1][idx]
+    buf.prm[m:], buf.iprm[m:] = buf.prm[0], buf.iprm[0]  # the lock-step kernel also steps unused rows
+    if prep.config.H_scaling != "normalised":
+        for j, i in enumerate(idx):
+            buf.H[j] = scaled_H(prep, float(values["K_s"][i]))
+    record_rows = np.asarray(idx) < n_rec
+    buf.iprm[:m, E.I_RECORD] = record_rows
+    buf.streams.fill([seeds[i] for i in idx], buf.noise_s_drawn, buf.noise_m)
+    buf.out[:] = 0.0
+    return record_rows
+
+
+@lru_cache(maxsize=64)
+def _no_estimators(m: int) -> tuple:
+    """The scalar kernel's estimator inputs for m runs without an estimator, and its (unwritten) record
+    array: built once per m (zero-size or never written arrays)."""
+    est = tuple(np.zeros((m,) + e.shape) for e in NO_ESTIMATOR)
+    return est + (np.zeros((m, 1, E.N_SIG)),)
+
+
+def run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, blocks, buf=None, batch=None):
+    """Run up to CHUNK runs in one kernel call; returns per-run outputs, adjustments, time series.
+
+    ``batch``: ``batch_params(prep, values)``, ``buf``: ``ChunkBuffers``, built here when not given.
+    """
+    buf = ChunkBuffers(prep, blocks) if buf is None or buf.blocks != blocks else buf
+    batch = batch_params(prep, values) if batch is None else batch
+    m = len(idx)
+    cap = n_max = int(prep.iprm[E.I_NMAX])
+    record_rows = fill_chunk(prep, seeds, values, idx, n_rec, buf, batch)
+    recording = bool(record_rows.any())
+    prm, iprm, H, noise_s, noise_m = buf.prm, buf.iprm, buf.H, buf.noise_s, buf.noise_m
+    adj_t, adj_amp, out = buf.adj_t, buf.adj_amp, buf.out
+    rec = None
+    if prep.lockstep and not recording and m >= LOCKSTEP_MIN_RUNS and len(buf.out) == CHUNK:
+        run_lockstep(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, adj_t, adj_amp, out)
+    elif prep.config.perception == "cue_integration" and not recording:  # no estimator, no time series
+        run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, *prep.ves_filter,
+                     prep.lateral, prep.lat_prm, *_no_estimators(m), adj_t, adj_amp, out)
+    else:
+        ests = [estimator_for(prep, float(values["alpha"][i])) for i in idx]
+        est = [np.ascontiguousarray(np.stack([e[q] for e in ests])) for q in range(5)]
+        rec = np.zeros((m, n_max if recording else 1, E.N_SIG))
+        run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, *prep.ves_filter,
+                     prep.lateral, prep.lat_prm, *est, rec, adj_t, adj_amp, out)
+    n_adj = np.minimum(out[:m, E.O_NADJ].astype(np.int64), cap)
+    ends = np.cumsum(n_adj).tolist()
+    flat_t, flat_amp = row_prefixes(adj_t, adj_amp, n_adj)
+    adj = [(flat_t[e - k:e], flat_amp[e - k:e]) for e, k in zip(ends, n_adj.tolist())]
+    ts = [None] * m
+    for j in np.flatnonzero(record_rows):
+        n = int(out[j, E.O_N])
+        ts[j] = {name: rec[j, :n, q].copy() for q, name in enumerate(E.SIGNALS)}
+    return out[:m].copy(), adj, ts
+
+
+def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False) -> SimulationResult:
+    """Simulate the runs ``seeds`` with per-run ``values`` (see ``per_run_values``), CHUNK at a time."""
+    c = prep.config
+    if prep.iprm[E.I_DRIVER] < 0:
+        raise ValueError(f"driver={c.driver!r} has no engine kernel; use simulate()")
+    n_runs = len(seeds)
+    n_rec = n_runs if record is True else int(record)
+    outs = np.zeros((n_runs, E.N_OUT))
+    adjustments: list = [None] * n_runs
+    timeseries: list = [None] * n_rec
+    tiers = noise_block_tiers(prep)
+    queue = [list(range(n_runs))] + [[] for _ in tiers[1:]]  # runs to simulate with each tier's blocks
+    batch = batch_params(prep, values)
+    W_vis_used = batch[2]
+    for tier, blocks in enumerate(tiers):
+        if not queue[tier]:
+            continue
+        n = len(queue[tier])  # a batch too small for the lock-step kernel needs only n rows
+        buf = ChunkBuffers(prep, blocks, CHUNK if n >= LOCKSTEP_MIN_RUNS else n)
+        for start in range(0, n, CHUNK):
+            idx = queue[tier][start:start + CHUNK]
+            out, adj, ts = run_chunk(prep, seeds, values, idx, n_rec, blocks, buf, batch)
+            done = out[:, E.O_EXHAUSTED] == 0
+            if tier + 1 == len(tiers):  # (not expected: the last blocks last to n_max) ends as diverged
+                out[~done, E.O_DIVERGED] = 1.0
+                out[~done, E.O_DIVERGED_AT] = out[~done, E.O_N]
+                done[:] = True
+            sel = np.asarray(idx)[done]
+            outs[sel] = out[done]
+            for j in np.flatnonzero(done):
+                adjustments[idx[j]] = adj[j]
+                if idx[j] < n_rec:
+                    timeseries[idx[j]] = ts[j]
+            for j in np.flatnonzero(~done):
+                motor_only = out[j, E.O_NADJ] >= blocks[1] and tiers[tier + 1][0] == blocks[0]
+                queue[tier + 1 if motor_only else -1].append(idx[j])
+        buf.release()
+    timeseries = [t for t in timeseries if t is not None]
+    n = outs[:, E.O_N]
+    div = outs[:, E.O_DIVERGED] > 0
+    n_cost = np.where(div, np.maximum(n, prep.n_nominal), n)
+    sum_e2 = outs[:, E.O_SUM_E2] + np.where(div, (n_cost - n) * c.max_lateral_error_m ** 2, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        Jp = sum_e2 / n_cost
+        Js = outs[:, E.O_STEER] / (n_cost * c.dt_s)
+    params = {k: np.asarray(v, float) for k, v in values.items()}
+    params["W_vis"] = W_vis_used
+    return SimulationResult(
+        config=c, seeds=[seed_record(s) for s in seeds], params=params,
+        J_path=Jp, J_steer=Js, J_tot=J_tot(Jp, Js, c.k_path, c.k_steer_effective),
+        n_adjustments=outs[:, E.O_NADJ].astype(int), diverged=div, n_samples=n.astype(int),
+        peak_yaw_rate_rad_s=outs[:, E.O_PEAK_R], ssq_vis=outs[:, E.O_SSQ_VIS],
+        ssq_ves=outs[:, E.O_SSQ_VES], sum_r2=outs[:, E.O_SUM_R2],
+        adjustments=adjustments, timeseries=timeseries)
