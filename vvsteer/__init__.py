@@ -6,12 +6,16 @@ integration and behavioural adaptation in the driving simulator" (DSC 2018; TRF 
 The main entry points are importable from the top level; each is loaded on first use, so
 ``import vvsteer`` itself stays light (no numba, casadi or matplotlib):
 
-- :class:`SteeringConfig`: every option of the model, validated and frozen (``vvsteer.model``);
-- :func:`simulate`: a batch of seeded runs of the driver-vehicle model (``vvsteer.model``);
-- :func:`run_mechanism`: one adaptation mechanism, none or A-F, at a motion scaling α
-  (``vvsteer.model.adaptation``);
-- :func:`reproduce`: the paper's protocol, figures and claims (``vvsteer.comparisons.reproduce``);
-- :func:`fit`: driver-model parameters from a lab log (``vvsteer.identification``).
+- :class:`~vvsteer.model.SteeringConfig`: every option of the model, validated and frozen
+  (``vvsteer.model``);
+- :func:`~vvsteer.model.simulate`: a batch of seeded runs of the driver-vehicle model
+  (``vvsteer.model``);
+- :func:`~vvsteer.model.adaptation.run_mechanism`: one adaptation mechanism, none or A-F, at a
+  motion scaling α (``vvsteer.model.adaptation``);
+- :func:`~vvsteer.comparisons.reproduce.reproduce`: the paper's protocol, figures and claims
+  (``vvsteer.comparisons.reproduce``);
+- :func:`~vvsteer.identification.fit`: driver-model parameters from a lab log
+  (``vvsteer.identification``).
 
 Examples
 --------

@@ -1,6 +1,6 @@
 """Lab-log format: read, convert and validate driving-simulator logs (see ``docs/lab_logs.md``).
 
-A log is a table of samples with units in the column names. Inside vvsteer every column is SI/radians:
+A log is a table of samples with units in the column names. Inside vvsteer every column is SI/radians::
 
     required : t_s, x_m, y_m, psi_rad, yaw_rate_rad_s, steering_wheel_angle_rad
     optional : y_target_m, speed_m_s, alpha,

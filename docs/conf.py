@@ -1,0 +1,67 @@
+"""Sphinx configuration of the vvsteer documentation (``python -m sphinx -W -b html docs docs/_build/html``)."""
+from __future__ import annotations
+
+import os
+import sys
+import re
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
+
+sys.path.insert(0, os.path.abspath(".."))  # document the source tree, not an installed copy
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+project = "vvsteer"
+author = "the vvsteer authors"
+copyright = "2026, the vvsteer authors"
+try:
+    release = _version("vvsteer")
+except PackageNotFoundError:
+    release = "0+unknown"
+version = release
+
+extensions = [
+    "myst_parser",
+    "numpydoc",
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "sphinx.ext.mathjax",
+    "sphinx.ext.viewcode",
+]
+
+source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+root_doc = "index"
+exclude_patterns = ["_build"]
+
+# autodoc: members in source order, the module's __all__ decides what is public
+autodoc_member_order = "bysource"
+autodoc_default_options = {"members": True, "show-inheritance": True}
+autodoc_typehints = "none"  # types are in the numpydoc Parameters sections
+autosummary_generate = False
+
+# numpydoc: sections from the docstrings; no per-class member tables (autodoc lists the members)
+numpydoc_show_class_members = False
+numpydoc_class_members_toctree = False
+numpydoc_xref_param_type = False
+
+# myst: the docs/*.md pages; headings get anchors so that "#section" links resolve
+myst_heading_anchors = 3
+myst_enable_extensions = ["dollarmath"]
+
+# The docstrings write absolute values as |x| (plain prose, never reST substitutions): escape the bars
+# outside ``literal`` spans so that docutils does not read them as substitution references.
+_LITERAL = re.compile(r"(``.*?``)")
+
+
+def _escape_bars(app, what, name, obj, options, lines):
+    for i, line in enumerate(lines):
+        if "|" in line:
+            parts = _LITERAL.split(line)
+            lines[i] = "".join(p if p.startswith("``") else p.replace("|", r"\|") for p in parts)
+
+
+def setup(app):
+    app.connect("autodoc-process-docstring", _escape_bars, priority=400)
+
+
+html_theme = "furo"
+html_title = f"vvsteer {release}"
