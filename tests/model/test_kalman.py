@@ -6,6 +6,7 @@ import pytest
 
 from vvsteer.model import DEG, SteeringConfig, simulate
 from vvsteer.model import kalman as KM
+from vvsteer.model.adaptation import adapt_R, simulate_R_adapted
 from vvsteer.model.sensors import (frequency_response, otolith_ss, scc_discrete, scc_ss)
 
 SIG = 0.5 * DEG
@@ -209,7 +210,7 @@ def test_noise_sd_limits():
 def test_R_adaptation_is_mechanism_A_analogue():
     cfg = SteeringConfig(perception="kalman", kalman={"sigma_u_deg": 1.0})
     res = simulate(cfg, 3, seed=4, alpha=0.4)
-    new = KM.adapt_R(cfg, res)
+    new = adapt_R(cfg, res)
     dof = res.n_samples - 1.0
     want = np.sqrt(np.mean(res.ssq_ves / dof))
     assert new.kalman["sigma_ves_hat_rad_s"] == pytest.approx(want)
@@ -217,7 +218,7 @@ def test_R_adaptation_is_mechanism_A_analogue():
     expect = np.sqrt(np.mean(SIG ** 2 + 0.36 * res.sum_r2 / res.n_samples))
     assert new.kalman["sigma_ves_hat_rad_s"] == pytest.approx(expect, rel=0.05)
     assert new.kalman["sigma_ves_hat_rad_s"] > 2 * SIG  # vestibular cue down-weighted
-    kept, used = KM.simulate_R_adapted(cfg, n_runs=2, seed=4, alpha=0.4)
+    kept, used = simulate_R_adapted(cfg, n_runs=2, seed=4, alpha=0.4)
     assert kept.n_runs == 2 and len(used) == 2 and used[0][1] > 2 * SIG
     from vvsteer.model import run_seeds
 

@@ -3,12 +3,12 @@ import numpy as np
 import pytest
 
 from vvsteer.model import SteeringConfig, simulate
-from vvsteer.model.manoeuvres import (ISO3888_1, LEAD_IN_M, MANOEUVRES, lane_boundaries, manoeuvre_path,
+from vvsteer.model.manoeuvres import (ISO3888_1, LEAD_IN_M, ISO_MANOEUVRES, lane_boundaries, manoeuvre_path,
                                       manoeuvre_sections, peak_curvature_1_m, quintic_transition)
-from vvsteer.model.task import path_from_config
+from vvsteer.model.manoeuvres import path_from_config
 
 
-@pytest.mark.parametrize("name", MANOEUVRES)
+@pytest.mark.parametrize("name", ISO_MANOEUVRES)
 def test_path_is_continuous_with_bounded_curvature(name):
     path = path_from_config(SteeringConfig(manoeuvre=name))
     assert path.name == name
@@ -31,7 +31,7 @@ def test_path_is_continuous_with_bounded_curvature(name):
     assert np.max(np.abs(curv)) > 0.95 * kmax
 
 
-@pytest.mark.parametrize("name", MANOEUVRES)
+@pytest.mark.parametrize("name", ISO_MANOEUVRES)
 def test_geometry_follows_iso_3888_1(name):
     path = manoeuvre_path(SteeringConfig(manoeuvre=name))
     g = ISO3888_1
@@ -64,7 +64,7 @@ def test_quintic_transition_is_c2():
     assert np.max(np.abs(d2)) == pytest.approx(10 / np.sqrt(3) * 2 / 100, rel=1e-3)
 
 
-@pytest.mark.parametrize("name", MANOEUVRES)
+@pytest.mark.parametrize("name", ISO_MANOEUVRES)
 @pytest.mark.parametrize("driver", ["intermittent", "continuous"])
 def test_manoeuvres_simulate(name, driver):
     res = simulate(SteeringConfig(manoeuvre=name, driver=driver), n_runs=3, seed=1)

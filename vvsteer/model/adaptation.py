@@ -29,6 +29,7 @@ same selection seeds, so the argmin is not driven by noise differences between p
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,7 +37,12 @@ from numpy.random import SeedSequence
 
 from .config import SteeringConfig
 from .perception import optimal_weights, weights_from_noise
+from .result import concat_results
 from .simulator import SimulationResult, per_run_values, prepare, run_prepared, run_seeds
+
+__all__ = ["GRID_K", "GRID_W", "GRID_k", "MECHANISMS", "REPORT_KEYS", "REWEIGHTING", "SELECT_KEYS", "ChainRuns",
+           "MechanismResult", "adapt_R", "default_grids", "initial_W_vis", "reweighted_W_vis", "reweighting_chains",
+           "run_mechanism", "simulate_R_adapted"]
 
 MECHANISMS = ("none", "A", "B", "C", "D", "E", "F")
 #: Mechanisms that re-estimate the cue weights after every run (corrected labels, spec §10.3).
@@ -83,20 +89,6 @@ def reweighted_W_vis(result: SimulationResult, previous_W_vis) -> np.ndarray:
 def initial_W_vis(config: SteeringConfig) -> float:
     """Pre-exposure W_vis from the true reliabilities r = σ⁻² (paper §2.1.4; 0.5 when σ_vis = σ_ves)."""
     return float(weights_from_noise(config.sigma_vis_rad_s, config.sigma_ves_rad_s)[0])
-
-
-def concat_results(results: list[SimulationResult]) -> SimulationResult:
-    """One ``SimulationResult`` holding the runs of several (same config), in order."""
-    first = results[0]
-    cat = lambda name: np.concatenate([getattr(r, name) for r in results])  # noqa: E731
-    return SimulationResult(
-        config=first.config, seeds=[s for r in results for s in r.seeds],
-        params={k: np.concatenate([r.params[k] for r in results]) for k in first.params},
-        J_path=cat("J_path"), J_steer=cat("J_steer"), J_tot=cat("J_tot"),
-        n_adjustments=cat("n_adjustments"), diverged=cat("diverged"), n_samples=cat("n_samples"),
-        peak_yaw_rate_rad_s=cat("peak_yaw_rate_rad_s"), ssq_vis=cat("ssq_vis"), ssq_ves=cat("ssq_ves"),
-        sum_r2=cat("sum_r2"), adjustments=[a for r in results for a in r.adjustments],
-        timeseries=[t for r in results for t in r.timeseries])
 
 
 def _take(result: SimulationResult, idx) -> SimulationResult:
@@ -347,3 +339,83 @@ def run_mechanism(config: SteeringConfig, mechanism: str, alpha: float, n_runs: 
     res = rep.chain(0)
     return MechanismResult(mechanism, alpha, k_best, K_best, res, res.params["W_vis"].copy(),
                            rep.history[0], grid=grid)
+
+
+# ------------------------------------------------------------------ R adaptation of the Kalman filter
+
+def adapt_R(config: SteeringConfig, result) -> SteeringConfig:
+    """Next run's config with the Kalman filter's R from the last run's residuals (the mechanism-(A)
+    analogue, ``kalman R_adaptation="paper"``, Eq. 4).
+
+    σ̂²_cue = (1/(N−1)) Σ_i (z_cue,i − r_i)², with the true r standing in for the prediction, as in
+    the paper; uses the mean over the runs of ``result``.
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        With ``perception="kalman"``.
+    result : SimulationResult
+        The last run(s): ``ssq_vis``, ``ssq_ves``, ``n_samples``.
+
+    Returns
+    -------
+    SteeringConfig
+        ``config`` with kalman ``R_adaptation="paper"`` and ``sigma_vis_hat_rad_s``, ``sigma_ves_hat_rad_s``
+        (rad/s per sample) set.
+    """
+    dof = np.asarray(result.n_samples, float) - 1.0
+    s_vis = float(np.sqrt(np.mean(result.ssq_vis / dof)))
+    s_ves = float(np.sqrt(np.mean(result.ssq_ves / dof)))
+    if not (s_vis > 0 and s_ves > 0 and math.isfinite(s_vis) and math.isfinite(s_ves)):
+        raise ValueError("adapt_R: the run gave no usable residuals (did it diverge at once?)")
+    kal = config.kalman.replace(R_adaptation="paper", sigma_vis_hat_rad_s=s_vis, sigma_ves_hat_rad_s=s_ves)
+    return config.replace(kalman=kal)
+
+
+def simulate_R_adapted(config: SteeringConfig, n_runs: int = 10, seed=0, n_convergence_runs: int | None = None,
+                       simulate_fn=None, **per_run):
+    """Consecutive runs of the Kalman driver with R re-estimated after every run (``adapt_R``).
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        With ``perception="kalman"``.
+    n_runs : int
+        Reported runs, after ``n_convergence_runs`` (default ``config.n_convergence_runs``) runs.
+    seed : int or SeedSequence
+        Run j uses ``run_seeds(seed, n_conv + n_runs)[j]``.
+    simulate_fn : callable, optional
+        ``simulate_fn(config, seeds) -> SimulationResult``; default the simulator with ``per_run``.
+    **per_run
+        Per-run parameters (``PER_RUN``) of the default ``simulate_fn``.
+
+    Returns
+    -------
+    (SimulationResult, list)
+        The last ``n_runs`` runs as one result (config of the last), and the (σ̂_vis, σ̂_ves) (rad/s per
+        sample) used in each of them.
+    """
+    import dataclasses
+
+    from .kalman import kalman_options
+
+    if simulate_fn is None:
+        prep = prepare(config)  # R only changes the estimator, so the rest is built once
+
+        def simulate_fn(c, seeds):
+            fresh = dataclasses.replace(prep, config=c, estimators={}) if hasattr(prep, "estimators") else \
+                dataclasses.replace(prep, config=c)
+            return run_prepared(fresh, seeds, per_run_values(c, len(seeds), per_run))
+    n_conv = config.n_convergence_runs if n_convergence_runs is None else int(n_convergence_runs)
+    seeds = run_seeds(seed, n_conv + n_runs)
+    cfg = config.replace(kalman=config.kalman.replace(R_adaptation="paper"))
+    kept, used = [], []
+    for j, ss in enumerate(seeds):
+        res = simulate_fn(cfg, [ss])
+        if j >= n_conv:
+            kept.append(res)
+            o = kalman_options(cfg)
+            used.append((o["sigma_vis_hat_rad_s"], o["sigma_ves_hat_rad_s"]))
+        if not res.diverged[0]:
+            cfg = adapt_R(cfg, res)
+    return concat_results(kept), used

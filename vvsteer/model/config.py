@@ -1,7 +1,18 @@
-"""One frozen configuration object holding every option of the model (spec model.md §12).
+"""One frozen configuration object holding every option of the model (``docs/model.md``).
 
-Defaults follow the spec's recommended choices. ``SteeringConfig`` validates on construction,
-round-trips through JSON and is stored in every result file.
+Every field of ``SteeringConfig`` carries its metadata in one place, an ``Option`` in the field's
+``metadata``: bounds or choices, unit, whether it may vary per run, its ``vvsteer simulate`` flag, a
+help text and which kernels support it. Generated from ``OPTIONS`` (name → ``Option``):
+
+- the validation in ``SteeringConfig.__post_init__``;
+- ``PER_RUN`` and ``per_run_values`` (the parameters that may differ from run to run in one batch);
+- the command-line arguments (``vvsteer.cli.options``);
+- the options table ``docs/options.md`` (``options_table``);
+- the lock-step kernel's eligibility (``lockstep_supported``, ``lockstep_unsupported``).
+
+Adding an option is the field with its ``opt(...)`` metadata, plus the kernel line that uses it.
+Defaults follow the recommended choices of ``docs/model.md``. ``SteeringConfig`` validates on
+construction, is hashable, round-trips through JSON and is stored in every result file.
 """
 from __future__ import annotations
 
@@ -9,64 +20,135 @@ import dataclasses
 import json
 import math
 from dataclasses import dataclass, field, fields
+from typing import Any, Callable
+
+import numpy as np
+
+from .cueing import CueingOptions
+from .drivers import DRIVER_NAMES
+from .kalman.options import KalmanOptions
+from .manoeuvres import MANOEUVRES
+from .task import OMEGA_STAR_MODES, START_STATES
+
+__all__ = ["DEG", "OPTIONS", "Option", "PER_RUN", "SteeringConfig", "lockstep_supported", "lockstep_unsupported",
+           "opt", "options_table", "per_run_values"]
 
 DEG = math.pi / 180.0
 
-_CHOICES = {
-    "driver": ("intermittent", "continuous"),
-    "manoeuvre": ("slalom", "lane_change", "double_lane_change", "curve"),
-    "path_start": ("inflection_aligned", "lead_in"),
-    "start_state": ("tangent", "straight", "apex"),
-    "vehicle_model": ("fitted_2state", "single_track"),
-    "omega_star_mode": ("arc", "arc_small_angle", "bearing"),
-    "omega_star_reference": ("heading", "course"),
-    "noise_mode": ("per_sample", "density", "evidence_step"),
-    "k_acts_on": ("delta_error", "yaw_rate_error"),
-    "H_scaling": ("normalised", "scaled_K_Gss", "scaled_K_Gss_persist"),
-    "steer_cost_amplitude": ("executed", "planned"),
-    "steer_cost_units": ("rad", "deg"),
-    "steer_cost_cont_sum": ("samples", "time_average"),
-    "reliability_inputs": ("perceived", "literal"),
-    "mechanism_labels": ("corrected", "literal"),
-    "B_alpha0": ("vis_only", "skip"),
-    "K_continuous": ("reoptimise", "reuse_2.04"),
-    "E_search": ("nested", "sequential"),
-    "perception": ("cue_integration", "kalman"),
-    "kinematics": ("exact", "small_angle"),
-}
 
-# (name, lower bound, strict) for numeric fields; None means no bound beyond finiteness.
-_BOUNDS = {
-    "dt_s": (0.0, True),
-    "speed_m_s": (0.0, True),
-    "path_amplitude_m": (0.0, False),
-    "lead_in_m": (0.0, False),
-    "cone_spacing_m": (0.0, True),
-    "n_cones": (1, False),
-    "T_P_s": (0.0, True),
-    "alpha": (0.0, False),
-    "sigma_vis_rad_s": (0.0, False),
-    "sigma_ves_rad_s": (0.0, False),
-    "sigma_star_rad_s": (0.0, False),
-    "W_vis": (0.0, False),
-    "K_s": (0.0, True),
-    "k": (0.0, True),
-    "delta_T_s": (0.0, True),
-    "threshold": (0.0, True),
-    "sigma_m": (0.0, False),
-    "sigma_n": (0.0, False),
-    "leak": (0.0, False),
-    "gating": (0.0, False),
-    "refractory_s": (0.0, False),
-    "tau_s": (0.0, False),
-    "tau_m": (0.0, False),
-    "H_duration_s": (0.0, True),
-    "k_path": (0.0, False),
-    "k_steer": (0.0, False),
-    "n_convergence_runs": (0, False),
-    "steering_ratio": (0.0, True),
-    "max_lateral_error_m": (0.0, True),
-}
+@dataclass(frozen=True)
+class Option:
+    """Metadata of one ``SteeringConfig`` field (see ``opt``).
+
+    Attributes
+    ----------
+    help : str
+        One-line description with the paper's symbol.
+    unit : str
+        SI unit of the field ("" when dimensionless).
+    lower, upper : float or None
+        Bounds of a numeric field; ``strict`` makes ``lower`` exclusive (``upper`` is inclusive).
+    strict : bool
+        The lower bound is exclusive.
+    choices : tuple or None
+        The allowed values of a string field.
+    none_ok : bool
+        ``None`` is allowed (a numeric field's "use the default rule").
+    whole : bool
+        The value must be a whole number.
+    steps : bool
+        The value must be a whole number of time steps ``dt_s``.
+    per_run : int
+        Position among the per-run parameters (1 = first; 0: not per run).
+    cli : tuple of str or None
+        Flags of ``vvsteer simulate``; ``()`` means the default ``--field-name``, None no flag.
+    cli_unit : str
+        Unit of the flag's value when it differs from the field's; the field is value·``cli_scale``.
+    cli_scale : float
+        Factor from the flag's unit to the field's.
+    lockstep : True, tuple or callable
+        Support by the lock-step kernel: True for every value, a tuple of the supported values, or a
+        predicate ``f(value) -> bool``.
+    section : str
+        Heading of the options table.
+    """
+
+    help: str
+    unit: str = ""
+    lower: float | None = None
+    upper: float | None = None
+    strict: bool = False
+    choices: tuple | None = None
+    none_ok: bool = False
+    whole: bool = False
+    steps: bool = False
+    per_run: int = 0
+    cli: tuple | None = ()
+    cli_unit: str = ""
+    cli_scale: float = 1.0
+    lockstep: Any = True
+    section: str = ""
+    name: str = ""
+    kind: str = ""  # "number", "bool", "choice", "sub": set from the field's default
+
+    def lockstep_supports(self, value) -> bool:
+        """Whether the lock-step kernel supports ``value`` of this option."""
+        if self.lockstep is True:
+            return True
+        if callable(self.lockstep):
+            return bool(self.lockstep(value))
+        return value in self.lockstep
+
+    @property
+    def flags(self) -> tuple:
+        """The command-line flags (empty when the option has none)."""
+        if self.cli is None:
+            return ()
+        return tuple(self.cli) or ("--" + self.name.lower().replace("_", "-"),)
+
+    def bound_text(self) -> str:
+        """The allowed values in words, e.g. "> 0", "in [0, 1]", "one of ('a', 'b')"."""
+        if self.kind == "choice":
+            return f"one of {self.choices}"
+        if self.kind == "bool":
+            return "True or False"
+        if self.kind == "sub":
+            return "options (see below)"
+        if self.upper is not None:
+            return f"in [{_num(self.lower)}, {_num(self.upper)}]"
+        if self.lower is None:
+            return "finite"
+        return f"{'>' if self.strict else '>='} {_num(self.lower)}"
+
+
+def opt(help: str, **kw) -> dict:
+    """Field metadata ``{"option": Option(help, **kw)}`` for ``dataclasses.field(metadata=...)``."""
+    return {"option": Option(help, **kw)}
+
+
+def _num(x) -> str:
+    return f"{x:g}" if isinstance(x, float) else str(x)
+
+
+def _cueing_lockstep(cueing) -> bool:
+    """The lock-step kernel has no vestibular filter: cueing must leave the yaw channel unfiltered."""
+    return not CueingOptions.coerce(cueing).yaw_filter
+
+
+def _kalman_lockstep(kalman) -> bool:
+    """Canal dynamics (``scc``) put a filter in the vestibular channel, which the lock-step kernel lacks."""
+    return not KalmanOptions.coerce(kalman).canal_dynamics
+
+
+def _field(default, help, **kw):
+    """A dataclass field with its ``Option`` (a class as ``default`` is the default factory)."""
+    if isinstance(default, type):
+        return field(default_factory=default, metadata=opt(help, **kw))
+    return field(default=default, metadata=opt(help, **kw))
+
+
+_S = "s"
+_RATE = "rad/s"
 
 
 @dataclass(frozen=True)
@@ -74,107 +156,135 @@ class SteeringConfig:
     """Every parameter and option of the driver–vehicle model.
 
     Symbols follow the paper; SI units and radians (``*_rad_s`` is rad/s). ``k_steer=None``
-    means the paper's default for the driver: 10 (intermittent), 0.1 (continuous).
+    means the paper's default for the driver: 10 (intermittent), 0.1 (continuous). Each field's
+    bounds, unit and help are in its metadata (``OPTIONS``; table in ``docs/options.md``).
     """
 
     # --- driver and time base -------------------------------------------------------------
-    driver: str = "intermittent"
-    dt_s: float = 0.01  # Δt [F c_timeStep]
+    driver: str = _field("intermittent", "driver model (vvsteer.model.drivers): intermittent, continuous or lqg",
+                         choices=DRIVER_NAMES, cli=("--driver", "--model"), lockstep=("intermittent", "continuous"),
+                         section="driver")
+    dt_s: float = _field(0.01, "time step Δt", unit=_S, lower=0.0, strict=True, section="driver")
     # --- task (§2) ------------------------------------------------------------------------
-    manoeuvre: str = "slalom"
-    speed_m_s: float = 70.0 / 3.6  # v
-    path_amplitude_m: float = 3.0  # A
-    cone_spacing_m: float = 62.5  # D (half wavelength)
-    n_cones: int = 10
-    path_start: str = "inflection_aligned"
-    lead_in_m: float = 50.0  # straight lead-in before the first cone phase (path_start="lead_in")
+    manoeuvre: str = _field("slalom", "desired path (docs/motion_cueing.md)", choices=MANOEUVRES, section="task")
+    speed_m_s: float = _field(70.0 / 3.6, "forward speed v", unit="m/s", lower=0.0, strict=True, section="task")
+    path_amplitude_m: float = _field(3.0, "slalom amplitude A", unit="m", lower=0.0, section="task")
+    cone_spacing_m: float = _field(62.5, "slalom cone spacing D (half wavelength)", unit="m", lower=0.0,
+                                   strict=True, section="task")
+    n_cones: int = _field(10, "number of cones (half wavelengths) of the slalom", lower=1, whole=True, section="task")
+    path_start: str = _field("inflection_aligned", "slalom start: at an inflection, or after a straight lead-in",
+                             choices=("inflection_aligned", "lead_in"), section="task")
+    lead_in_m: float = _field(50.0, "straight lead-in before the first cone phase (path_start='lead_in')", unit="m",
+                              lower=0.0, section="task")
     # (X0, Y0, ψ0): "tangent" (0, y*(0), atan y*'(0)); "straight" (0, y*(0), 0); "apex" (D/2, A, 0), the
     # slalom's first apex (the run still ends at X = n_cones·D, so it is D/2 shorter); v_y0 = r0 = δ0 = 0
-    start_state: str = "tangent"
-    T_P_s: float = 1.8  # preview time T_P
-    omega_star_mode: str = "arc"
+    start_state: str = _field("tangent", "start (X0, Y0, ψ0): on the path along its tangent, on it heading 0, "
+                                         "or at the slalom's first apex", choices=START_STATES, section="task")
+    T_P_s: float = _field(1.8, "preview time T_P", unit=_S, lower=0.0, strict=True, per_run=5, section="task")
+    omega_star_mode: str = _field("arc", "desired yaw rate ω̂* rule (§2.1.1)", choices=tuple(OMEGA_STAR_MODES),
+                                  section="task")
     # ψ in ω̂*: "heading", or "course" χ = ψ + atan2(v_y, v), the direction of the velocity (v_y of the
     # vehicle model also when sideslip=False, where the position still moves along ψ)
-    omega_star_reference: str = "heading"
-    omega_star_noise: bool = False
-    sigma_star_rad_s: float = 0.5 * DEG  # used only when omega_star_noise
+    omega_star_reference: str = _field("heading", "direction ω̂* is measured from: heading ψ or course χ",
+                                       choices=("heading", "course"), section="task")
+    omega_star_noise: bool = _field(False, "noise on the desired yaw rate ω̂*", section="task")
+    sigma_star_rad_s: float = _field(0.5 * DEG, "noise σ* of ω̂* (used only when omega_star_noise)", unit=_RATE,
+                                     lower=0.0, cli=("--sigma-star-deg-s",), cli_unit="deg/s", cli_scale=DEG,
+                                     section="task")
     # --- vehicle (§3) ---------------------------------------------------------------------
-    vehicle_model: str = "fitted_2state"
-    sideslip: bool = False
-    kinematics: str = "exact"  # "small_angle": Ẋ = v, Ẏ = vψ (+ v_y), for linear analysis
-    steering_ratio: float = 12.0  # i_s, single-track model only
+    vehicle_model: str = _field("fitted_2state", "vehicle model", choices=("fitted_2state", "single_track"),
+                                section="vehicle")
+    sideslip: bool = _field(False, "position moves along the velocity (ψ + β) instead of the heading ψ",
+                            section="vehicle")
+    kinematics: str = _field("exact", "position kinematics; small_angle: Ẋ = v, Ẏ = vψ (+ v_y), for linear "
+                                      "analysis", choices=("exact", "small_angle"), section="vehicle")
+    steering_ratio: float = _field(12.0, "steering ratio i_s (single_track only)", lower=0.0, strict=True,
+                                   section="vehicle")
     # --- perception (§5) ------------------------------------------------------------------
-    perception: str = "cue_integration"
-    alpha: float = 1.0  # motion scaling α
-    sigma_vis_rad_s: float = 0.5 * DEG  # σ_vis
-    sigma_ves_rad_s: float = 0.5 * DEG  # σ_ves
-    W_vis: float = 0.5  # W_ves = 1 − W_vis
-    vestibular_rescaling: bool = False  # mechanism (B) input side: ω̂_ves = (αω + ν)/α
-    noise_mode: str = "per_sample"
+    perception: str = _field("cue_integration", "yaw-rate perception: static cue integration (Eqs. 2–3) or a "
+                                                "Kalman filter", choices=("cue_integration", "kalman"),
+                             lockstep=("cue_integration",), section="perception")
+    alpha: float = _field(1.0, "motion scaling α (the cueing gain)", lower=0.0, per_run=1, section="perception")
+    sigma_vis_rad_s: float = _field(0.5 * DEG, "visual noise σ_vis", unit=_RATE, lower=0.0, per_run=6,
+                                    cli=("--sigma-vis-deg-s",), cli_unit="deg/s", cli_scale=DEG,
+                                    section="perception")
+    sigma_ves_rad_s: float = _field(0.5 * DEG, "vestibular noise σ_ves", unit=_RATE, lower=0.0, per_run=7,
+                                    cli=("--sigma-ves-deg-s",), cli_unit="deg/s", cli_scale=DEG,
+                                    section="perception")
+    W_vis: float = _field(0.5, "visual cue weight W_vis (W_ves = 1 − W_vis)", lower=0.0, upper=1.0, per_run=2,
+                          cli=("--w-vis",), section="perception")
+    vestibular_rescaling: bool = _field(False, "mechanism (B) input side: ω̂_ves = (αω + ν)/α", per_run=8,
+                                        section="perception")
+    noise_mode: str = _field("per_sample", "how σ maps to the per-sample noise (docs/model.md)",
+                             choices=("per_sample", "density", "evidence_step"), section="perception")
     # --- control (§6, §7) -----------------------------------------------------------------
-    K_s: float = 2.04  # steering response gain K
-    k: float = 300.0  # accumulator gain k (k_ψ under k_acts_on="yaw_rate_error")
-    delta_T_s: float = 0.4  # motor primitive duration ΔT
-    threshold: float = 1.0
-    k_acts_on: str = "delta_error"
-    H_scaling: str = "normalised"  # "scaled_K_Gss_persist": H(t > T_H) = 1 − K·G_ss instead of 0
-    H_duration_s: float = 2.0
-    sigma_m: float = 0.1  # signal-dependent motor noise
-    sigma_n: float = 0.0  # accumulator noise (Wiener increment σ_n √Δt)
-    leak: float = 0.0  # λ
-    gating: float = 0.0  # ε₀
-    refractory_s: float = 0.0  # Δ_min
-    tau_s: float = 0.0  # sensory delay
-    tau_m: float = 0.0  # motor delay
+    K_s: float = _field(2.04, "steering response gain K", unit=_S, lower=0.0, strict=True, per_run=3,
+                        cli=("--K",), section="control")
+    k: float = _field(300.0, "accumulator gain k (k_ψ under k_acts_on='yaw_rate_error')", lower=0.0, strict=True,
+                      per_run=4, cli=("--k",), section="control")
+    delta_T_s: float = _field(0.4, "motor primitive duration ΔT", unit=_S, lower=0.0, strict=True, steps=True,
+                              section="control")
+    threshold: float = _field(1.0, "accumulator threshold", lower=0.0, strict=True, section="control")
+    k_acts_on: str = _field("delta_error", "what the accumulator gain multiplies",
+                            choices=("delta_error", "yaw_rate_error"), section="control")
+    H_scaling: str = _field("normalised", "prediction primitive H; scaled_K_Gss_persist: H(t > T_H) = 1 − K·G_ss",
+                            choices=("normalised", "scaled_K_Gss", "scaled_K_Gss_persist"), section="control")
+    H_duration_s: float = _field(2.0, "duration T_H of the prediction primitive H", unit=_S, lower=0.0, strict=True,
+                                 steps=True, section="control")
+    sigma_m: float = _field(0.1, "signal-dependent motor noise σ_m", lower=0.0, section="control")
+    sigma_n: float = _field(0.0, "accumulator noise σ_n (Wiener increment σ_n √Δt)", lower=0.0, section="control")
+    leak: float = _field(0.0, "accumulator leak λ", unit="1/s", lower=0.0, section="control")
+    gating: float = _field(0.0, "accumulator gating ε₀", lower=0.0, section="control")
+    refractory_s: float = _field(0.0, "refractory period Δ_min between adjustments", unit=_S, lower=0.0, steps=True,
+                                 section="control")
+    tau_s: float = _field(0.0, "sensory delay", unit=_S, lower=0.0, steps=True, section="control")
+    tau_m: float = _field(0.0, "motor delay", unit=_S, lower=0.0, steps=True, section="control")
     # --- costs (§8) -----------------------------------------------------------------------
-    k_path: float = 1.0
-    k_steer: float | None = None
-    steer_cost_amplitude: str = "executed"
-    steer_cost_units: str = "rad"
-    steer_cost_cont_sum: str = "samples"
-    max_lateral_error_m: float = 10.0  # divergence bound |y − y*|
+    k_path: float = _field(1.0, "path cost weight k_path", lower=0.0, section="costs")
+    k_steer: float | None = _field(None, "steering cost weight k_steer (None: 10 intermittent, 0.1 continuous)",
+                                   lower=0.0, none_ok=True, section="costs")
+    steer_cost_amplitude: str = _field("executed", "steering cost of the executed or the planned adjustments",
+                                       choices=("executed", "planned"), section="costs")
+    steer_cost_units: str = _field("rad", "angle unit of the steering cost", choices=("rad", "deg"),
+                                   section="costs")
+    steer_cost_cont_sum: str = _field("samples", "continuous driver's steering cost: sum over samples or time "
+                                                 "average", choices=("samples", "time_average"), section="costs")
+    max_lateral_error_m: float = _field(10.0, "divergence bound on |y − y*|", unit="m", lower=0.0, strict=True,
+                                        section="costs")
     # --- adaptation protocol (§9, §10) ----------------------------------------------------
-    reliability_inputs: str = "perceived"
-    reweight_during_report: bool = True
-    n_convergence_runs: int = 2
-    mechanism_labels: str = "corrected"
-    B_alpha0: str = "vis_only"
-    K_continuous: str = "reoptimise"
-    E_search: str = "nested"
+    reliability_inputs: str = _field("perceived", "Eq. 4 reliabilities from the perceived cues or the literal "
+                                                  "formula", choices=("perceived", "literal"), section="adaptation")
+    reweight_during_report: bool = _field(True, "mechanism (A) goes on reweighting during the reported runs",
+                                          section="adaptation")
+    n_convergence_runs: int = _field(2, "runs before the reported ones in mechanisms (A), (B), (E)", lower=0,
+                                     whole=True, section="adaptation")
+    mechanism_labels: str = _field("corrected", "labels of the mechanisms", choices=("corrected", "literal"),
+                                   section="adaptation")
+    B_alpha0: str = _field("vis_only", "mechanism (B) at α = 0: vision only, or skip",
+                           choices=("vis_only", "skip"), section="adaptation")
+    K_continuous: str = _field("reoptimise", "continuous driver's K: re-optimised or the intermittent 2.04",
+                               choices=("reoptimise", "reuse_2.04"), section="adaptation")
+    E_search: str = _field("nested", "mechanism (E) search order", choices=("nested", "sequential"),
+                           section="adaptation")
     # --- extensions ------------------------------------------------------------------------
-    kalman: dict = field(default_factory=dict)  # options of the Kalman perception strategy
-    cueing: dict = field(default_factory=dict)  # options of the motion-cueing block
+    kalman: KalmanOptions = _field(KalmanOptions, "options of the Kalman perception strategy (KalmanOptions)",
+                                   cli=None, lockstep=_kalman_lockstep, section="extensions")
+    cueing: CueingOptions = _field(CueingOptions, "options of the motion-cueing block (CueingOptions)",
+                                   cli=None, lockstep=_cueing_lockstep, section="extensions")
 
     def __post_init__(self):
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name in _CHOICES and value not in _CHOICES[f.name]:
-                raise ValueError(
-                    f"{f.name}={value!r} is not a known option; expected one of {_CHOICES[f.name]}")
-            if f.name in ("omega_star_noise", "sideslip", "vestibular_rescaling",
-                          "reweight_during_report") and not isinstance(value, bool):
-                raise ValueError(f"{f.name} must be True or False, got {value!r}")
-            if f.name in _BOUNDS or f.name == "k_steer":
-                if f.name == "k_steer" and value is None:
-                    continue
-                if isinstance(value, bool) or not isinstance(value, (int, float)):
-                    raise ValueError(f"{f.name} must be a number, got {value!r}")
-                if not math.isfinite(value):
-                    raise ValueError(f"{f.name} must be finite, got {value!r}")
-                lo, strict = _BOUNDS.get(f.name, (0.0, False))
-                if (strict and value <= lo) or (not strict and value < lo):
-                    rel = ">" if strict else ">="
-                    raise ValueError(f"{f.name} must be {rel} {lo}, got {value!r}")
-        if self.W_vis > 1.0:
-            raise ValueError(f"W_vis must be in [0, 1] (W_ves = 1 - W_vis), got {self.W_vis!r}")
-        if not float(self.n_cones).is_integer() or not float(self.n_convergence_runs).is_integer():
-            raise ValueError("n_cones and n_convergence_runs must be whole numbers")
-        for name in ("delta_T_s", "H_duration_s", "tau_s", "tau_m", "refractory_s"):
-            steps = getattr(self, name) / self.dt_s
-            if abs(steps - round(steps)) > 1e-6:
-                raise ValueError(
-                    f"dt_s={self.dt_s} must divide {name}={getattr(self, name)} into a whole "
-                    f"number of steps (got {steps:.4f})")
+        for name in ("kalman", "cueing"):  # typed, frozen sub-options (dicts of old files accepted)
+            cls = KalmanOptions if name == "kalman" else CueingOptions
+            object.__setattr__(self, name, cls.coerce(getattr(self, name)))
+        for o in OPTIONS.values():
+            _check_value(o, getattr(self, o.name))
+        for o in OPTIONS.values():
+            if o.steps:
+                steps = getattr(self, o.name) / self.dt_s
+                if abs(steps - round(steps)) > 1e-6:
+                    raise ValueError(
+                        f"dt_s={self.dt_s} must divide {o.name}={getattr(self, o.name)} into a whole "
+                        f"number of steps (got {steps:.4f})")
         if round(self.delta_T_s / self.dt_s) % 2:
             raise ValueError(f"dt_s={self.dt_s} must divide delta_T_s/2={self.delta_T_s / 2} "
                              "(the continuous driver's delay) into whole steps")
@@ -182,17 +292,17 @@ class SteeringConfig:
             raise ValueError(f"start_state='apex' (the first apex of the slalom) needs manoeuvre='slalom' and "
                              f"path_start='inflection_aligned', got manoeuvre={self.manoeuvre!r}, "
                              f"path_start={self.path_start!r}")
-        for name in ("kalman", "cueing"):
-            if not isinstance(getattr(self, name), dict):
-                raise ValueError(f"{name} must be a dict of options")
+        self.kalman.check_steps(self.dt_s)
 
     # ------------------------------------------------------------------ derived quantities
     @property
     def W_ves(self) -> float:
+        """Vestibular cue weight W_ves = 1 − W_vis (Eq. 2)."""
         return 1.0 - self.W_vis
 
     @property
     def k_steer_effective(self) -> float:
+        """k_steer, or the paper's default for the driver: 10 (intermittent), 0.1 (continuous)."""
         if self.k_steer is not None:
             return float(self.k_steer)
         return 10.0 if self.driver == "intermittent" else 0.1
@@ -204,10 +314,21 @@ class SteeringConfig:
 
     @property
     def track_length_m(self) -> float:
+        """Slalom length n_cones·D (m)."""
         return self.n_cones * self.cone_spacing_m
 
     def replace(self, **changes) -> "SteeringConfig":
-        """A copy with some fields changed (validated)."""
+        """A copy with some fields changed (validated).
+
+        Parameters
+        ----------
+        **changes
+            Field values; ``kalman``/``cueing`` may be dicts or options objects.
+
+        Returns
+        -------
+        SteeringConfig
+        """
         unknown = set(changes) - {f.name for f in fields(self)}
         if unknown:
             raise ValueError(f"unknown option(s) {sorted(unknown)}; see SteeringConfig fields")
@@ -215,13 +336,20 @@ class SteeringConfig:
 
     # ------------------------------------------------------------------ serialisation
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        """The fields as a JSON-ready dict (``kalman``/``cueing``: the options as given)."""
+        out = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = v.to_dict() if f.name in ("kalman", "cueing") else v
+        return out
 
     def to_json(self, **kw) -> str:
+        """``to_dict`` as JSON text (``kw`` passed to ``json.dumps``)."""
         return json.dumps(self.to_dict(), **kw)
 
     @classmethod
     def from_dict(cls, data: dict) -> "SteeringConfig":
+        """A config from ``to_dict`` output (unknown fields are a ValueError)."""
         known = {f.name for f in fields(cls)}
         unknown = set(data) - known
         if unknown:
@@ -230,4 +358,187 @@ class SteeringConfig:
 
     @classmethod
     def from_json(cls, text: str) -> "SteeringConfig":
+        """A config from ``to_json`` text."""
         return cls.from_dict(json.loads(text))
+
+
+def _build_options() -> dict:
+    out = {}
+    for f in fields(SteeringConfig):
+        o = f.metadata["option"]
+        default = f.default_factory() if f.default is dataclasses.MISSING else f.default
+        if isinstance(default, (KalmanOptions, CueingOptions)):
+            kind = "sub"
+        elif isinstance(default, bool):
+            kind = "bool"
+        elif o.choices is not None:
+            kind = "choice"
+        else:
+            kind = "number"
+        out[f.name] = dataclasses.replace(o, name=f.name, kind=kind)
+    return out
+
+
+#: Metadata of every ``SteeringConfig`` field, in field order.
+OPTIONS: dict[str, Option] = _build_options()
+#: Parameters that may vary from run to run within one batch (``simulate(**per_run)``).
+PER_RUN: tuple = tuple(sorted((o.name for o in OPTIONS.values() if o.per_run), key=lambda n: OPTIONS[n].per_run))
+
+
+def _check_value(o: Option, value) -> None:
+    """ValueError naming the field, what was expected and what was given."""
+    if o.kind == "sub":
+        return
+    if o.kind == "choice":
+        if value not in o.choices:
+            raise ValueError(f"{o.name}={value!r} is not a known option; expected one of {o.choices}")
+        return
+    if o.kind == "bool":
+        if not isinstance(value, bool):
+            raise ValueError(f"{o.name} must be True or False, got {value!r}")
+        return
+    if value is None and o.none_ok:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{o.name} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{o.name} must be finite, got {value!r}")
+    bad_low = o.lower is not None and ((o.strict and value <= o.lower) or (not o.strict and value < o.lower))
+    if bad_low or (o.upper is not None and value > o.upper):
+        raise ValueError(f"{o.name} must be {o.bound_text()}, got {value!r}")
+    if o.whole and not float(value).is_integer():
+        raise ValueError(f"{o.name} must be a whole number, got {value!r}")
+
+
+def per_run_values(config: SteeringConfig, n_runs: int, overrides: dict) -> dict:
+    """The per-run parameters of a batch, each an array of length ``n_runs``.
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        Gives the value of every parameter not in ``overrides``.
+    n_runs : int
+        Runs in the batch.
+    overrides : dict
+        Any of ``PER_RUN`` as a scalar or an array of length ``n_runs``.
+
+    Returns
+    -------
+    dict
+        ``{name: array (n_runs,)}`` for every name of ``PER_RUN``, in that order (float arrays, bool for
+        ``vestibular_rescaling``); checked against the options' bounds (ValueError naming the run).
+    """
+    unknown = set(overrides) - set(PER_RUN)
+    if unknown:
+        raise ValueError(f"unknown per-run parameter(s) {sorted(unknown)}; per-run parameters are {PER_RUN}")
+    values = {}
+    for name in PER_RUN:
+        o = OPTIONS[name]
+        v = overrides.get(name, getattr(config, name))
+        arr = np.broadcast_to(np.asarray(v, dtype=bool if o.kind == "bool" else float), (n_runs,)) \
+            if np.ndim(v) == 0 else np.asarray(v)
+        if arr.shape != (n_runs,):
+            raise ValueError(f"{name} has {arr.shape[0] if arr.ndim else 1} values; expected 1 or n_runs={n_runs}")
+        if o.kind != "bool":
+            arr = arr.astype(float)
+            if not np.all(np.isfinite(arr)):
+                i = int(np.flatnonzero(~np.isfinite(arr))[0])
+                raise ValueError(f"{name} must be finite; run {i} has {arr[i]!r}")
+            bad = np.zeros(n_runs, bool)
+            if o.lower is not None:
+                bad |= arr <= o.lower if o.strict else arr < o.lower
+            if o.upper is not None:
+                bad |= arr > o.upper
+            if np.any(bad):
+                i = int(np.flatnonzero(bad)[0])
+                raise ValueError(f"{name} must be {o.bound_text()}; run {i} has {arr[i]!r}")
+        values[name] = arr
+    return values
+
+
+def lockstep_unsupported(config: SteeringConfig) -> list:
+    """The options of ``config`` the lock-step kernel does not support.
+
+    Parameters
+    ----------
+    config : SteeringConfig
+
+    Returns
+    -------
+    list of str
+        ``"name=value"`` of each such option (empty: the lock-step kernel may run the config).
+    """
+    out = []
+    for o in OPTIONS.values():
+        value = getattr(config, o.name)
+        if not o.lockstep_supports(value):
+            out.append(f"{o.name}={value.to_dict() if o.kind == 'sub' else value!r}")
+    return out
+
+
+def lockstep_supported(config: SteeringConfig) -> bool:
+    """Whether the lock-step kernel supports every option of ``config`` (``lockstep_unsupported`` is empty)."""
+    return not lockstep_unsupported(config)
+
+
+def options_table() -> str:
+    """The options table of ``docs/options.md`` (Markdown), generated from ``OPTIONS``.
+
+    Returns
+    -------
+    str
+        One table per section: option, default, allowed values, unit, per run, flag, lock-step, help;
+        then the keys of ``KalmanOptions`` and ``CueingOptions``.
+    """
+    defaults = SteeringConfig()
+    lines = ["# Options", "",
+             "Generated by `vvsteer.model.config.options_table()` from the metadata of the `SteeringConfig`",
+             "fields; do not edit by hand (`tests/test_options_doc.py` checks it). Units are SI with angles in",
+             "radians; a flag's own unit is given with it. *Per run*: may differ from run to run in one",
+             "batch (`simulate(config, n, alpha=[...])`). *Lock-step*: values the lock-step kernel supports",
+             "(others run in the scalar kernel, with the same numbers).", ""]
+    section = None
+    for o in OPTIONS.values():
+        if o.section != section:
+            section = o.section
+            lines += [f"## {section}", "",
+                      "| option | default | allowed | unit | per run | flag | lock-step | description |",
+                      "|---|---|---|---|---|---|---|---|"]
+        default = getattr(defaults, o.name)
+        shown = "(none set)" if o.kind == "sub" else _cell(default)
+        flags = ", ".join(f"`{f}`" + (f" ({o.cli_unit})" if o.cli_unit else "") for f in o.flags)
+        if o.lockstep is True:
+            ls = "all"
+        elif callable(o.lockstep):
+            ls = (o.lockstep.__doc__ or "some").strip().split(":")[0]
+        else:
+            ls = ", ".join(f"`{v}`" for v in o.lockstep)
+        allowed = ", ".join(f"`{c}`" for c in o.choices) if o.kind == "choice" else o.bound_text()
+        if o.whole:
+            allowed += ", whole"
+        if o.steps:
+            allowed += ", whole steps of dt_s"
+        if o.none_ok:
+            allowed += ", or None"
+        lines.append(f"| `{o.name}` | {shown} | {allowed} | {o.unit} | {'yes' if o.per_run else ''} | {flags} | "
+                     f"{ls} | {o.help} |")
+    for title, cls in (("kalman: KalmanOptions", KalmanOptions), ("cueing: CueingOptions", CueingOptions)):
+        lines += ["", f"## {title}", "", "| key | default | description |", "|---|---|---|"]
+        for key, default, text in cls.describe():
+            lines.append(f"| `{key}` | {_cell(default)} | {text} |")
+    return "\n".join(_blank_before_headings(lines)) + "\n"
+
+
+def _blank_before_headings(lines: list) -> list:
+    out = []
+    for line in lines:
+        if line.startswith("## ") and out and out[-1] != "":
+            out.append("")
+        out.append(line)
+    return out
+
+
+def _cell(value) -> str:
+    if isinstance(value, float):
+        return f"`{value:.6g}`"
+    return f"`{value!r}`"

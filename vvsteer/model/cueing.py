@@ -7,8 +7,8 @@ filter returned by :func:`vestibular_channel`:
 
     F(s) = W(s)·S(s),   W(s) = (s/(s + ω_b))^n   (classical high-pass washout, order n = 1…3,
                                                  break frequency ω_b = 2π f_b; W = 1 for "scaling")
-                        S(s) = semicircular-canal dynamics when ``config.kalman["scc"]`` is set
-                               (``vvsteer.model.sensors.scc_discrete``), else 1.
+                        S(s) = semicircular-canal dynamics when ``config.kalman.scc`` is set
+                               (``vvsteer.model.sensors.canal_dynamics``), else 1.
 
 **Gain convention (one place):** the motion gain of the cueing algorithm — linear scaling's α and
 the washout gain G alike — is ``config.alpha`` (or the per-run ``alpha`` of ``simulate``). The
@@ -24,7 +24,8 @@ a = exp(−ω_b Δt), and the sections are put in series (``yaw_washout_discrete
 the study repeats exactly this recursion.
 
 **Lateral channel** (library functions below; in the loop via :func:`lateral_channel` when the
-Kalman estimator has its otolith measurement, ``kalman={"otolith": True}``). For the
+Kalman estimator has its otolith measurement, ``kalman={"otolith": True}``, see
+``vvsteer.model.sensors.otolith_model``). For the
 lateral specific force a_y (m/s²) the classical algorithm splits the demand into a high-pass
 translational part and a low-frequency part rendered by tilting the cab (tilt coordination):
 
@@ -39,66 +40,226 @@ and the otoliths' response to f_y uses the Nash, Cole & Bigler (2016, Table 3) t
 """
 from __future__ import annotations
 
+import dataclasses
 import math
+from dataclasses import dataclass, field
 
 import control as ct
 import numpy as np
 from scipy.signal import lfilter
 
+from .sensors import canal_dynamics, otolith_discrete, otolith_model, otolith_noise_std, otolith_ss, scc_discrete
+
+__all__ = ["CUEING_KINDS", "CueingOptions", "DEFAULT_TILT_RATE_LIMIT_DEG_S", "G_M_S2", "apply_discrete",
+           "cued_yaw_rate", "cueing_options", "cueing_options_from_cli", "lateral_channel", "lateral_cue",
+           "lateral_options", "lateral_washout_tf", "platform_yaw_rad", "rate_limit", "scc_discrete_system",
+           "tilt_coordination", "tilt_lowpass_tf", "vestibular_channel", "vestibular_system",
+           "washout_section_pole", "yaw_envelope_rad", "yaw_washout_discrete", "yaw_washout_tf"]
+
 G_M_S2 = 9.81
 CUEING_KINDS = ("scaling", "washout")
-_YAW_KEYS = {"kind", "washout_break_hz", "washout_order"}
-_LATERAL_KEYS = {"lateral_gain", "lateral_break_hz", "lateral_order", "tilt_break_hz",
-                 "tilt_rate_limit_deg_s", "tilt"}
 DEFAULT_TILT_RATE_LIMIT_DEG_S = 3.0
 
 
 # ----------------------------------------------------------------------------- options
-def cueing_options(cueing: dict) -> dict:
-    """Validated yaw-channel options of ``config.cueing`` with defaults filled in.
+_DEFAULTS = {"kind": "scaling", "washout_break_hz": 0.0, "washout_order": 2, "lateral_gain": 1.0,
+             "lateral_break_hz": 0.0, "lateral_order": 2, "tilt": True, "tilt_break_hz": 0.2,
+             "tilt_rate_limit_deg_s": DEFAULT_TILT_RATE_LIMIT_DEG_S}
+_HELP = {
+    "kind": "'scaling' (linear scaling by alpha) or 'washout' (default 'washout' when washout_break_hz is given)",
+    "washout_break_hz": "yaw washout break frequency f_b (Hz), >= 0; only with kind='washout'",
+    "washout_order": "yaw washout order n, 1–3",
+    "lateral_gain": "lateral specific-force gain G_a, >= 0",
+    "lateral_break_hz": "lateral washout break frequency f_a (Hz), >= 0 (0: no washout, no tilt)",
+    "lateral_order": "lateral washout order n_a, 1–3",
+    "tilt": "tilt coordination on (with a lateral washout)",
+    "tilt_break_hz": "tilt low-pass break frequency f_t (Hz), > 0 when tilt is on",
+    "tilt_rate_limit_deg_s": "tilt rate limit θ̇_max (deg/s), > 0 when tilt is on",
+}
 
-    kind ∈ {"scaling", "washout"}; washout_break_hz f_b ≥ 0 (Hz); washout_order n ∈ {1, 2, 3}.
-    Lateral-channel keys (``lateral_*``, ``tilt*``) are accepted and checked by ``lateral_options``.
+
+@dataclass(frozen=True)
+class CueingOptions:
+    """Options of the motion-cueing block (``SteeringConfig.cueing``); never a gain (module docstring).
+
+    Validated on construction, hashable, JSON round-trip (``to_dict``/``from_dict``). ``to_dict``
+    returns the keys as given; attributes give the effective values; ``opts["key"]``, ``get``,
+    ``keys``, ``in``, ``len`` and truthiness behave as on the dict of the given keys.
+
+    Parameters
+    ----------
+    kind : str
+        "scaling" or "washout".
+    washout_break_hz : float
+        f_b (Hz), >= 0; must be 0 under "scaling".
+    washout_order : int
+        n ∈ {1, 2, 3}.
+    lateral_gain, lateral_break_hz : float
+        G_a >= 0 and f_a >= 0 (Hz) of the lateral channel.
+    lateral_order : int
+        n_a ∈ {1, 2, 3}.
+    tilt : bool
+        Tilt coordination.
+    tilt_break_hz, tilt_rate_limit_deg_s : float
+        f_t (Hz) and θ̇_max (deg/s), both > 0 when ``tilt``.
+    given : tuple or None
+        Names set explicitly (None: those that differ from the defaults).
     """
-    if not isinstance(cueing, dict):
-        raise ValueError(f"cueing must be a dict of options, got {type(cueing).__name__}")
-    unknown = set(cueing) - _YAW_KEYS - _LATERAL_KEYS
-    if "washout_gain" in unknown or "gain" in unknown or "alpha" in unknown:
-        raise ValueError("cueing must not hold a gain: the washout gain is config.alpha "
-                         "(use config.replace(**cueing_options_from_cli(...)))")
-    if unknown:
-        raise ValueError(f"unknown cueing option(s) {sorted(unknown)}; expected {sorted(_YAW_KEYS | _LATERAL_KEYS)}")
-    kind = cueing.get("kind", "washout" if "washout_break_hz" in cueing else "scaling")
-    if kind not in CUEING_KINDS:
-        raise ValueError(f"cueing kind={kind!r}; expected one of {CUEING_KINDS}")
-    f_b = _nonneg(cueing.get("washout_break_hz", 0.0), "washout_break_hz")
-    order = cueing.get("washout_order", 2)
-    if isinstance(order, bool) or order not in (1, 2, 3):
-        raise ValueError(f"washout_order must be 1, 2 or 3, got {order!r}")
-    if kind == "scaling" and f_b != 0.0:
-        raise ValueError("washout_break_hz is only used with kind='washout' (got kind='scaling')")
-    out = {"kind": kind, "washout_break_hz": f_b, "washout_order": int(order)}
-    out.update(lateral_options(cueing))
-    return out
+
+    kind: str = "scaling"
+    washout_break_hz: float = 0.0
+    washout_order: int = 2
+    lateral_gain: float = 1.0
+    lateral_break_hz: float = 0.0
+    lateral_order: int = 2
+    tilt: bool = True
+    tilt_break_hz: float = 0.2
+    tilt_rate_limit_deg_s: float = DEFAULT_TILT_RATE_LIMIT_DEG_S
+    given: tuple | None = field(default=None, repr=False)
+
+    def __post_init__(self):
+        if self.given is None:
+            object.__setattr__(self, "given", tuple(k for k in _DEFAULTS if getattr(self, k) != _DEFAULTS[k]))
+        else:
+            object.__setattr__(self, "given", tuple(self.given))
+        self.resolved()  # validates
+
+    def resolved(self) -> dict:
+        """Every option with its effective value (floats and ints), validated (ValueError naming it)."""
+        if self.kind not in CUEING_KINDS:
+            raise ValueError(f"cueing kind={self.kind!r}; expected one of {CUEING_KINDS}")
+        f_b = _nonneg(self.washout_break_hz, "washout_break_hz")
+        order = _check_order(self.washout_order)
+        if self.kind == "scaling" and f_b != 0.0:
+            raise ValueError("washout_break_hz is only used with kind='washout' (got kind='scaling')")
+        out = {"kind": self.kind, "washout_break_hz": f_b, "washout_order": order}
+        out.update(self.lateral())
+        return out
+
+    def lateral(self) -> dict:
+        """Lateral-channel options: lateral_gain G_a ≥ 0, lateral_break_hz f_a ≥ 0, lateral_order 1–3,
+        tilt (bool), tilt_break_hz f_t > 0, tilt_rate_limit_deg_s θ̇_max > 0 (validated)."""
+        g = _nonneg(self.lateral_gain, "lateral_gain")
+        f_a = _nonneg(self.lateral_break_hz, "lateral_break_hz")
+        n_a = _check_order(self.lateral_order, "lateral_order")
+        if not isinstance(self.tilt, bool):
+            raise ValueError(f"tilt must be True or False, got {self.tilt!r}")
+        f_t = _nonneg(self.tilt_break_hz, "tilt_break_hz")
+        rate = _nonneg(self.tilt_rate_limit_deg_s, "tilt_rate_limit_deg_s")
+        if self.tilt and (f_t <= 0 or rate <= 0):
+            raise ValueError("tilt_break_hz and tilt_rate_limit_deg_s must be > 0 when tilt is on")
+        return {"lateral_gain": g, "lateral_break_hz": f_a, "lateral_order": n_a, "tilt": self.tilt,
+                "tilt_break_hz": f_t, "tilt_rate_limit_deg_s": rate}
+
+    @property
+    def yaw_filter(self) -> bool:
+        """Whether the yaw channel is filtered (a washout with f_b > 0); otherwise it is α·r exactly."""
+        return self.kind == "washout" and self.washout_break_hz > 0
+
+    @property
+    def active(self) -> bool:
+        """Whether the options differ in effect from no cueing (linear scaling, default lateral channel)."""
+        return self.resolved() != CueingOptions().resolved()
+
+    # ------------------------------------------------------------------ serialisation
+    def to_dict(self) -> dict:
+        """The options as given (JSON-ready), the inverse of ``from_dict``."""
+        return {k: getattr(self, k) for k in self.given}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "CueingOptions":
+        """Options from a dict of given keys (unknown key: ValueError naming it and the known ones)."""
+        if not isinstance(data, dict):
+            raise ValueError(f"cueing must be a dict of options, got {type(data).__name__}")
+        unknown = set(data) - set(_DEFAULTS)
+        if "washout_gain" in unknown or "gain" in unknown or "alpha" in unknown:
+            raise ValueError("cueing must not hold a gain: the washout gain is config.alpha "
+                             "(use config.replace(**cueing_options_from_cli(...)))")
+        if unknown:
+            raise ValueError(f"unknown cueing option(s) {sorted(unknown)}; expected {sorted(_DEFAULTS)}")
+        kw = dict(data)
+        if "kind" not in kw and "washout_break_hz" in kw:
+            kw["kind"] = "washout"
+        return cls(**kw, given=tuple(data))
+
+    @classmethod
+    def coerce(cls, value) -> "CueingOptions":
+        """``value`` as ``CueingOptions`` (a dict is read with ``from_dict``; None: no cueing)."""
+        if isinstance(value, cls):
+            return value
+        if value is None:
+            return cls()
+        if isinstance(value, dict):
+            return cls.from_dict(value)
+        raise ValueError(f"cueing must be a dict of options, got {type(value).__name__}")
+
+    def replace(self, **changes) -> "CueingOptions":
+        """A copy with some options set (added to the given ones)."""
+        return self.from_dict({**self.to_dict(), **changes})
+
+    @classmethod
+    def describe(cls) -> list:
+        """(key, default, help) of every option, for the options table."""
+        return [(k, v, _HELP[k]) for k, v in _DEFAULTS.items()]
+
+    # ------------------------------------------------------------------ dict compatibility
+    def __eq__(self, other):
+        if isinstance(other, dict):  # as the old dict of options: the options given
+            return self.to_dict() == other
+        if other.__class__ is not self.__class__:
+            return NotImplemented
+        return dataclasses.astuple(self) == dataclasses.astuple(other)
+
+    def __hash__(self):
+        return hash(dataclasses.astuple(self))
+
+    def __getitem__(self, key):
+        if key not in _DEFAULTS:
+            raise KeyError(f"unknown cueing option {key!r}; known: {sorted(_DEFAULTS)}")
+        return getattr(self, key)
+
+    def get(self, key, default=None):
+        """The effective value of option ``key`` (``default`` for an unknown name)."""
+        return self[key] if key in _DEFAULTS else default
+
+    def keys(self):
+        """The names given (as the keys of the old dict)."""
+        return list(self.given)
+
+    def items(self):
+        return [(k, getattr(self, k)) for k in self.given]
+
+    def __iter__(self):
+        return iter(self.given)
+
+    def __len__(self) -> int:
+        return len(self.given)
+
+    def __contains__(self, key) -> bool:
+        return key in self.given
 
 
-def lateral_options(cueing: dict) -> dict:
-    """Lateral-channel options: lateral_gain G_a ≥ 0, lateral_break_hz f_a ≥ 0, lateral_order 1–3,
-    tilt (bool), tilt_break_hz f_t > 0, tilt_rate_limit_deg_s θ̇_max > 0."""
-    g = _nonneg(cueing.get("lateral_gain", 1.0), "lateral_gain")
-    f_a = _nonneg(cueing.get("lateral_break_hz", 0.0), "lateral_break_hz")
-    n_a = cueing.get("lateral_order", 2)
-    if isinstance(n_a, bool) or n_a not in (1, 2, 3):
-        raise ValueError(f"lateral_order must be 1, 2 or 3, got {n_a!r}")
-    tilt = cueing.get("tilt", True)
-    if not isinstance(tilt, bool):
-        raise ValueError(f"tilt must be True or False, got {tilt!r}")
-    f_t = _nonneg(cueing.get("tilt_break_hz", 0.2), "tilt_break_hz")
-    rate = _nonneg(cueing.get("tilt_rate_limit_deg_s", DEFAULT_TILT_RATE_LIMIT_DEG_S), "tilt_rate_limit_deg_s")
-    if tilt and (f_t <= 0 or rate <= 0):
-        raise ValueError("tilt_break_hz and tilt_rate_limit_deg_s must be > 0 when tilt is on")
-    return {"lateral_gain": g, "lateral_break_hz": f_a, "lateral_order": int(n_a), "tilt": tilt,
-            "tilt_break_hz": f_t, "tilt_rate_limit_deg_s": rate}
+def cueing_options(cueing) -> dict:
+    """Validated options of ``config.cueing`` with defaults filled in.
+
+    Parameters
+    ----------
+    cueing : CueingOptions or dict
+
+    Returns
+    -------
+    dict
+        kind ∈ {"scaling", "washout"}, washout_break_hz f_b ≥ 0 (Hz), washout_order n ∈ {1, 2, 3}, and the
+        lateral-channel options of ``lateral_options``.
+    """
+    return CueingOptions.coerce(cueing).resolved()
+
+
+def lateral_options(cueing) -> dict:
+    """Lateral-channel options of ``cueing`` (``CueingOptions`` or dict): lateral_gain G_a ≥ 0,
+    lateral_break_hz f_a ≥ 0, lateral_order 1–3, tilt (bool), tilt_break_hz f_t > 0,
+    tilt_rate_limit_deg_s θ̇_max > 0."""
+    return CueingOptions.coerce(cueing).lateral()
 
 
 def _check_order(order, name="washout_order"):
@@ -174,20 +335,12 @@ def yaw_washout_discrete(break_hz: float, order: int, dt_s: float) -> ct.StateSp
 
 
 def scc_discrete_system(config):
-    """Discrete semicircular-canal dynamics S(z) when ``config.kalman["scc"]`` is set, else None."""
-    scc = config.kalman.get("scc") if isinstance(config.kalman, dict) else None
-    if not scc:
+    """Discrete semicircular-canal dynamics S(z) of ``config`` (``sensors.canal_dynamics``), or None."""
+    kind = canal_dynamics(config)
+    if kind is None:
         return None
-    try:
-        from .sensors import scc_discrete
-    except ImportError as exc:  # pragma: no cover - depends on the sensors module being present
-        raise ValueError("config.kalman['scc'] needs vvsteer.model.sensors.scc_discrete") from exc
-    kind = scc if isinstance(scc, str) else "sensory_dynamics"  # True → the sensory-dynamics TF (as kalman.py)
-    sys = scc_discrete(config.dt_s, kind)
-    if not isinstance(sys, ct.StateSpace):
-        A, B, C, D = (np.atleast_2d(np.asarray(m, float)) for m in sys)
-        sys = ct.ss(A, B.reshape(-1, 1), C.reshape(1, -1), D.reshape(1, 1), config.dt_s)
-    return sys
+    A, B, C, D = (np.atleast_2d(np.asarray(m, float)) for m in scc_discrete(config.dt_s, kind))
+    return ct.ss(A, B.reshape(-1, 1), C.reshape(1, -1), D.reshape(1, 1), config.dt_s)
 
 
 def vestibular_system(config) -> ct.StateSpace:
@@ -315,8 +468,6 @@ def lateral_cue(a_y_m_s2, dt_s: float, cueing: dict | None = None, g_m_s2: float
     else:
         theta = np.zeros_like(a)
     f_y = a_p + g_m_s2 * np.sin(theta)
-    from .sensors import otolith_ss  # Nash, Cole & Bigler (2016) Table 3
-
     oto = ct.c2d(otolith_ss(otolith_kind), dt_s, method="zoh")
     return {"a_platform_m_s2": a_p, "tilt_rad": theta, "f_y_m_s2": f_y,
             "otolith": apply_discrete(oto, f_y), "otolith_vehicle": apply_discrete(oto, a)}
@@ -343,34 +494,19 @@ def lateral_channel(config, speed_m_s: float):
     only together with a translational washout (lateral_break_hz > 0). Without the otolith channel
     the arrays are empty and ``on`` = 0.
     """
-    from .kalman import kalman_options
-
     dt = config.dt_s
     lat_prm = np.zeros(6)
-    if not config.perception == "kalman" or not kalman_options(config)["otolith"]:
+    kind = otolith_model(config) if config.perception == "kalman" else None
+    if kind is None:
         return _IDENTITY * 3, lat_prm
-    opts = kalman_options(config)
-    o = lateral_options(config.cueing or {})
+    o = lateral_options(config.cueing)
     if o["lateral_break_hz"] > 0:
         hp = _ss_arrays(ct.c2d(ct.ss(lateral_washout_tf(1.0, o["lateral_break_hz"], o["lateral_order"])), dt, "zoh"))
     else:
         hp = _IDENTITY
     tilt = o["tilt"] and o["lateral_break_hz"] > 0
     lp = _ss_arrays(ct.c2d(ct.ss(tilt_lowpass_tf(o["tilt_break_hz"])), dt, "zoh")) if tilt else _IDENTITY
-    from .sensors import otolith_discrete
-
-    oto = otolith_discrete(dt, opts["otolith"])
+    oto = otolith_discrete(dt, kind)
     lat_prm[:] = [1.0, o["lateral_gain"], float(tilt), math.radians(o["tilt_rate_limit_deg_s"]) * dt, G_M_S2,
-                  otolith_noise_std(config, opts, speed_m_s)]
+                  otolith_noise_std(config, config.kalman, speed_m_s)]
     return hp + lp + tuple(np.ascontiguousarray(a, float) for a in oto), lat_prm
-
-
-def otolith_noise_std(config, opts: dict, speed_m_s: float) -> float:
-    """Per-sample otolith noise σ_oto (m/s²): ``kalman["sigma_oto_m_s2"]``, or by default u·σ_ves
-    (the same reliability as the vestibular yaw cue in yaw-rate terms, since a_y ≈ u r)."""
-    from .perception import per_sample_std
-
-    s = opts.get("sigma_oto_m_s2")
-    if s is None:
-        s = speed_m_s * config.sigma_ves_rad_s
-    return per_sample_std(s, config.dt_s, config.noise_mode)

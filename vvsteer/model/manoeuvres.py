@@ -1,5 +1,9 @@
-"""Desired paths of manoeuvres other than the slalom: a single lane change and the ISO 3888-1
-double lane change (used by ``vvsteer.model.task.path_from_config`` for ``config.manoeuvre``).
+"""The manoeuvres: a registry of their names and path builders (``config.manoeuvre``), the ISO 3888-1
+single and double lane change and a curve; the slalom's builders live in ``vvsteer.model.task``.
+
+``MANOEUVRES`` (the names, in order) and ``path_from_config`` are the one place the names live: the
+configuration's choices, the CLI and the options table read them from here. To add a manoeuvre,
+write its builder ``f(config) -> DesiredPath`` and add it to ``_BUILDERS``.
 
 Geometry (ISO 3888-1:1999, "Passenger cars — Test track for a severe lane-change manoeuvre —
 Part 1: Double lane-change"): the track is a sequence of cone-lined sections
@@ -35,7 +39,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .task import DesiredPath, table_path
+from .task import DesiredPath, slalom_path, slalom_with_lead_in, table_path
+
+__all__ = ["CURVE", "ISO3888_1", "ISO_MANOEUVRES", "LEAD_IN_M", "LEAD_OUT_M", "MANOEUVRES",
+           "QUINTIC_PEAK_CURVATURE", "centreline", "curve_heading_rad", "curve_path", "lane_boundaries",
+           "manoeuvre_path", "manoeuvre_sections", "path_from_config", "peak_curvature_1_m",
+           "quintic_transition", "slalom_from_config"]
 
 #: ISO 3888-1 section lengths (m) and the lateral offset of the side lane (m).
 ISO3888_1 = {"entry_m": 15.0, "gap1_m": 30.0, "side_m": 25.0, "gap2_m": 25.0, "exit_m": 30.0,
@@ -44,7 +53,8 @@ LEAD_IN_M = 60.0
 LEAD_OUT_M = 80.0
 #: peak |d²/ds²| of the quintic smoothstep 10s³ − 15s⁴ + 6s⁵ (at s = ½ ± √3/6)
 QUINTIC_PEAK_CURVATURE = 10.0 / np.sqrt(3.0)
-MANOEUVRES = ("lane_change", "double_lane_change")
+#: The ISO 3888-1 manoeuvres (cone lanes, ``manoeuvre_sections``).
+ISO_MANOEUVRES = ("lane_change", "double_lane_change")
 CURVE = {"heading_change_deg": 20.0, "transition_m": 60.0, "lead_out_m": 150.0}
 
 
@@ -58,8 +68,8 @@ def quintic_transition(x_m, x0_m: float, length_m: float, y0_m: float, y1_m: flo
 
 def manoeuvre_sections(name: str, lead_in_m: float = LEAD_IN_M, lead_out_m: float = LEAD_OUT_M):
     """The manoeuvre as straight and transition pieces: list of (kind, x_start_m, length_m, y_start_m, y_end_m)."""
-    if name not in MANOEUVRES:
-        raise ValueError(f"manoeuvre={name!r}; expected one of {MANOEUVRES}")
+    if name not in ISO_MANOEUVRES:
+        raise ValueError(f"manoeuvre={name!r}; expected one of {ISO_MANOEUVRES}")
     g, h = ISO3888_1, ISO3888_1["offset_m"]
     pieces = [("straight", lead_in_m + g["entry_m"], 0.0, 0.0), ("transition", g["gap1_m"], 0.0, h),
               ("straight", g["side_m"], h, h)]
@@ -109,7 +119,20 @@ def curve_path(heading_change_deg: float = CURVE["heading_change_deg"], transiti
 
 
 def manoeuvre_path(config, dx_m: float = 0.05) -> DesiredPath:
-    """``DesiredPath`` for ``config.manoeuvre`` in {"lane_change", "double_lane_change", "curve"} (tabulated at dx_m)."""
+    """Tabulated ``DesiredPath`` of a lane change or the curve.
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        ``config.manoeuvre`` in {"lane_change", "double_lane_change", "curve"}.
+    dx_m : float
+        Table spacing (m).
+
+    Returns
+    -------
+    DesiredPath
+        y*(x) in m, tabulated at ``dx_m``.
+    """
     if config.manoeuvre == "curve":
         return curve_path(dx_m=dx_m)
     sections = manoeuvre_sections(config.manoeuvre)
@@ -120,8 +143,8 @@ def manoeuvre_path(config, dx_m: float = 0.05) -> DesiredPath:
 
 def lane_boundaries(name: str, vehicle_width_m: float = 1.9):
     """ISO 3888-1 cone lanes for plotting: list of (x_start_m, x_end_m, y_centre_m, width_m)."""
-    if name not in MANOEUVRES:
-        raise ValueError(f"manoeuvre={name!r} has no ISO 3888-1 lanes; expected one of {MANOEUVRES}")
+    if name not in ISO_MANOEUVRES:
+        raise ValueError(f"manoeuvre={name!r} has no ISO 3888-1 lanes; expected one of {ISO_MANOEUVRES}")
     if not vehicle_width_m > 0:
         raise ValueError(f"vehicle_width_m must be > 0, got {vehicle_width_m!r}")
     b = vehicle_width_m
@@ -134,3 +157,42 @@ def lane_boundaries(name: str, vehicle_width_m: float = 1.9):
         xe = xs + g["side_m"] + g["gap2_m"]
         lanes.append((xe, xe + g["exit_m"], 0.0, widths["exit"]))
     return lanes
+
+
+def slalom_from_config(config) -> DesiredPath:
+    """The slalom y*(x) = A sin(πx/D) of ``config`` (paper §2.1.1), with a straight lead-in under
+    ``path_start="lead_in"``."""
+    if config.path_start == "lead_in":
+        return slalom_with_lead_in(config.path_amplitude_m, config.cone_spacing_m, config.n_cones, config.lead_in_m)
+    return slalom_path(config.path_amplitude_m, config.cone_spacing_m, config.n_cones)
+
+
+#: Path builder of each manoeuvre name, ``f(config) -> DesiredPath``; the order is that of ``MANOEUVRES``.
+_BUILDERS = {
+    "slalom": slalom_from_config,
+    "lane_change": manoeuvre_path,
+    "double_lane_change": manoeuvre_path,
+    "curve": manoeuvre_path,
+}
+#: The manoeuvre names (``config.manoeuvre`` choices).
+MANOEUVRES = tuple(_BUILDERS)
+
+
+def path_from_config(config) -> DesiredPath:
+    """The desired path of ``config.manoeuvre``.
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        Uses ``manoeuvre`` and the path fields (A, D, number of cones, path start).
+
+    Returns
+    -------
+    DesiredPath
+        y*(x) in m.
+    """
+    try:
+        build = _BUILDERS[config.manoeuvre]
+    except KeyError:
+        raise ValueError(f"manoeuvre={config.manoeuvre!r}; expected one of {MANOEUVRES}") from None
+    return build(config)

@@ -1,10 +1,16 @@
-"""Vestibular sensory dynamics as python-control systems (Nash, Cole & Bigler 2016, Table 3).
+"""Vestibular sensory dynamics as python-control systems (Nash, Cole & Bigler 2016, Table 3), and the
+sensor options of a configuration.
 
-Spec ``kalman_and_vehicle.md`` §1.1. The semicircular canals (SCC) sense angular velocity through a
-torsion pendulum (τ₁ = 5.73 s) times an adaptation term (τ_a = 80 s); the otoliths sense specific
-force a_y. Two forms are given for each: ``"sensory_dynamics"`` (from the physiology) and
-``"threshold_fit"`` (fitted to perception thresholds). Nash et al.'s noise values are not used here
-(their units are unchecked, spec §1.1); the paper's σ_vis = σ_ves = 0.5 °/s is used instead.
+The semicircular canals (SCC) sense angular velocity through a torsion pendulum (τ₁ = 5.73 s) times
+an adaptation term (τ_a = 80 s); the otoliths sense specific force a_y. Two forms are given for each:
+``"sensory_dynamics"`` (from the physiology) and ``"threshold_fit"`` (fitted to perception
+thresholds). Nash et al.'s noise values are not used here (their units are unchecked); the paper's
+σ_vis = σ_ves = 0.5 °/s is used instead, and the otolith noise defaults to u·σ_ves
+(``otolith_noise_std``).
+
+Which sensors a configuration has: ``canal_dynamics(config)`` (the canals in the vestibular yaw
+channel, on the plant side and in the filter's internal model) and ``otolith_model(config)`` (the
+otolith measurement of the Kalman estimator); both read ``config.kalman``.
 
 Reference: Nash, Cole & Bigler (2016), Biol. Cybern. 110:91–116, doi:10.1007/s00422-016-0682-x.
 """
@@ -12,6 +18,12 @@ from __future__ import annotations
 
 import control as ct
 import numpy as np
+
+from .perception import per_sample_std
+
+__all__ = ["OTOLITH_KINDS", "SCC_KINDS", "TAU_ADAPT_S", "TAU_SCC_S", "canal_dynamics", "discretise_sensor",
+           "frequency_response", "otolith_discrete", "otolith_model", "otolith_noise_std", "otolith_ss",
+           "scc_discrete", "scc_ss"]
 
 #: SCC torsion-pendulum and adaptation time constants τ₁, τ_a (s), sensory-dynamics form.
 TAU_SCC_S = 5.73
@@ -28,8 +40,8 @@ def _check_kind(kind, kinds, name="kind"):
 def scc_ss(kind: str = "sensory_dynamics") -> ct.StateSpace:
     """SCC afferent response y_scc to angular velocity ω (rad/s → rad/s-equivalent), continuous time.
 
-    ``sensory_dynamics``: H(s) = τ₁τ_a s² / ((1 + τ₁ s)(1 + τ_a s)), realised with the states of spec
-    §1.1 so the filter's internal model can name them: ξ₁' = (ω − ξ₁)/τ₁, ξ₂' = (ω − ξ₁ − ξ₂)/τ_a,
+    ``sensory_dynamics``: H(s) = τ₁τ_a s² / ((1 + τ₁ s)(1 + τ_a s)), realised with named states so the
+    filter's internal model can name them: ξ₁' = (ω − ξ₁)/τ₁, ξ₂' = (ω − ξ₁ − ξ₂)/τ_a,
     y_scc = ω − ξ₁ − ξ₂ (unit high-frequency gain, D = 1).
     ``threshold_fit``: H(s) = 2.2 s (1 + 0.014 s) / ((1 + 2.16 s)(1 + 0.005 s)).
     """
@@ -92,3 +104,62 @@ def frequency_response(sys: ct.StateSpace, f_hz):
     w = 2 * np.pi * np.atleast_1d(np.asarray(f_hz, float))
     h = np.array([complex(np.squeeze(sys(1j * wi))) for wi in w])
     return np.abs(h), np.degrees(np.angle(h))
+
+
+def canal_dynamics(config):
+    """The semicircular-canal model of ``config``'s vestibular channel, or None.
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        Reads ``config.kalman.scc`` (True means "sensory_dynamics").
+
+    Returns
+    -------
+    str or None
+        "sensory_dynamics" or "threshold_fit" (``scc_discrete``'s ``kind``), None without canal dynamics.
+    """
+    scc = config.kalman.get("scc")
+    return "sensory_dynamics" if scc is True else (scc or None)
+
+
+def otolith_model(config):
+    """The otolith model of the Kalman estimator's lateral measurement, or None.
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        Reads ``config.kalman.otolith`` (True means "sensory_dynamics"); only used with
+        ``perception="kalman"``.
+
+    Returns
+    -------
+    str or None
+        "sensory_dynamics" or "threshold_fit" (``otolith_discrete``'s ``kind``), or None.
+    """
+    oto = config.kalman.get("otolith")
+    return "sensory_dynamics" if oto is True else (oto or None)
+
+
+def otolith_noise_std(config, opts, speed_m_s: float) -> float:
+    """Per-sample otolith noise σ_oto (m/s²).
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        ``sigma_ves_rad_s``, ``dt_s`` and ``noise_mode`` (the otolith noise is drawn as the cues').
+    opts : KalmanOptions or dict
+        Its ``sigma_oto_m_s2``; None means u·σ_ves (the same reliability as the vestibular yaw cue in
+        yaw-rate terms, since a_y ≈ u r).
+    speed_m_s : float
+        Forward speed u (m/s).
+
+    Returns
+    -------
+    float
+        σ_oto per sample (m/s²).
+    """
+    s = opts.get("sigma_oto_m_s2")
+    if s is None:
+        s = speed_m_s * config.sigma_ves_rad_s
+    return per_sample_std(s, config.dt_s, config.noise_mode)

@@ -1,7 +1,8 @@
 """Task: the desired path y*(x), the start state and the desired yaw rate ω̂* (paper §2.1.1, §2.1.3).
 
 The path is a small numba-friendly description: ``kind = 0`` is the analytic slalom
-y*(x) = A sin(πx/D); ``kind = 1`` is a table sampled at ``dx`` (other manoeuvres).
+y*(x) = A sin(πx/D); ``kind = 1`` is a table sampled at ``dx`` (other manoeuvres). The path of a
+configuration is ``vvsteer.model.manoeuvres.path_from_config``, which holds the manoeuvre names.
 """
 from __future__ import annotations
 
@@ -10,6 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
+
+__all__ = ["DesiredPath", "OMEGA_STAR_MODES", "PATH_SINE", "PATH_TABLE", "START_STATES", "arc_small_angle_yaw_rate",
+           "arc_yaw_rate", "course_direction", "desired_yaw_rate", "path_y", "preview_offset", "slalom_path",
+           "slalom_with_lead_in", "table_path"]
 
 PATH_SINE, PATH_TABLE = 0, 1
 OMEGA_STAR_MODES = {"arc": 0, "arc_small_angle": 1, "bearing": 2}
@@ -87,17 +92,6 @@ def slalom_with_lead_in(amplitude_m: float, cone_spacing_m: float, n_cones: int,
     y = np.where(x < lead_in_m, 0.0, amplitude_m * np.sin(np.pi * (x - lead_in_m) / D))
     path = table_path(x, y, length, "slalom_lead_in")
     return path
-
-
-def path_from_config(config) -> DesiredPath:
-    if config.manoeuvre == "slalom":
-        if config.path_start == "lead_in":
-            return slalom_with_lead_in(config.path_amplitude_m, config.cone_spacing_m, config.n_cones,
-                                       config.lead_in_m)
-        return slalom_path(config.path_amplitude_m, config.cone_spacing_m, config.n_cones)
-    from .manoeuvres import manoeuvre_path  # other manoeuvres (lane changes)
-
-    return manoeuvre_path(config)
 
 
 @njit(cache=True, error_model="numpy")
