@@ -107,3 +107,117 @@ def test_large_buffers_are_reused_only_after_release():
     for (t1, a1), (t2, a2) in zip(first.adjustments, again.adjustments):
         np.testing.assert_array_equal(t1, t2)
         np.testing.assert_array_equal(a1, a2)
+
+
+# ----------------------------------------------------------------------------- eligibility from the options
+#: For every option the lock-step kernel supports, changes away from the defaults (the option, and what it
+#: needs to take effect) under which both kernels must give the same numbers.
+LOCKSTEP_CASES = {
+    "driver": {"driver": "continuous"},
+    "dt_s": {"dt_s": 0.005},
+    "manoeuvre": {"manoeuvre": "curve"},
+    "speed_m_s": {"speed_m_s": 25.0},
+    "path_amplitude_m": {"path_amplitude_m": 2.0},
+    "cone_spacing_m": {"cone_spacing_m": 50.0},
+    "n_cones": {"n_cones": 6},
+    "path_start": {"path_start": "lead_in"},
+    "lead_in_m": {"path_start": "lead_in", "lead_in_m": 30.0},
+    "start_state": {"start_state": "straight"},
+    "T_P_s": {"T_P_s": 1.2},
+    "omega_star_mode": {"omega_star_mode": "bearing"},
+    "omega_star_reference": {"omega_star_reference": "course"},
+    "omega_star_noise": {"omega_star_noise": True},
+    "sigma_star_rad_s": {"omega_star_noise": True, "sigma_star_rad_s": 0.02},
+    "vehicle_model": {"vehicle_model": "single_track"},
+    "sideslip": {"sideslip": True},
+    "kinematics": {"kinematics": "small_angle"},
+    "steering_ratio": {"vehicle_model": "single_track", "steering_ratio": 11.0},
+    "perception": {"perception": "cue_integration"},
+    "alpha": {"alpha": 0.6},
+    "sigma_vis_rad_s": {"sigma_vis_rad_s": 0.02},
+    "sigma_ves_rad_s": {"sigma_ves_rad_s": 0.02},
+    "W_vis": {"W_vis": 0.7},
+    "vestibular_rescaling": {"vestibular_rescaling": True, "alpha": 0.5},
+    "noise_mode": {"noise_mode": "density"},
+    "K_s": {"K_s": 1.5},
+    "k": {"k": 600.0},
+    "delta_T_s": {"delta_T_s": 0.3},
+    "threshold": {"threshold": 0.7},
+    "k_acts_on": {"k_acts_on": "yaw_rate_error", "k": 600.0},
+    "H_scaling": {"H_scaling": "scaled_K_Gss_persist"},
+    "H_duration_s": {"H_duration_s": 1.5},
+    "sigma_m": {"sigma_m": 0.3},
+    "sigma_n": {"sigma_n": 0.5},
+    "leak": {"leak": 0.5},
+    "gating": {"gating": 0.02},
+    "refractory_s": {"refractory_s": 0.2},
+    "tau_s": {"tau_s": 0.05},
+    "tau_m": {"tau_m": 0.05},
+    "k_path": {"k_path": 2.0},
+    "k_steer": {"k_steer": 5.0},
+    "steer_cost_amplitude": {"steer_cost_amplitude": "planned"},
+    "steer_cost_units": {"steer_cost_units": "deg"},
+    "steer_cost_cont_sum": {"driver": "continuous", "steer_cost_cont_sum": "time_average"},
+    "max_lateral_error_m": {"max_lateral_error_m": 2.0},
+    "reliability_inputs": {"reliability_inputs": "literal"},
+    "reweight_during_report": {"reweight_during_report": False},
+    "n_convergence_runs": {"n_convergence_runs": 3},
+    "mechanism_labels": {"mechanism_labels": "literal"},
+    "B_alpha0": {"B_alpha0": "skip"},
+    "K_continuous": {"K_continuous": "reuse_2.04"},
+    "E_search": {"E_search": "sequential"},
+    "kalman": {"kalman": {"sigma_u_deg": 2.0}},  # options of a perception not in use
+    "lqg": {"lqg": {"preview_s": 6.0}},  # options of a driver not in use
+}
+#: Options with values the lock-step kernel does not implement: those values route to the scalar kernel
+#: (or, for the driver, to the driver's own kernel).
+SCALAR_ROUTED = {
+    "driver": {"driver": "lqg"},
+    "perception": {"perception": "kalman"},
+    "kalman": {"kalman": {"scc": True}},
+    "cueing": {"cueing": {"washout_break_hz": 0.1, "washout_order": 1}},
+}
+
+
+def _options():
+    from vvsteer.model.config import OPTIONS
+
+    return OPTIONS
+
+
+def test_every_option_is_checked_in_the_lockstep_kernel_or_routed_to_the_scalar_kernel():
+    """A new SteeringConfig field must be listed: with a value under which both kernels are compared
+    (``LOCKSTEP_CASES``), or with the values that route to the scalar kernel (``SCALAR_ROUTED``)."""
+    from dataclasses import fields
+
+    options = _options()
+    names = {f.name for f in fields(SteeringConfig)}
+    assert set(options) == names
+    missing = sorted(n for n in names if n not in LOCKSTEP_CASES and n not in SCALAR_ROUTED)
+    assert not missing, f"options neither compared in the lock-step kernel nor routed to the scalar kernel: {missing}"
+    for name in names:
+        if options[name].lockstep is not True:  # restricted in the metadata: the test must know where to
+            assert name in SCALAR_ROUTED, name
+    for name, changes in SCALAR_ROUTED.items():
+        assert options[name].lockstep is not True, name
+        assert not options[name].lockstep_supports(getattr(SteeringConfig(**changes), name)), name
+        if changes.get("driver") != "lqg":
+            assert not prepare(SteeringConfig(**changes)).lockstep, name
+    stale = sorted(set(LOCKSTEP_CASES) - names)
+    assert not stale, f"LOCKSTEP_CASES lists options that do not exist: {stale}"
+
+
+@pytest.mark.parametrize("name", sorted(LOCKSTEP_CASES))
+def test_option_in_the_lockstep_kernel_gives_the_scalar_numbers(name):
+    changes = LOCKSTEP_CASES[name]
+    try:
+        c = SteeringConfig(**changes)
+    except TypeError:  # an option this config does not have (yet): the guard test above reports it
+        pytest.skip(f"SteeringConfig has no {name}")
+    assert prepare(c).lockstep, changes
+    n = LOCKSTEP_MIN_RUNS + 1
+    fast = simulate(c, n, seed=5, K_s=np.linspace(1.5, 2.5, n) * c.K_s / 2.04)
+    scalar = simulate(c, n, seed=5, record=True, K_s=np.linspace(1.5, 2.5, n) * c.K_s / 2.04)
+    for field in ("J_path", "J_steer", "J_tot", "n_adjustments", "diverged", "n_samples", "ssq_vis", "ssq_ves",
+                  "sum_r2", "peak_yaw_rate_rad_s"):
+        np.testing.assert_array_equal(getattr(fast, field), getattr(scalar, field), err_msg=f"{name}: {field}")

@@ -27,6 +27,7 @@ import numpy as np
 from .cueing import CueingOptions
 from .drivers import DRIVER_NAMES
 from .kalman.options import KalmanOptions
+from .lqg import LQGOptions
 from .manoeuvres import MANOEUVRES
 from .task import OMEGA_STAR_MODES, START_STATES
 
@@ -69,6 +70,8 @@ class Option:
     lockstep : True, tuple or callable
         Support by the lock-step kernel: True for every value, a tuple of the supported values, or a
         predicate ``f(value) -> bool``.
+    lockstep_note : str
+        The supported values in words, for a predicate (options table).
     section : str
         Heading of the options table.
     """
@@ -87,6 +90,7 @@ class Option:
     cli_unit: str = ""
     cli_scale: float = 1.0
     lockstep: Any = True
+    lockstep_note: str = ""
     section: str = ""
     name: str = ""
     kind: str = ""  # "number", "bool", "choice", "sub": set from the field's default
@@ -131,12 +135,12 @@ def _num(x) -> str:
 
 
 def _cueing_lockstep(cueing) -> bool:
-    """The lock-step kernel has no vestibular filter: cueing must leave the yaw channel unfiltered."""
+    """Lock-step support of ``cueing``: the kernel has no vestibular filter, so no yaw washout."""
     return not CueingOptions.coerce(cueing).yaw_filter
 
 
 def _kalman_lockstep(kalman) -> bool:
-    """Canal dynamics (``scc``) put a filter in the vestibular channel, which the lock-step kernel lacks."""
+    """Lock-step support of ``kalman``: canal dynamics (``scc``) would filter the vestibular channel."""
     return not KalmanOptions.coerce(kalman).canal_dynamics
 
 
@@ -268,13 +272,18 @@ class SteeringConfig:
                            section="adaptation")
     # --- extensions ------------------------------------------------------------------------
     kalman: KalmanOptions = _field(KalmanOptions, "options of the Kalman perception strategy (KalmanOptions)",
-                                   cli=None, lockstep=_kalman_lockstep, section="extensions")
+                                   cli=None, lockstep=_kalman_lockstep, lockstep_note="no canal dynamics (`scc` off)",
+                                   section="extensions")
     cueing: CueingOptions = _field(CueingOptions, "options of the motion-cueing block (CueingOptions)",
-                                   cli=None, lockstep=_cueing_lockstep, section="extensions")
+                                   cli=None, lockstep=_cueing_lockstep,
+                                   lockstep_note="no yaw washout (`kind` 'scaling' or `washout_break_hz` 0)",
+                                   section="extensions")
+    lqg: LQGOptions = _field(LQGOptions, "options of the LQG driver (LQGOptions; driver='lqg')", cli=None,
+                             section="extensions")
 
     def __post_init__(self):
-        for name in ("kalman", "cueing"):  # typed, frozen sub-options (dicts of old files accepted)
-            cls = KalmanOptions if name == "kalman" else CueingOptions
+        for name in ("kalman", "cueing", "lqg"):  # typed, frozen sub-options (dicts of old files accepted)
+            cls = {"kalman": KalmanOptions, "cueing": CueingOptions, "lqg": LQGOptions}[name]
             object.__setattr__(self, name, cls.coerce(getattr(self, name)))
         for o in OPTIONS.values():
             _check_value(o, getattr(self, o.name))
@@ -340,7 +349,9 @@ class SteeringConfig:
         out = {}
         for f in fields(self):
             v = getattr(self, f.name)
-            out[f.name] = v.to_dict() if f.name in ("kalman", "cueing") else v
+            if f.name == "lqg" and v == LQGOptions():
+                continue  # at its defaults: left out, so result files of the other drivers stay as they were
+            out[f.name] = v.to_dict() if f.name in ("kalman", "cueing", "lqg") else v
         return out
 
     def to_json(self, **kw) -> str:
@@ -367,7 +378,7 @@ def _build_options() -> dict:
     for f in fields(SteeringConfig):
         o = f.metadata["option"]
         default = f.default_factory() if f.default is dataclasses.MISSING else f.default
-        if isinstance(default, (KalmanOptions, CueingOptions)):
+        if isinstance(default, (KalmanOptions, CueingOptions, LQGOptions)):
             kind = "sub"
         elif isinstance(default, bool):
             kind = "bool"
@@ -507,10 +518,12 @@ def options_table() -> str:
         default = getattr(defaults, o.name)
         shown = "(none set)" if o.kind == "sub" else _cell(default)
         flags = ", ".join(f"`{f}`" + (f" ({o.cli_unit})" if o.cli_unit else "") for f in o.flags)
+        if o.kind == "bool" and o.flags:
+            flags += ", " + ", ".join(f"`--no-{f[2:]}`" for f in o.flags)
         if o.lockstep is True:
             ls = "all"
         elif callable(o.lockstep):
-            ls = (o.lockstep.__doc__ or "some").strip().split(":")[0]
+            ls = o.lockstep_note
         else:
             ls = ", ".join(f"`{v}`" for v in o.lockstep)
         allowed = ", ".join(f"`{c}`" for c in o.choices) if o.kind == "choice" else o.bound_text()

@@ -23,18 +23,20 @@ import json
 import math
 from dataclasses import dataclass, field, fields
 
+from typing import TYPE_CHECKING
+
 import control as ct
 import numpy as np
 from numpy.random import SeedSequence
 
-from .config import SteeringConfig
 from .costs import J_tot as J_total
 from .engine import slots as E
 from .engine.lqg import LQG_SIGNALS, lqg_kernel
-from .engine.packing import batch_params, per_run_values
 from .engine.streams import RunStreams
 from .result import SimulationResult
-from .simulator import prepare, run_seeds, seed_record
+
+if TYPE_CHECKING:  # the config holds an LQGOptions: the config, the packing and the simulator are imported late
+    from .config import SteeringConfig
 
 __all__ = ["LQGDriver", "LQGOptions", "LQGResult", "LQG_SIGNALS", "PreviewModel", "lqr_gain", "preview_gains_recursive",
            "preview_model", "simulate_config", "static_estimator"]
@@ -91,11 +93,25 @@ class LQGOptions:
             raise ValueError(f"LQG options must be a dict or LQGOptions, got {data!r}")
         return cls().replace(**data)
 
+    @classmethod
+    def coerce(cls, value) -> "LQGOptions":
+        """``value`` as ``LQGOptions`` (a dict is read with ``from_dict``; None: the defaults)."""
+        return cls() if value is None else cls.from_dict(value)
+
+    @classmethod
+    def describe(cls) -> list:
+        """(key, default, help) of every option, for the options table."""
+        return [("preview_s", 12.0, "preview horizon N_p Δt (s)"),
+                ("delay_s", None, "control delay (s); None: ΔT/2"),
+                ("k_steer", None, "weight of J_steer,cont in the LQR cost; None: the config's k_steer, else 0.1")]
+
     def to_json(self, **kw) -> str:
+        """``to_dict`` as JSON text."""
         return json.dumps(self.to_dict(), **kw)
 
     @classmethod
     def from_json(cls, text: str) -> "LQGOptions":
+        """Options from ``to_json`` text."""
         return cls.from_dict(json.loads(text))
 
     def resolve(self, config: SteeringConfig) -> dict:
@@ -260,6 +276,8 @@ class LQGDriver:
             raise ValueError("the LQG driver supports no tau_s, tau_m or omega_star_noise (use LQG delay_s)")
         base = LQGOptions.from_dict(options) if options is not None else getattr(config, "lqg", LQGOptions())
         self.lqg = LQGOptions.from_dict(base).replace(**changes)
+        from .simulator import prepare
+
         self.config = config.replace(driver="continuous")
         self.options = self.lqg.resolve(self.config)
         self.prep = prepare(self.config)
@@ -324,6 +342,9 @@ class LQGDriver:
         LQGResult
             J_path (m²), J_steer,cont (rad²/s³), J_tot with the LQG ``k_steer`` (Eqs. 5–6).
         """
+        from .engine.packing import batch_params, per_run_values
+        from .simulator import run_seeds, seed_record
+
         c, prep, o = self.config, self.prep, self.options
         if seeds is None:
             n_runs = 1 if n_runs is None else n_runs

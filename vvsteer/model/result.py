@@ -6,11 +6,14 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .config import SteeringConfig
 from .perception import reliabilities
+
+if TYPE_CHECKING:  # the config imports the drivers' options, which import this module
+    from .config import SteeringConfig
 
 __all__ = ["RUN_ARRAYS", "SimulationResult", "concat_results"]
 
