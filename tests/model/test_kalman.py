@@ -259,6 +259,18 @@ def test_sensor_frequency_responses_match_spec():
     assert g[0] == pytest.approx(0.416, abs=1.5e-3)
 
 
+def test_sensor_options_read_on_the_sensors_side():
+    from vvsteer.model.sensors import canal_dynamics, otolith_model, otolith_noise_std
+
+    assert canal_dynamics(SteeringConfig()) is None and otolith_model(SteeringConfig()) is None
+    assert canal_dynamics(kcfg(scc=True)) == "sensory_dynamics"
+    assert canal_dynamics(kcfg(scc="threshold_fit")) == "threshold_fit"
+    assert otolith_model(kcfg(otolith=True)) == "sensory_dynamics"
+    c = kcfg()
+    assert otolith_noise_std(c, c.kalman, 20.0) == pytest.approx(20.0 * c.sigma_ves_rad_s)  # u·σ_ves
+    assert otolith_noise_std(c, {"sigma_oto_m_s2": 0.05}, 20.0) == pytest.approx(0.05)
+
+
 def test_scc_discrete_realisation():
     A, B, C, D = scc_discrete(0.01)
     assert A.shape == (2, 2) and B.shape == (2,) and C.shape == (2,) and D.shape == (1,)

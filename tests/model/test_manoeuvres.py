@@ -103,3 +103,23 @@ def test_curve_is_continuous_with_bounded_curvature_and_net_heading_change():
         curve_heading_rad(0.0, 95.0)
     res = simulate(SteeringConfig(manoeuvre="curve"), n_runs=2, seed=1)
     assert not res.diverged.any()
+
+
+def test_one_registry_of_manoeuvre_names():
+    """The config's choices, the CLI's and the path builders all come from ``manoeuvres.MANOEUVRES``."""
+    import argparse
+
+    from vvsteer.cli.options import add_config_arguments
+    from vvsteer.model.config import OPTIONS
+    from vvsteer.model.manoeuvres import MANOEUVRES
+    from vvsteer.model.task import slalom_path
+
+    assert OPTIONS["manoeuvre"].choices == MANOEUVRES == ("slalom", "lane_change", "double_lane_change", "curve")
+    p = argparse.ArgumentParser()
+    add_config_arguments(p)
+    for name in MANOEUVRES:
+        assert p.parse_args(["--manoeuvre", name]).manoeuvre == name
+        assert path_from_config(SteeringConfig(manoeuvre=name)).length_m > 0
+    assert path_from_config(SteeringConfig()) == slalom_path(3.0, 62.5, 10)
+    lead = path_from_config(SteeringConfig(path_start="lead_in"))
+    assert lead.name == "slalom_lead_in" and lead.length_m == 50.0 + 625.0

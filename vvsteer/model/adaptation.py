@@ -1,4 +1,4 @@
-"""Behavioural adaptation mechanisms (A)–(F) of the paper (§2.1.5; spec model.md §9, §10).
+"""Behavioural adaptation mechanisms (A)–(F) of the paper (§2.1.5; ``docs/model.md``).
 
 All mechanisms start from the pre-exposure driver (gains ``k0``, ``K0`` from the α = 1 grid search and
 cue weights from r = σ⁻², Eq. 3) and report ``n_runs`` consecutive runs at one motion scaling α:
@@ -45,17 +45,17 @@ __all__ = ["GRID_K", "GRID_W", "GRID_k", "MECHANISMS", "REPORT_KEYS", "REWEIGHTI
            "run_mechanism", "simulate_R_adapted"]
 
 MECHANISMS = ("none", "A", "B", "C", "D", "E", "F")
-#: Mechanisms that re-estimate the cue weights after every run (corrected labels, spec §10.3).
+#: Mechanisms that re-estimate the cue weights after every run (the corrected labels).
 REWEIGHTING = ("A", "B", "E")
 
-#: Default search grids (spec §9); the grids actually used are recorded in every result.
+#: Default search grids; the grids actually used are recorded in every result.
 GRID_k = tuple(float(x) for x in np.r_[np.arange(50.0, 1000.0 + 1, 50.0), [1200.0, 1600.0, 2000.0]])
 GRID_K = tuple(float(x) for x in np.round(np.arange(1.0, 3.0 + 1e-9, 0.04), 2))
 GRID_W = tuple(float(x) for x in np.round(np.arange(0.0, 1.0 + 1e-9, 0.05), 2))
 
 
 def default_grids() -> dict:
-    """The spec §9 grids: ``{"k": …, "K_s": …, "W_vis": …}``."""
+    """The default search grids: ``{"k": …, "K_s": …, "W_vis": …}``."""
     return {"k": GRID_k, "K_s": GRID_K, "W_vis": GRID_W}
 
 
@@ -268,7 +268,7 @@ def run_mechanism(config: SteeringConfig, mechanism: str, alpha: float, n_runs: 
         raise ValueError(f"alpha must be a finite number >= 0, got {alpha!r}")
     if config.mechanism_labels == "literal":
         raise ValueError("mechanism_labels='literal' is not implemented: the literal labels contradict "
-                         "the mechanism definitions (spec §9, §12); use 'corrected'")
+                         "the mechanism definitions; use 'corrected'")
     continuous = config.driver == "continuous"
     if mechanism == "D" and continuous:
         raise ValueError("mechanism D (accumulator gain k) is not applicable to the continuous driver")

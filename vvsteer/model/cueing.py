@@ -32,7 +32,7 @@ translational part and a low-frequency part rendered by tilting the cab (tilt co
     a_platform = G_a·W_a(s)·a_y           (high-pass washout of order n_a, break f_a)
     θ_cmd      = asin(G_a·L(s)·a_y / g)   (L: 2nd-order critically damped low-pass, break f_t)
     θ          = θ_cmd rate-limited to |θ̇| ≤ θ̇_max (default 3 °/s, a common roll-rate
-                 perception threshold used in tilt coordination, e.g. Reid & Nahon 1985 [L?])
+                 perception threshold used in tilt coordination, e.g. Reid & Nahon 1985)
     f_y        = a_platform + g sin θ     (lateral specific force felt in the cab)
 
 and the otoliths' response to f_y uses the Nash, Cole & Bigler (2016, Table 3) transfer function

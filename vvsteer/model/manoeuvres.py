@@ -26,10 +26,10 @@ The single lane change is the first half: entry lane, 30 m transition, then the 
 **Curve** (not an ISO manoeuvre; the case washout exists for): a net heading change Δψ (default 20°)
 with the heading ψ(x) = Δψ·(10s³ − 15s⁴ + 6s⁵), s = (x − x0)/L over L = 60 m, and y*(x) = ∫ tan ψ dx;
 then straight on at heading Δψ. Peak dψ/dx = 1.875·Δψ/L (0.0109 1/m: radius ≈ 92 m, ≈ 4 m/s² at
-70 km/h). The lateral error stays the vertical offset y − y*(X) (spec §2), which on the new heading is
+70 km/h). The lateral error stays the vertical offset y − y*(X) (``docs/model.md``), which on the new heading is
 1/cos Δψ (6 % at 20°) larger than the perpendicular distance.
 
-Both paths get a straight lead-in (the driver starts on the path with zero yaw rate, spec §2) of
+Both paths get a straight lead-in (the driver starts on the path with zero yaw rate) of
 ``LEAD_IN_M`` and a lead-out of ``LEAD_OUT_M`` so the response has settled by the end of the run;
 the run ends at the end of the lead-out. At the paper's 70 km/h the double lane change asks for up
 to 0.0323·19.44² ≈ 12 m/s² of lateral acceleration on the path itself — beyond a real car's linear

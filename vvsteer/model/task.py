@@ -49,7 +49,7 @@ class DesiredPath:
         return np.interp(x / self.dx_m, np.arange(self.table_y_m.size), np.gradient(self.table_y_m, self.dx_m))
 
     def start_state(self, mode: str = "tangent"):
-        """(X0, Y0, ψ0) of ``config.start_state``: on the path at x = 0 heading along its tangent (spec §2),
+        """(X0, Y0, ψ0) of ``config.start_state``: on the path at x = 0 heading along its tangent,
         "straight" there with ψ0 = 0, or "apex" at the slalom's first apex (D/2, A) with ψ0 = 0."""
         if mode == "tangent":
             return 0.0, float(self.y(0.0)), float(np.arctan(self.slope(0.0)))
@@ -115,7 +115,7 @@ def desired_yaw_rate(X, Y, cos_psi, sin_psi, y_target, v, T_P, mode):
 
     ``y_target`` = y*(X + vT_P).  mode 0 "arc": the circular arc tangent to the heading through
     the target, ω* = 2vΔy/(Δx²+Δy²); 1 "arc_small_angle": 2[(y_t − Y) − vT_P ψ]/(vT_P²);
-    2 "bearing": atan2(Δy, Δx)/T_P (spec §4). (cos_psi, sin_psi) are those of the heading ψ, or of the
+    2 "bearing": atan2(Δy, Δx)/T_P (paper §2.1.1). (cos_psi, sin_psi) are those of the heading ψ, or of the
     course χ (``course_direction``) under ``omega_star_reference="course"``, which puts χ for ψ in all three.
     """
     if mode == 0:

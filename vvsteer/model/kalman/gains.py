@@ -65,7 +65,7 @@ def estimator_gain(model: InternalModel, opts: dict):
 def make_filterpy(model: InternalModel, x0=None, P0=None):
     """A ``filterpy.kalman.KalmanFilter`` for the model, with B = G set (the efference copy).
 
-    Without ``kf.B``, filterpy's ``predict(u)`` silently ignores u (spec §2.3). P0 defaults to the
+    Without ``kf.B``, filterpy's ``predict(u)`` silently ignores u. P0 defaults to the
     DARE prior covariance, so the filter starts at steady state.
     """
     from filterpy.kalman import KalmanFilter
