@@ -208,3 +208,147 @@ def test_washout_enters_the_vestibular_term_only():
         lin.driver_loop(CONT, alpha=0.0).response(w), rel=1e-9)
     with pytest.raises(ValueError, match="scc"):
         lin.driver_loop(wash.replace(kalman={"scc": "sensory_dynamics"}))
+
+
+# ----------------------------------------------------------------------------- one discrete closed loop
+# Reference numbers below were computed by the code before the closed loop was one model
+# (``discrete_plant``/``discrete_loop_response``, ``ocp.expected_cost._transition`` and
+# ``comparisons.cueing_loop.CueingLoop`` as they were); the users must still produce them.
+
+EXACT = SteeringConfig(driver="continuous", kinematics="small_angle", omega_star_mode="arc_small_angle")
+WASH = CONT.replace(cueing={"kind": "washout", "washout_break_hz": 0.1, "washout_order": 2})
+#: name: (config, driver_loop arguments, Δt) of the recorded discrete plants
+DISCRETE_CASES = {
+    "plain": (CONT, dict(alpha=0.4, W_vis=0.5), 0.01),
+    "washout": (WASH, dict(alpha=1.0, W_vis=0.5), 0.01),
+    "sideslip_bearing": (CONT.replace(sideslip=True, omega_star_mode="bearing"), dict(alpha=0.6), 0.001),
+    "single_track": (CONT.replace(sideslip=True, vehicle_model="single_track", tau_s=0.05), dict(alpha=0.3), 0.005),
+}
+#: name: (F, g, q of ``discrete_plant``, ``discrete_loop_response`` at ω = 0.5, 2, 5 rad/s), old code
+DISCRETE_REF = {
+    'plain': ([[0.961014, -0.188082, 0.0, 0.0], [0.0029649999999999998, 0.912465, 0.0, 0.0], [0.0, 0.01, 1.0, 0.0], [0.0, 0.0, 0.19444444444444442, 1.0]], [0.025504, 0.050029000000000004, 0.0, 0.0], [0.0, 0.7, 1.1111111111111112, 0.031746031746031744], [(-10.128564510977316+10.752021412951859j), (-0.9975696369354048-0.20888948553266762j), (-0.35151627810491165+0.08206854525718152j)]),
+    'washout': ([[0.961014, -0.188082, 0.0, 0.0, 0.0, 0.0], [0.0029649999999999998, 0.912465, 0.0, 0.0, 0.0, 0.0], [0.0, 0.01, 1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.19444444444444442, 1.0, 0.0, 0.0], [0.0, 0.006263487375221755, 0.0, 0.0, 0.9937365126247782, 0.0], [0.0, 0.006263487375221755, 0.0, 0.0, -0.006263487375221755, 0.9937365126247782]], [0.025504, 0.050029000000000004, 0.0, 0.0, 0.0, 0.0], [0.0, 1.0, 1.1111111111111112, 0.031746031746031744, -0.5, -0.5], [(-8.9717020743332+11.873553882786453j), (-0.8309170450711905-0.5900401917608384j), (-0.48862793058222376+0.006833447351434668j)]),
+    'sideslip_bearing': ([[0.9961014, -0.0188082, 0.0, 0.0], [0.0002965, 0.9912465, 0.0, 0.0], [0.0, 0.001, 1.0, 0.0], [0.001, 0.0, 0.019444444444444445, 1.0]], [0.0025504, 0.0050029, 0.0, 0.0], [0.0, 0.8, 0.5555555555555556, 0.015873015873015872], [(-4.865716339896554+2.872734561870316j), (-0.7991250541181167-0.6424936467511847j), (-0.4053378063414317+0.007814769882595681j)]),
+    'single_track': ([[0.9642923101625137, -0.09511769840559968, 0.0, 0.0], [0.0010823265342630208, 0.9597755934639846, 0.0, 0.0], [0.0, 0.005, 1.0, 0.0], [0.005, 0.0, 0.09722222222222221, 1.0]], [0.027777777777777776, 0.021142857142857144, 0.0, 0.0], [0.0, 0.65, 1.1111111111111112, 0.031746031746031744], [(-9.25207228667937+11.274725974826424j), (-0.9394364086013433-0.02204188995306951j), (-0.2605533161571551+0.1630197568181367j)]),
+}
+#: nonzero (i, j, A_ij) of the old expected cost's transition (casadi Jacobian) for EXACT at
+#: K = 1.7, W_vis = 0.7, T_P = 1.6, α = 0.5; its y*-input column; q for σ_vis = 0.6°/s, σ_ves = 1.1°/s
+TRANSITION_NONZERO = [(0, 0, 1.0), (0, 1, 0.19444444444444442), (1, 1, 1.0), (1, 3, 0.01), (2, 2, 0.961014), (2, 3, -0.188082), (2, 4, 0.025504), (3, 2, 0.0029649999999999998), (3, 3, 0.912465), (3, 4, 0.050029000000000004), (4, 4, 1.0), (4, 25, 0.025), (5, 0, -0.06830357142857142), (5, 1, -2.1382812499999995), (5, 2, -0.004284425), (5, 3, -1.339761925), (5, 4, -0.072291905), (6, 5, 1.0), (7, 6, 1.0), (8, 7, 1.0), (9, 8, 1.0), (10, 9, 1.0), (11, 10, 1.0), (12, 11, 1.0), (13, 12, 1.0), (14, 13, 1.0), (15, 14, 1.0), (16, 15, 1.0), (17, 16, 1.0), (18, 17, 1.0), (19, 18, 1.0), (20, 19, 1.0), (21, 20, 1.0), (22, 21, 1.0), (23, 22, 1.0), (24, 23, 1.0), (25, 24, 1.0)]
+TRANSITION_INPUT = [(5, 0.06830357142857142)]
+NOISE_VAR = 0.00025116224111027755
+#: (manoeuvre, order, G, f_b): (J_path, J_steer, sha256[:16] of the δ and ψ_p traces, δ_100), old CueingLoop
+CUEING_REF = {
+    ('slalom', 2, 0.6, 0.1): (1.0049301365291605, 5.584457035042941, '5a1aba8aea8d137a', -0.3609352061421898),
+    ('lane_change', 1, 0.8, 0.3): (0.1695836833771293, 13896.21012346467, '515079e047a054a2', 0.0),
+    ('double_lane_change', 3, 0.5, 0.05): (0.18768972138392692, 5.4465731120507845, 'e85ad1648e4bb7c4', 0.0),
+}
+
+
+@pytest.mark.parametrize("name", sorted(DISCRETE_CASES))
+def test_discrete_plant_and_loop_unchanged(name):
+    cfg, kw, dt = DISCRETE_CASES[name]
+    F_ref, g_ref, q_ref, L_ref = DISCRETE_REF[name]
+    loop = lin.driver_loop(cfg, **kw)
+    F, g, q = lin.discrete_plant(loop, dt)
+    np.testing.assert_array_equal(F, F_ref)
+    np.testing.assert_array_equal(g, g_ref)
+    np.testing.assert_array_equal(q, q_ref)
+    assert lin.discrete_loop_response(loop, dt, np.array([0.5, 2.0, 5.0])) == pytest.approx(L_ref, rel=1e-13)
+    # the plant rows are the closed-loop model's
+    F4, g4 = loop.discrete(dt).plant_matrices()
+    np.testing.assert_array_equal(F[:4, :4], F4)
+    np.testing.assert_array_equal(g[:4], g4)
+
+
+def test_continuous_loop_states_and_matrices_match_the_old_expected_cost():
+    m = lin.continuous_loop(EXACT, alpha=0.5, W_vis=0.7, K_s=1.7, T_P_s=1.6)
+    assert m.delay_steps == 20 and m.n_states == 26 and m.index_delta_error == 5
+    names = m.states()
+    assert names[:6] == ("Y", "psi", "v_y", "r", "delta", "delta_error") and names[-1] == "delta_error_lag_20"
+    A, B, C, D = m.matrices()
+    A_ref = np.zeros((26, 26))
+    for i, j, v in TRANSITION_NONZERO:
+        A_ref[i, j] = v
+    np.testing.assert_allclose(A, A_ref, rtol=1e-14, atol=1e-15)
+    assert np.count_nonzero(A) == len(TRANSITION_NONZERO)
+    b_ref = np.zeros(26)
+    for i, v in TRANSITION_INPUT:
+        b_ref[i] = v
+    np.testing.assert_allclose(B[:, 0], b_ref, rtol=1e-14)
+    assert B[:, 1].tolist() == [1.0 if k == 5 else 0.0 for k in range(26)]  # w_i enters Δδ_i
+    assert C[1, 25] == 1.0 / m.delta_T_s and C[0, 0] == 1.0 and C[2, 3] == 1.0 and not D.any()
+    s_vis, s_ves = 0.6 * math.pi / 180, 1.1 * math.pi / 180
+    assert m.noise_variance(1.7, 0.7, 0.5, m.noise_factor * s_vis, m.noise_factor * s_ves) == NOISE_VAR
+    assert m.steer_cost_factor == 1.0
+    assert lin.continuous_loop(EXACT.replace(steer_cost_units="deg", steer_cost_cont_sum="time_average")
+                               ).steer_cost_factor == (180 / math.pi) ** 2 * 0.01
+
+
+def test_continuous_loop_step_is_the_same_for_floats_and_casadi():
+    import casadi as ca
+
+    m = lin.continuous_loop(WASH, alpha=0.8)
+    rng = np.random.default_rng(1)
+    z0 = rng.normal(size=m.n_states)
+    z = ca.SX.sym("z", m.n_states)
+    K, G, a = ca.SX.sym("K"), ca.SX.sym("G"), ca.SX.sym("a")
+    f = ca.Function("f", [z, K, G, a], [ca.vertcat(*m.step(z, 0.3, K, G=G, a=a))])
+    got = np.array(f(z0, m.K_s, m.alpha, m.washout_pole)).ravel()
+    want = np.hstack([np.atleast_1d(x) for x in m.step(z0, 0.3)])
+    np.testing.assert_array_equal(got, want)
+    A, B, _, _ = m.matrices()
+    np.testing.assert_allclose(A @ z0 + 0.3 * B[:, 0], want, rtol=1e-12, atol=1e-15)
+    assert m.states()[5:9] == ("washout_1", "washout_2", "omega_body", "psi_platform")
+
+
+@pytest.mark.parametrize("cfg, kw", [(CONT, dict(alpha=0.4, W_vis=0.5)), (WASH, dict(alpha=1.0, W_vis=0.5)),
+                                     (CONT.replace(tau_s=0.05, sideslip=True), dict(alpha=0.7))])
+def test_state_space_closed_loop_equals_the_frequency_analysis(cfg, kw):
+    from vvsteer.comparisons.frequency import discrete_closed_loop
+
+    loop = lin.driver_loop(cfg, **kw)
+    sys = loop.discrete().state_space()
+    assert sys.input_labels == ["y_target", "w"] and sys.output_labels == ["Y", "delta_dot", "r"]
+    assert sys.state_labels[0] == "Y" and sys.dt == cfg.dt_s
+    w = np.array([0.3, 1.0, 3.0])
+    T = np.asarray(ct.frequency_response(sys[0, 0], w).complex).ravel()
+    assert T == pytest.approx(discrete_closed_loop(loop, cfg.dt_s, w), rel=1e-11)
+    # the loop broken at Δδ: the sensitivity from the noise w_i to Δδ_i is 1/(1 + L)
+    i = loop.discrete().index_delta_error
+    A, B = np.asarray(sys.A), np.asarray(sys.B)
+    S = ct.ss(A, B[:, 1:], A[i:i + 1], B[i:i + 1, 1:], cfg.dt_s)
+    sens = np.asarray(ct.frequency_response(S, w).complex).ravel()
+    assert 1.0 / sens - 1.0 == pytest.approx(lin.discrete_loop_response(loop, cfg.dt_s, w), rel=1e-9)
+
+
+@pytest.mark.parametrize("key", [("slalom", 2, 0.6, 0.1), ("lane_change", 1, 0.8, 0.3),
+                                 ("double_lane_change", 3, 0.5, 0.05)])
+def test_cueing_loop_unchanged_and_equal_to_the_model_matrices(key):
+    import hashlib
+
+    from vvsteer.comparisons.cueing_loop import CueingLoop
+    from vvsteer.comparisons.motion_cueing import linear_config
+
+    man, order, G, f_b = key
+    cfg = linear_config(SteeringConfig(), man)
+    if man == "lane_change":
+        cfg = cfg.replace(steer_cost_units="deg", tau_s=0.05)
+    loop = CueingLoop(cfg, order)
+    e = loop.evaluate(G, f_b)
+    J_path, J_steer, digest, d100 = CUEING_REF[key]
+    assert (e["J_path"], e["J_steer"]) == (J_path, J_steer)
+    assert hashlib.sha256(np.concatenate([e["delta"], e["psi_platform"]]).tobytes()).hexdigest()[:16] == digest
+    assert e["delta"][100] == d100
+    # the mean δ trace is the model's numeric closed loop driven by the path
+    m = lin.continuous_loop(cfg, alpha=G, washout_order=order, washout_break_hz=f_b)
+    A, B, _, _ = m.matrices()
+    d = loop.data
+    z = np.zeros(m.n_states)
+    z[0], z[1] = d.start
+    z[m.index_delta_error] = m.K_s * m.preview_gain * ((d.y_target[0] - z[0]) - m.speed_m_s * m.T_P_s * z[1]) / (
+        m.speed_m_s * m.T_P_s ** 2)
+    delta = [0.0]
+    for yt in d.y_target[1:]:
+        z = A @ z + B[:, 0] * yt
+        delta.append(z[4])
+    assert np.max(np.abs(np.array(delta) - e["delta"])) < 1e-10

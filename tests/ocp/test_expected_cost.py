@@ -108,3 +108,39 @@ def test_delays_noise_modes_and_target_noise_are_modelled(options):
     r = simulate(c, 1000, seed=4, alpha=0.6)
     for name in ("J_path", "J_steer", "J_tot"):
         assert abs(_z(getattr(r, name), e[name])) < 3.0, name
+
+
+#: E[J_path], E[J_steer], E[J_tot], E[Σr²] computed by the expected-cost code before the closed loop became
+#: ``vvsteer.model.linear.ContinuousLoop``; the casadi graph is unchanged, so the numbers are bit-identical.
+EXPECTED_COST_REF = {
+    'exact': {'J_path': 0.047424149081781775, 'J_steer': 4.314345205304271, 'J_tot': 0.47885866961220885, 'sum_r2': 34.157930637615976},
+    'delays_density_deg': {'J_path': 2.6856902583438624, 'J_steer': 874821.0963652978, 'J_tot': 87484.79532678814, 'sum_r2': 494.1652776897826},
+    'rescale_star_noise': {'J_path': 0.4115548297347907, 'J_steer': 3.8601764428314245, 'J_tot': 0.7975724740179331, 'sum_r2': 23.404661185890586},
+    'surrogate_default': {'J_path': 0.16336716183884878, 'J_steer': 3.3593719281971297, 'J_tot': 0.4993043546585618, 'sum_r2': 25.848021014703956},
+}
+EXPECTED_COST_CASES = {
+    "exact": (EXACT, dict(K_s=1.7, W_vis=0.7, T_P_s=1.6, alpha=0.5, sigma_vis_rad_s=0.6 * DEG,
+                          sigma_ves_rad_s=1.1 * DEG)),
+    "delays_density_deg": (EXACT.replace(tau_s=0.1, tau_m=0.05, noise_mode="density", steer_cost_units="deg"),
+                           dict(alpha=0.6)),
+    "rescale_star_noise": (EXACT.replace(vestibular_rescaling=True, omega_star_noise=True, start_state="straight"),
+                           dict(alpha=0.4, K_s=1.9)),
+    "surrogate_default": (SteeringConfig(driver="continuous"), dict(alpha=0.6)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED_COST_CASES))
+def test_expected_cost_bit_identical_to_the_recorded_values(name):
+    cfg, values = EXPECTED_COST_CASES[name]
+    assert ExpectedCost(cfg)(**values) == EXPECTED_COST_REF[name]
+
+
+def test_expected_cost_constants_come_from_the_closed_loop_model(ec):
+    from vvsteer.model.linear import continuous_loop
+
+    m = continuous_loop(EXACT)
+    loop = ec.loop
+    np.testing.assert_array_equal(loop.F, m.F)
+    np.testing.assert_array_equal(loop.g, m.g)
+    assert (loop.L, loop.dt, loop.v, loop.delta_T) == (m.delay_steps, m.dt_s, m.speed_m_s, m.delta_T_s)
+    assert (loop.steer_factor, loop.noise_factor, loop.sigma_star) == (m.steer_cost_factor, m.noise_factor, 0.0)

@@ -12,6 +12,8 @@ import math
 import sys
 from pathlib import Path
 
+__all__ = ["register", "run"]
+
 
 def _floats(text: str, name: str) -> tuple:
     try:

@@ -1,12 +1,13 @@
 """A casadi model of the continuous driver's closed loop with a yaw washout in the vestibular
-channel, on any tabulated path, for optimising the cueing settings (issue 8).
+channel, on any tabulated path, for optimising the cueing settings .
 
 With small-angle kinematics, the small-angle arc ω̂* and no sideslip, the continuous driver's loop
-(paper §2.2, spec §7) with the cueing filter of ``vvsteer.model.cueing`` (gain α = G, n first-order
+(paper §2.2) with the cueing filter of ``vvsteer.model.cueing`` (gain α = G, n first-order
 ZOH washout sections of pole a = exp(−2π f_b Δt)) is a linear discrete system driven by the path
-and by white cue noise. In the simulator's update order (``vvsteer.model.engine.run_kernel``):
+and by white cue noise: ``vvsteer.model.linear.ContinuousLoop`` with its washout states, whose
+``step`` is the transition used here. In the simulator's update order (docs/model.md):
 
-    z_i = [Y, ψ, v_y, r, δ, x_1..x_n (washout states), ω_body,i−1, ψ_p (platform yaw), Δδ_i, …, Δδ_{i−L}]
+    z_i = [Y, ψ, v_y, r, δ, x_1..x_n (washout states), ω_body,i, ψ_p (platform yaw), Δδ_i, …, Δδ_{i−L}]
     ω_body = W(r_i) (cascade y_k = u_k − x_k, x_k⁺ = a x_k + (1 − a) u_k) ;  ω_ves = G ω_body
     Δδ_i = −K(W_vis r_i + W_ves G ω_body − ω̂*_i) + w_i ,   δ̇_i = Δδ_{i−L}/ΔT
     ψ_p,i = ψ_p,i−1 + G ω_body,i−1 Δt
@@ -26,9 +27,11 @@ import casadi as ca
 import numpy as np
 
 from ..model.config import SteeringConfig
+from ..model.linear import continuous_loop, small_angle_positions
+from ..model.manoeuvres import path_from_config
 from ..model.perception import per_sample_std
-from ..model.task import path_from_config
-from ..model.vehicle import discretise, vehicle_from_config
+
+__all__ = ["CueingLoopData", "loop_data", "CueingLoop"]
 
 
 @dataclass(frozen=True)
@@ -49,22 +52,17 @@ def loop_data(config: SteeringConfig, order: int) -> CueingLoopData:
     if c.sideslip or c.perception != "cue_integration" or c.omega_star_mode == "bearing":
         raise ValueError("the cueing loop model needs sideslip=False, perception='cue_integration' "
                          "and an arc omega_star_mode")
-    if c.kalman.get("scc"):
+    if c.kalman and c.kalman.get("scc"):
         raise ValueError("the cueing loop model has no canal dynamics (config.kalman['scc'])")
+    if c.vestibular_rescaling:
+        raise ValueError("the cueing loop model has no vestibular rescaling (mechanism B)")
     if order not in (1, 2, 3):
         raise ValueError(f"order must be 1, 2 or 3, got {order!r}")
     path = path_from_config(c)
     v, dt = float(c.speed_m_s), float(c.dt_s)
-    n_max = int(1.5 * math.ceil(path.length_m / (v * dt))) + 200
-    xs, x = [], 0.0
-    for _ in range(n_max):  # the simulator's own accumulation of X under small-angle kinematics
-        if x >= path.length_m:
-            break
-        xs.append(x)
-        x = x + v * 1.0 * dt
-    X = np.array(xs)
+    X = small_angle_positions(path.length_m, v, dt)  # the simulator's accumulation of X
     X0, Y0, psi0 = path.start_state()
-    return CueingLoopData(c, order, len(xs), path.y(X), path.y(X + v * c.T_P_s), (Y0, psi0))
+    return CueingLoopData(c, order, len(X), path.y(X), path.y(X + v * c.T_P_s), (Y0, psi0))
 
 
 class CueingLoop:
@@ -74,35 +72,17 @@ class CueingLoop:
     def __init__(self, config: SteeringConfig, order: int = 2):
         self.data = d = loop_data(config, order)
         c = config
-        F, g = discretise(vehicle_from_config(c), c.dt_s, "euler")
-        v, dt, T_P, K = float(c.speed_m_s), float(c.dt_s), float(c.T_P_s), float(c.K_s)
-        L, n, dT = c.n_delay_steps + int(round(c.tau_s / dt)) + int(round(c.tau_m / dt)), order, float(c.delta_T_s)
-        W_vis = float(c.W_vis)
+        self.model = model = continuous_loop(c, washout_order=order)  # pole a and gain G: the parameters p
+        v, dt, T_P, K = model.speed_m_s, model.dt_s, model.T_P_s, model.K_s
+        L, n, dT = model.delay_steps, order, model.delta_T_s
+        W_vis = model.W_vis
         self.L, self.n = L, n
-        nz = 5 + n + 2 + L + 1
-        iP = 5 + n + 2  # index of Δδ_i
+        nz = model.n_states
+        iP = model.index_delta_error  # index of Δδ_i
         self.nz, self.iP = nz, iP
 
         def transition(z, y_t, G, a):
-            Y, psi, vy, r, delta = z[0], z[1], z[2], z[3], z[4]
-            xf = [z[5 + k] for k in range(n)]
-            ob_prev, psi_p = z[5 + n], z[6 + n]
-            buf = z[iP:]
-            Yn = Y + v * dt * psi
-            psin = psi + dt * r
-            vyn = F[0, 0] * vy + F[0, 1] * r + g[0] * delta
-            rn = F[1, 0] * vy + F[1, 1] * r + g[1] * delta
-            deltan = delta + dt * buf[L] / dT
-            u = rn
-            xn = []
-            for k in range(n):
-                y = u - xf[k]
-                xn.append(a * xf[k] + (1 - a) * u)
-                u = y
-            psi_pn = psi_p + G * ob_prev * dt
-            om_star = 2.0 * ((y_t - Yn) - v * T_P * psin) / (v * T_P ** 2)
-            P = -K * (W_vis * rn + (1 - W_vis) * G * u - om_star)
-            return ca.vertcat(Yn, psin, vyn, rn, deltan, *xn, u, psi_pn, P, buf[:L])
+            return ca.vertcat(*model.step(z, y_t, G=G, a=a))
 
         s = ca.SX.sym("s", 2 * nz + 4)
         dd = ca.SX.sym("d", 3)  # [y*(X_i), y*(X_i + vT_P), N − i]
@@ -130,11 +110,9 @@ class CueingLoop:
         acc_f = traj[2 * nz:, -1]
         sv = per_sample_std(c.sigma_vis_rad_s, dt, c.noise_mode)
         sb = per_sample_std(c.sigma_ves_rad_s, dt, c.noise_mode)
-        q = K ** 2 * (W_vis ** 2 * sv ** 2 + (1 - W_vis) ** 2 * sb ** 2)
+        q = model.noise_variance(K, W_vis, model.alpha, sv, sb)
         Jp = (acc_f[0] + q * acc_f[2]) / N
-        steer_factor = dt if c.steer_cost_cont_sum == "time_average" else 1.0
-        if c.steer_cost_units == "deg":
-            steer_factor *= (180 / math.pi) ** 2
+        steer_factor = model.steer_cost_factor
         Js = (acc_f[1] + q * acc_f[3]) / (N * dt) * steer_factor
         delta_tr = ca.horzcat(ca.DM([[0.0]]), traj[4, :])
         psi_p_tr = ca.horzcat(ca.DM([[0.0]]), traj[6 + n, :])

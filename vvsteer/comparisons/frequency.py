@@ -32,6 +32,10 @@ from ..model import linear as lin
 from ..model.simulator import run_seeds, seed_record, simulate
 from ..model.task import table_path
 
+__all__ = ["Multisine", "EmpiricalResponse", "empirical_response", "analytic_closed_loop", "discrete_closed_loop",
+           "FrequencyStudy", "frequency_study", "washout_margins", "intermittent_equivalents", "plot_vehicle_bode",
+           "plot_loop_bode", "plot_nyquist", "plot_frf"]
+
 
 # ============================================================================ excitation
 

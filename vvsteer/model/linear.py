@@ -1,5 +1,5 @@
-"""Linear (frequency-domain) view of the vehicle and of the continuous driver loop (spec
-kalman_and_vehicle.md §3–4), with python-control.
+"""Linear (frequency-domain) view of the vehicle and of the continuous driver loop (paper §2.2,
+docs/frequency_response.md), with python-control.
 
 Vehicle: r/δ, a_y/δ and y/δ transfer functions, DC gains, −3 dB bandwidth, natural frequencies and
 damping of the lateral modes.
@@ -15,6 +15,23 @@ angle δ:
 the rational part by e^{−jωτ} analytically; a Padé approximant is used only for time simulation and
 closed-loop poles. ``discrete_loop_response`` gives the loop the simulator actually implements
 (explicit Euler at Δt, delay buffer), for checking empirical estimates.
+
+Closed loop in discrete time (``ContinuousLoop``, built by ``continuous_loop``): the one model of the
+continuous driver and the vehicle that the frequency analysis (``discrete_plant``), the casadi expected
+cost (``vvsteer.ocp.expected_cost``) and the motion-cueing study (``vvsteer.comparisons.cueing_loop``)
+derive from. Small angles, explicit Euler at Δt, the simulator's update order (docs/model.md):
+
+    z_i = [Y, ψ, v_y, r, δ, (x_1 … x_n, ω_body,i, ψ_p,)  Δδ_i, Δδ_{i−1}, …, Δδ_{i−L}]
+    u_i = [y*(X_i + v T_P), w_i]            (preview target; white noise on Δδ_i, variance q)
+
+    Y_i = Y_{i−1} + vΔt ψ_{i−1} (+ Δt v_y with sideslip),  ψ_i = ψ_{i−1} + Δt r_{i−1},
+    [v_y, r]_i = F [v_y, r]_{i−1} + g δ_{i−1},          δ_i = δ_{i−1} + Δt Δδ_{i−1−L}/ΔT,
+    Δδ_i = −K(ω̂_i − ω̂*_i) + w_i (Eq. 1),  ω̂_i = c r_i (Eq. 2),  ω̂*_i = g[(y*_i − Y_i) − vT_P ψ_i]/(vT_P²)
+
+with L = ΔT/2 + τ_s + τ_m in samples. The bracketed states are present with a yaw washout (order n,
+section pole a): x_k,i = a x_k,i−1 + (1 − a) u_k, ω_body,i = W(r_i) (the washout's output, u_1 = r_i,
+u_{k+1} = u_k − x_k,i−1), ω̂_i = W_vis r_i + W_ves G ω_body,i with G = α, and the platform yaw
+ψ_p,i = ψ_p,i−1 + Δt G ω_body,i−1.
 """
 from __future__ import annotations
 
@@ -27,9 +44,17 @@ import numpy as np
 from .config import SteeringConfig
 from .vehicle import FITTED_SPEED_M_S, fitted_2state, single_track, vehicle_from_config
 
+__all__ = ["ALPHAS", "SLALOM_OMEGA_RAD_S", "OMEGA_GRID_RAD_S", "MARGIN_GRID_RAD_S", "LOOP_INPUTS", "LOOP_OUTPUTS",
+           "vehicle_models", "lateral_position_tf", "vehicle_transfer_functions", "bode_data", "frequency_response",
+           "VehicleResponse", "vehicle_analysis", "perceived_yaw_gain", "preview_gain", "DriverLoop", "driver_loop",
+           "loop_frequency_response", "pade_delay", "pade_loop", "closed_loop_poles", "poles_stable",
+           "nyquist_stable", "loop_margins", "crossover_model_fit", "discrete_loop_response", "discrete_plant",
+           "ContinuousLoop", "continuous_loop", "delta_error_noise_variance", "small_angle_positions",
+           "steer_cost_factor", "LoopPoint", "LoopSweep", "analyse_loop", "loop_sweep"]
+
 #: α values of the motion-scaling sweep (paper §2.2).
 ALPHAS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
-#: Slalom frequency for D = 62.5 m at 70 km/h (spec model.md §2), rad/s.
+#: Slalom frequency π v/D for D = 62.5 m at 70 km/h (the paper's slalom task), rad/s.
 SLALOM_OMEGA_RAD_S = math.pi * FITTED_SPEED_M_S / 62.5
 #: Default frequency grid (rad/s) for loop analysis (Nyquist winding, crossover-model fits).
 OMEGA_GRID_RAD_S = np.logspace(-2.5, 2.5, 4001)
@@ -188,6 +213,23 @@ class DriverLoop:
     washout: ct.StateSpace | None = None  # continuous yaw washout W(s) on the vestibular channel
     washout_discrete: ct.StateSpace | None = None  # the engine's discrete filter F(z)
     vehicle_kinematics: tuple = ()  # (A, b) of [v_y, r, ψ, Y], without the washout states
+    config: SteeringConfig | None = None  # the configuration the loop was built from
+    vestibular_rescaling: bool = False
+
+    def discrete(self, dt_s: float | None = None) -> "ContinuousLoop":
+        """The simulator's discrete closed loop (``continuous_loop``) at this loop's α, W_vis, K, T_P.
+
+        Parameters
+        ----------
+        dt_s : float, optional
+            Time step Δt (s); default the config's.
+
+        Returns
+        -------
+        ContinuousLoop
+        """
+        return continuous_loop(self.config or SteeringConfig(driver="continuous"), self.alpha, self.W_vis,
+                               self.vestibular_rescaling, self.K_s, self.T_P_s, dt_s)
 
     def response(self, omega_rad_s) -> np.ndarray:
         """L(jω) with the exact delay."""
@@ -229,7 +271,7 @@ def _with_driver_integrator(A, b, q, k) -> ct.StateSpace:
 def driver_loop(config: SteeringConfig | None = None, alpha: float | None = None,
                 W_vis: float | None = None, vestibular_rescaling: bool | None = None,
                 K_s: float | None = None, T_P_s: float | None = None) -> DriverLoop:
-    """The continuous driver's loop L(s) (spec kalman_and_vehicle.md §4) for one configuration.
+    """The continuous driver's loop L(s) (paper §2.2; docs/frequency_response.md) for one configuration.
 
     α, W_vis, rescaling, K and T_P default to the config's values. Only the static cue-integration
     estimator (``perception = "cue_integration"``) is linearised; a yaw washout in ``config.cueing``
@@ -267,7 +309,7 @@ def driver_loop(config: SteeringConfig | None = None, alpha: float | None = None
     yaw_only = _with_driver_integrator(Ay, by, qy, K * gain)
     delay = c0.delta_T_s / 2.0 + c0.tau_s + c0.tau_m
     return DriverLoop(rational, delay, alpha, W_vis, c, K, T_P, gain, g, v, plant, yaw_only, k_v, washout,
-                      washout_d, (A4, b4))
+                      washout_d, (A4, b4), c0, resc)
 
 
 def _washout_of(config):
@@ -276,7 +318,7 @@ def _washout_of(config):
         return None, None
     from .cueing import cueing_options, vestibular_system, yaw_washout_tf
 
-    if isinstance(config.kalman, dict) and config.kalman.get("scc"):
+    if config.kalman and config.kalman.get("scc"):
         raise ValueError("kalman['scc']: canal dynamics in the vestibular channel are not in the linear loop")
     opts = cueing_options(config.cueing)
     if opts["kind"] != "washout" or opts["washout_break_hz"] == 0.0:
@@ -419,7 +461,7 @@ def crossover_model_fit(omega_rad_s, L, band=None) -> dict:
 
 
 def discrete_loop_response(loop: DriverLoop, dt_s: float, omega_rad_s) -> np.ndarray:
-    """L(e^{jωΔt}) of the loop the simulator implements (spec model.md §3.2, §7).
+    """L(e^{jωΔt}) of the loop the simulator implements (``ContinuousLoop``; docs/model.md).
 
     x_i = (I + AΔt) x_{i−1} + bΔt δ_{i−1}; Δδ_i = −K q(x_i); δ̇_i = Δδ_{i−d}/ΔT;
     δ_i = δ_{i−1} + δ̇_{i−1}Δt. So L(z) = K q (zI − F)⁻¹ g · z^{−d} (Δt/ΔT)/(z − 1).
@@ -427,6 +469,7 @@ def discrete_loop_response(loop: DriverLoop, dt_s: float, omega_rad_s) -> np.nda
     n = round(loop.delay_s / dt_s)
     if abs(n * dt_s - loop.delay_s) > 1e-9:
         raise ValueError(f"delay {loop.delay_s} s is not a whole number of dt_s={dt_s} steps")
+    n = loop.discrete(dt_s).delay_steps  # the simulator's: ΔT/2, τ_s and τ_m each in samples
     F, g, q = discrete_plant(loop, dt_s)
     plant_d = ct.ss(F, g.reshape(-1, 1), q.reshape(1, -1), 0.0, dt_s)
     omega = np.asarray(omega_rad_s, float)
@@ -438,18 +481,357 @@ def discrete_loop_response(loop: DriverLoop, dt_s: float, omega_rad_s) -> np.nda
 def discrete_plant(loop: DriverLoop, dt_s: float):
     """(F, g, q) of the simulator's plant: Euler vehicle and kinematics, the engine's discrete washout.
 
-    x_i = F x_{i−1} + g δ_{i−1}; the feedback is q·x_i (states v_y, r, ψ, Y, washout).
+    x_i = F x_{i−1} + g δ_{i−1}; the feedback is q·x_i (states v_y, r, ψ, Y, washout). F and g are
+    the plant rows of ``loop.discrete(dt_s)`` (``ContinuousLoop.plant_matrices``).
     """
-    A4, b4 = loop.vehicle_kinematics
+    F4, g4 = loop.discrete(dt_s).plant_matrices()
     q_rows = np.asarray(loop.plant_state.C, float)[0]
     q4 = q_rows[:4].copy()
     washout = loop.washout_discrete if loop.washout is not None else None
     if washout is not None and abs(washout.dt - dt_s) > 1e-12:
         raise ValueError(f"the washout was discretised at dt={washout.dt}, not dt_s={dt_s}")
     if washout is None:
-        return np.eye(4) + A4 * dt_s, b4 * dt_s, q4
+        return F4, g4, q4
     q4[1] -= loop.vestibular_coefficient * float(np.asarray(loop.washout.D)[0, 0])  # visual part only
-    return _with_vestibular_channel(np.eye(4) + A4 * dt_s, b4 * dt_s, q4, 1, loop.vestibular_coefficient, washout)
+    return _with_vestibular_channel(F4, g4, q4, 1, loop.vestibular_coefficient, washout)
+
+
+# ============================================================================ discrete closed loop
+
+
+def small_angle_positions(length_m: float, speed_m_s: float, dt_s: float) -> np.ndarray:
+    """X_i (m) of a run as the simulator accumulates it with small-angle kinematics (X += vΔt).
+
+    Parameters
+    ----------
+    length_m : float
+        Run length; the run ends at the first sample with X ≥ length.
+    speed_m_s, dt_s : float
+        Speed v (m/s) and time step Δt (s).
+
+    Returns
+    -------
+    numpy.ndarray
+        X_0 = 0, X_1, …, X_{N−1} (m), N samples.
+    """
+    n_max = int(1.5 * math.ceil(length_m / (speed_m_s * dt_s))) + 200
+    xs, x = [], 0.0
+    for _ in range(n_max):
+        if x >= length_m:
+            break
+        xs.append(x)
+        x = x + speed_m_s * 1.0 * dt_s
+    return np.array(xs)
+
+
+def steer_cost_factor(config: SteeringConfig, dt_s: float | None = None) -> float:
+    """Unit and time-average factor of J_steer: ((180/π)² for degrees) × (Δt for the time average).
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        Uses ``steer_cost_units``, ``steer_cost_cont_sum`` and ``dt_s``.
+    dt_s : float, optional
+        Δt (s) overriding the config's.
+
+    Returns
+    -------
+    float
+        The factor multiplying Σ δ̇²/(NΔt).
+    """
+    unit = (180.0 / math.pi) ** 2 if config.steer_cost_units == "deg" else 1.0
+    dt = float(config.dt_s if dt_s is None else dt_s)
+    return unit * (dt if config.steer_cost_cont_sum == "time_average" else 1.0)
+
+
+#: Names of the closed loop's inputs, in the order of the columns of ``ContinuousLoop.matrices`` B.
+LOOP_INPUTS = ("y_target", "w")
+#: Names of the closed loop's outputs: lateral position Y (m), steering rate δ̇ (rad/s), yaw rate r (rad/s).
+LOOP_OUTPUTS = ("Y", "delta_dot", "r")
+
+
+@dataclass(frozen=True)
+class ContinuousLoop:
+    """The discrete small-angle closed loop of the continuous driver and the vehicle.
+
+    State vector and update in the module docstring (``states()`` names it). ``step`` is the one
+    transition, written for floats, numpy and casadi SX alike (the parameters K, c, T_P, G and the
+    washout pole a can be symbols); ``matrices``/``state_space`` are its numbers.
+    """
+
+    F: np.ndarray  # Euler vehicle [v_y, r]_i = F [v_y, r]_{i−1} + g δ_{i−1}
+    g: np.ndarray
+    speed_m_s: float  # v
+    dt_s: float  # Δt
+    delta_T_s: float  # ΔT: δ̇ = Δδ_{i−L}/ΔT
+    delay_steps: int  # L = ΔT/2 + τ_s + τ_m in samples
+    K_s: float
+    W_vis: float
+    T_P_s: float
+    alpha: float  # α, also the washout gain G
+    rescale: bool  # mechanism (B): the vestibular cue divided by α
+    c: float  # ω̂/r without washout (``perceived_yaw_gain``)
+    preview_gain: float  # g of ω̂* (2 arc, 1 bearing)
+    sideslip: bool
+    washout_order: int  # n; 0: no washout states
+    washout_pole: float  # a = exp(−2π f_b Δt) (nan when not set)
+    steer_cost_factor: float  # ``steer_cost_factor(config)``
+    noise_factor: float  # per-sample std of the cue noise per unit σ (``noise_mode``)
+    sigma_star: float  # per-sample std of the ω̂* noise (0 without ``omega_star_noise``)
+
+    @property
+    def n_filter(self) -> int:
+        """Number of cueing states (x_1..x_n, ω_body, ψ_p): n + 2 with a washout, else 0."""
+        return self.washout_order + 2 if self.washout_order else 0
+
+    @property
+    def index_delta_error(self) -> int:
+        """Index of Δδ_i in z; the delay chain Δδ_{i−1}..Δδ_{i−L} follows it."""
+        return 5 + self.n_filter
+
+    @property
+    def n_states(self) -> int:
+        """Length of z: 5 vehicle and steering states, the cueing states, Δδ_i and L delayed values."""
+        return 6 + self.n_filter + self.delay_steps
+
+    def states(self) -> tuple:
+        """Names of the state vector z, in order."""
+        wash = ()
+        if self.washout_order:
+            wash = tuple(f"washout_{k + 1}" for k in range(self.washout_order)) + ("omega_body", "psi_platform")
+        return ("Y", "psi", "v_y", "r", "delta") + wash + ("delta_error",) + tuple(
+            f"delta_error_lag_{k}" for k in range(1, self.delay_steps + 1))
+
+    def step(self, z, y_target, K=None, c=None, T_P=None, G=None, a=None) -> list:
+        """z_i from z_{i−1} without noise (add w_i to the Δδ_i component).
+
+        Parameters
+        ----------
+        z : sequence
+            z_{i−1} (floats, numpy array or casadi SX column), ordered as ``states()``.
+        y_target : float or casadi SX
+            y*(X_i + v T_P) (m).
+        K, c, T_P, G, a : float or casadi SX, optional
+            Gain K (s), perceived yaw gain c = W_vis + W_ves α (used without a washout), preview
+            time T_P (s), washout gain G and section pole a; default: the model's values.
+
+        Returns
+        -------
+        list
+            [Y, ψ, v_y, r, δ, (x_1..x_n, ω_body, ψ_p,) Δδ_i, z's delay chain without its last entry]:
+            scalars, and the last entry a slice of ``z`` (``ca.vertcat(*parts)`` or ``np.hstack``).
+        """
+        K = self.K_s if K is None else K
+        c = self.c if c is None else c
+        T_P = self.T_P_s if T_P is None else T_P
+        v, dt, L, n = self.speed_m_s, self.dt_s, self.delay_steps, self.washout_order
+        Y, psi, vy, r, delta = z[0], z[1], z[2], z[3], z[4]
+        buf = z[self.index_delta_error:]
+        Yn = Y + v * dt * psi  # small angle: sin ψ → ψ
+        if self.sideslip:
+            Yn = Yn + dt * vy
+        psin = psi + dt * r
+        vyn, rn, deltan = self.vehicle_step(vy, r, delta, buf[L])
+        omega_star = self.preview_gain * ((y_target - Yn) - v * T_P * psin) / (v * T_P ** 2)
+        if not n:
+            P = -K * (c * rn - omega_star)  # Eq. 1 (mean part of ω̂ = c r, Eq. 2)
+            return [Yn, psin, vyn, rn, deltan, P, buf[:L]]
+        G = self.alpha if G is None else G
+        a = self.washout_pole if a is None else a
+        xf = [z[5 + k] for k in range(n)]
+        ob_prev, psi_p = z[5 + n], z[6 + n]
+        u = rn
+        xn = []
+        for k in range(n):  # ZOH sections (z − 1)/(z − a) in series (docs/model.md, motion cueing)
+            y = u - xf[k]
+            xn.append(a * xf[k] + (1 - a) * u)
+            u = y
+        psi_pn = psi_p + G * ob_prev * dt
+        W_vis = self.W_vis
+        P = -K * (W_vis * rn + (1 - W_vis) * G * u - omega_star)  # Eq. 1 with ω_ves = G ω_body
+        return [Yn, psin, vyn, rn, deltan, *xn, u, psi_pn, P, buf[:L]]
+
+    def vehicle_step(self, vy, r, delta, delayed_error):
+        """(v_y, r, δ)_i from (v_y, r, δ)_{i−1} and Δδ_{i−1−L}: Euler vehicle and δ̇ = Δδ/ΔT (paper §2.2).
+
+        Parameters
+        ----------
+        vy, r, delta, delayed_error : float or casadi SX
+            v_y (m/s), r (rad/s), δ (rad) at i−1 and the delayed steering error Δδ_{i−1−L} (rad).
+
+        Returns
+        -------
+        tuple
+            (v_y, r, δ) at i.
+        """
+        F, g, dt = self.F, self.g, self.dt_s
+        vyn = F[0, 0] * vy + F[0, 1] * r + g[0] * delta
+        rn = F[1, 0] * vy + F[1, 1] * r + g[1] * delta
+        deltan = delta + dt * delayed_error / self.delta_T_s  # δ_i = δ_{i−1} + δ̇_{i−1}Δt
+        return vyn, rn, deltan
+
+    def noise_variance(self, K, W_vis, alpha, sigma_vis, sigma_ves):
+        """q = Var(w) of the noise on Δδ = −K(ω̂ − ω̂*): K²(W_vis²σ_vis² + W_ves²σ_ves²[/α²] + σ*²).
+
+        Parameters
+        ----------
+        K, W_vis, alpha : float or casadi SX
+            Gain K (s), visual weight, motion gain α (divides the vestibular noise under mechanism B).
+        sigma_vis, sigma_ves : float or casadi SX
+            Per-sample noise std of the visual and vestibular cues (rad/s), i.e. σ × ``noise_factor``.
+
+        Returns
+        -------
+        float or casadi SX
+            q (rad²).
+        """
+        return delta_error_noise_variance(K, W_vis, alpha, sigma_vis, sigma_ves, self.sigma_star, self.rescale)
+
+    def matrices(self):
+        """The closed loop's numbers at the model's values (K, c, T_P, G = α and the washout pole).
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            (A, B, C, D) of z_i = A z_{i−1} + B u_i, y_i = C z_i + D u_i; inputs u = ``LOOP_INPUTS``
+            (y*(X_i + vT_P) in m, w_i in rad), outputs ``LOOP_OUTPUTS`` (Y in m, δ̇ in rad/s, r in rad/s).
+        """
+        if self.washout_order and not math.isfinite(self.washout_pole):
+            raise ValueError("the washout pole is not set: pass washout_break_hz to continuous_loop")
+        nz = self.n_states
+
+        def col(z, y_t):
+            return np.hstack([np.atleast_1d(np.asarray(x, float)) for x in self.step(z, y_t)])
+
+        A = np.column_stack([col(np.eye(nz)[j], 0.0) for j in range(nz)])
+        B = np.zeros((nz, 2))
+        B[:, 0] = col(np.zeros(nz), 1.0)
+        B[self.index_delta_error, 1] = 1.0
+        C = np.zeros((3, nz))
+        C[0, 0] = 1.0
+        C[1, self.index_delta_error + self.delay_steps] = 1.0 / self.delta_T_s
+        C[2, 3] = 1.0
+        return A, B, C, np.zeros((3, 2))
+
+    def state_space(self) -> ct.StateSpace:
+        """The closed loop as a discrete python-control ``StateSpace`` (sample time Δt) with named signals.
+
+        In python-control's form x_{i+1} = A x_i + B u_i, y_i = C' x_i + D' u_i the state is x_i = z_{i−1}
+        (named as ``states()``), so C' = C A and D' = C B + D with (A, B, C, D) = ``matrices()``.
+
+        Returns
+        -------
+        control.StateSpace
+            Inputs ``LOOP_INPUTS``, outputs ``LOOP_OUTPUTS``.
+        """
+        A, B, C, D = self.matrices()
+        return ct.ss(A, B, C @ A, C @ B + D, self.dt_s, states=list(self.states()), inputs=list(LOOP_INPUTS),
+                     outputs=list(LOOP_OUTPUTS), name="continuous_loop")
+
+    def plant_matrices(self):
+        """(F, g) of the plant alone for the states [v_y, r, ψ, Y]: x_i = F x_{i−1} + g δ_{i−1}."""
+        F = np.eye(4)
+        F[:2, :2] = self.F
+        F[2, 1] = self.dt_s
+        F[3, 2] = self.speed_m_s * self.dt_s
+        if self.sideslip:
+            F[3, 0] = self.dt_s
+        g = np.zeros(4)
+        g[:2] = self.g
+        return F, g
+
+
+def delta_error_noise_variance(K, W_vis, alpha, sigma_vis, sigma_ves, sigma_star, rescale: bool):
+    """q = Var(w) of the noise on Δδ = −K(ω̂ − ω̂*): K²(W_vis²σ_vis² + W_ves²σ_ves²[/α²] + σ*²) (Eqs. 1–2).
+
+    Parameters
+    ----------
+    K, W_vis, alpha, sigma_vis, sigma_ves, sigma_star : float or casadi SX
+        Gain (s), visual weight, motion gain, per-sample noise std of the cues and of ω̂* (rad/s).
+    rescale : bool
+        Mechanism (B): the vestibular noise is divided by α.
+
+    Returns
+    -------
+    float or casadi SX
+        q (rad²).
+    """
+    ves = (1 - W_vis) ** 2 * sigma_ves ** 2
+    if rescale:
+        ves = ves / alpha ** 2
+    return K ** 2 * (W_vis ** 2 * sigma_vis ** 2 + ves + sigma_star ** 2)
+
+
+def continuous_loop(config: SteeringConfig, alpha: float | None = None, W_vis: float | None = None,
+                    vestibular_rescaling: bool | None = None, K_s: float | None = None,
+                    T_P_s: float | None = None, dt_s: float | None = None, washout_order: int | None = None,
+                    washout_break_hz: float | None = None) -> ContinuousLoop:
+    """The discrete closed loop of the continuous driver for one configuration.
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        Vehicle, speed v, Δt, ΔT, delays τ_s and τ_m, ω̂* form, noise mode and cost settings.
+        Needs ``perception="cue_integration"``, the heading-referenced ω̂* and no canal dynamics.
+    alpha, W_vis, vestibular_rescaling, K_s, T_P_s, dt_s : optional
+        Override the config's α, W_vis, mechanism (B), K (s), T_P (s) and Δt (s).
+    washout_order, washout_break_hz : optional
+        Yaw-washout order n and break frequency f_b (Hz). Default: ``config.cueing``'s washout, if
+        any. An order without a break frequency leaves the pole a to be given to ``step``.
+
+    Returns
+    -------
+    ContinuousLoop
+    """
+    from .perception import per_sample_std
+    from .vehicle import discretise
+
+    c0 = config
+    if c0.perception != "cue_integration":
+        raise ValueError(f"perception={c0.perception!r}: the linear loop covers only 'cue_integration'")
+    if c0.omega_star_reference != "heading":
+        raise ValueError(f"omega_star_reference={c0.omega_star_reference!r}: the linear loop has the heading's ω̂*")
+    if c0.kalman and c0.kalman.get("scc"):
+        raise ValueError("kalman['scc']: canal dynamics in the vestibular channel are not in the linear loop")
+    alpha = float(c0.alpha if alpha is None else alpha)
+    W_vis = float(c0.W_vis if W_vis is None else W_vis)
+    resc = bool(c0.vestibular_rescaling if vestibular_rescaling is None else vestibular_rescaling)
+    K = float(c0.K_s if K_s is None else K_s)
+    T_P = float(c0.T_P_s if T_P_s is None else T_P_s)
+    dt = float(c0.dt_s if dt_s is None else dt_s)
+    if washout_order is None:
+        opts = _yaw_washout_options(c0)
+        if opts is not None:
+            washout_order, washout_break_hz = opts
+    n = int(washout_order or 0)
+    if n not in (0, 1, 2, 3):
+        raise ValueError(f"washout_order must be 1, 2 or 3, got {washout_order!r}")
+    pole = float("nan")
+    if n and washout_break_hz is not None:
+        from .cueing import washout_section_pole
+
+        pole = washout_section_pole(float(washout_break_hz), dt)
+    F, g = discretise(vehicle_from_config(c0), dt, "euler")
+    # ΔT/2 (``SteeringConfig.n_delay_steps``), τ_s and τ_m in samples
+    L = round(c0.delta_T_s / 2 / dt) + round(c0.tau_s / dt) + round(c0.tau_m / dt)
+    return ContinuousLoop(
+        F=F, g=g, speed_m_s=float(c0.speed_m_s), dt_s=dt, delta_T_s=float(c0.delta_T_s), delay_steps=L,
+        K_s=K, W_vis=W_vis, T_P_s=T_P, alpha=alpha, rescale=resc, c=perceived_yaw_gain(alpha, W_vis, resc),
+        preview_gain=preview_gain(c0.omega_star_mode), sideslip=bool(c0.sideslip), washout_order=n,
+        washout_pole=pole, steer_cost_factor=steer_cost_factor(c0, dt), noise_factor=per_sample_std(1.0, dt, c0.noise_mode),
+        sigma_star=per_sample_std(c0.sigma_star_rad_s, dt, c0.noise_mode) if c0.omega_star_noise else 0.0)
+
+
+def _yaw_washout_options(config):
+    """(order, f_b) of ``config.cueing``'s yaw washout, or None (linear scaling or f_b = 0)."""
+    if not config.cueing:
+        return None
+    from .cueing import cueing_options
+
+    opts = cueing_options(config.cueing)
+    if opts["kind"] != "washout" or opts["washout_break_hz"] == 0.0:
+        return None
+    return opts["washout_order"], opts["washout_break_hz"]
 
 
 # ============================================================================ α sweep

@@ -1,15 +1,16 @@
-"""Exact expected cost of the continuous driver, built symbolically in casadi (issue 4, item 1).
+"""Exact expected cost of the continuous driver, built symbolically in casadi.
 
 With small-angle kinematics (``kinematics="small_angle"``), the small-angle desired yaw rate
 (``omega_star_mode="arc_small_angle"``), no sideslip and per-sample white cue noise, the closed
-loop of the continuous driver (paper §2.2, spec §7) is a linear time-invariant discrete system with
-a deterministic periodic input (the slalom) and white noise:
+loop of the continuous driver (paper §2.2; ``vvsteer.model.linear.ContinuousLoop``, whose ``step``
+is the transition used here) is a linear time-invariant discrete system with a deterministic
+periodic input (the slalom) and white noise:
 
     z_i = A z_{i-1} + b·y*(X_i + v T_P) + e_P w_i ,        w_i ~ N(0, q) i.i.d.
 
     z_i = [Y_i, ψ_i, v_y,i, r_i, δ_i, Δδ_i, Δδ_{i-1}, …, Δδ_{i-L}]   (L = delay in samples, 20)
 
-in the simulator's update order (``vvsteer.model.engine.run_kernel``): Euler from the states and
+in the simulator's update order (docs/model.md): Euler from the states and
 inputs at i−1, then Δδ_i = −K(ω̂_i − ω̂*_i) from the new states, and δ̇_i = Δδ_{i−L}/ΔT. With the
 mean m_i and the impulse response h_l = A^l e_P, the expectations of the run's costs are exactly
 
@@ -34,8 +35,10 @@ import casadi as ca
 import numpy as np
 
 from ..model.config import SteeringConfig
-from ..model.perception import per_sample_std
-from ..model.vehicle import discretise, vehicle_from_config
+from ..model.linear import ContinuousLoop, continuous_loop, delta_error_noise_variance, small_angle_positions
+
+__all__ = ["PARAMS", "LinearLoop", "linear_loop", "perceived_gain", "delta_error_noise_variance", "ExpectedCost",
+           "expected_cost_for", "evaluate_expected_cost", "covariance_reference"]
 
 #: The differentiable parameters, in the order of the parameter vector p.
 PARAMS = ("K_s", "W_vis", "T_P_s", "alpha", "sigma_vis_rad_s", "sigma_ves_rad_s")
@@ -43,27 +46,59 @@ PARAMS = ("K_s", "W_vis", "T_P_s", "alpha", "sigma_vis_rad_s", "sigma_ves_rad_s"
 
 @dataclass(frozen=True)
 class LinearLoop:
-    """The constants of the linear closed loop of one config (everything but the parameters p)."""
+    """The constants of the expected-cost model of one config (everything but the parameters p):
+    the closed loop ``model`` and the run (slalom samples, start state, cost weights)."""
 
     config: SteeringConfig
-    F: np.ndarray  # Euler vehicle transition q_i = F q_{i-1} + g δ_{i-1}
-    g: np.ndarray
-    v: float  # speed v (m/s)
-    dt: float  # Δt (s)
-    delta_T: float  # ΔT (s); δ̇ = Δδ(t − L Δt)/ΔT
-    L: int  # total delay in samples (ΔT/2 + sensory + motor delay)
+    model: ContinuousLoop  # the discrete closed loop (vehicle, delay chain, noise, cost factor)
     N: int  # samples in the run (the run ends when X ≥ n_cones·D)
     X: np.ndarray  # X_i (m), i = 0..N-1, as the simulator accumulates it
     amplitude: float  # slalom amplitude A (m)
     D: float  # cone spacing (m)
     psi0: float  # start heading (rad)
-    noise_factor: float  # per-sample std / σ (noise_mode)
-    sigma_star: float  # per-sample std of ω̂* noise (0 unless omega_star_noise)
-    rescale: bool  # mechanism (B) input side
-    steer_factor: float  # unit/time-average factor of J_steer
     k_path: float
     k_steer: float
     exact: bool  # True when the config is exactly the linear loop modelled here
+
+    @property
+    def F(self) -> np.ndarray:  # Euler vehicle transition q_i = F q_{i-1} + g δ_{i-1}
+        return self.model.F
+
+    @property
+    def g(self) -> np.ndarray:
+        return self.model.g
+
+    @property
+    def v(self) -> float:  # speed v (m/s)
+        return self.model.speed_m_s
+
+    @property
+    def dt(self) -> float:  # Δt (s)
+        return self.model.dt_s
+
+    @property
+    def delta_T(self) -> float:  # ΔT (s); δ̇ = Δδ(t − L Δt)/ΔT
+        return self.model.delta_T_s
+
+    @property
+    def L(self) -> int:  # total delay in samples (ΔT/2 + sensory + motor delay)
+        return self.model.delay_steps
+
+    @property
+    def noise_factor(self) -> float:  # per-sample std / σ (noise_mode)
+        return self.model.noise_factor
+
+    @property
+    def sigma_star(self) -> float:  # per-sample std of ω̂* noise (0 unless omega_star_noise)
+        return self.model.sigma_star
+
+    @property
+    def rescale(self) -> bool:  # mechanism (B) input side
+        return self.model.rescale
+
+    @property
+    def steer_factor(self) -> float:  # unit/time-average factor of J_steer
+        return self.model.steer_cost_factor
 
 
 def linear_loop(config: SteeringConfig) -> LinearLoop:
@@ -86,28 +121,13 @@ def linear_loop(config: SteeringConfig) -> LinearLoop:
     if c.omega_star_reference != "heading" or c.start_state not in ("tangent", "straight"):
         raise ValueError(f"omega_star_reference={c.omega_star_reference!r}, start_state={c.start_state!r}: "
                          "the expected-cost model has the heading-referenced ω̂* and the tangent or straight start")
-    F, g = discretise(vehicle_from_config(c), c.dt_s, "euler")
-    v, dt = float(c.speed_m_s), float(c.dt_s)
-    length = c.n_cones * c.cone_spacing_m
-    n_max = int(1.5 * math.ceil(length / (v * dt))) + 200
-    xs = []
-    x = 0.0
-    for _ in range(n_max):  # the simulator's own accumulation of X (small angle: X += v·1·Δt)
-        if x >= length:
-            break
-        xs.append(x)
-        x = x + v * 1.0 * dt
-    L = c.n_delay_steps + int(round(c.tau_s / dt)) + int(round(c.tau_m / dt))
-    unit = (180.0 / math.pi) ** 2 if c.steer_cost_units == "deg" else 1.0
-    steer_factor = unit * (dt if c.steer_cost_cont_sum == "time_average" else 1.0)
+    model = continuous_loop(c)
+    X = small_angle_positions(c.n_cones * c.cone_spacing_m, model.speed_m_s, model.dt_s)
     # start on the path at x = 0 (y* = 0), along its tangent or straight ahead
     psi0 = math.atan(c.path_amplitude_m * math.pi / c.cone_spacing_m) if c.start_state == "tangent" else 0.0
     return LinearLoop(
-        config=c, F=F, g=g, v=v, dt=dt, delta_T=float(c.delta_T_s), L=L, N=len(xs), X=np.array(xs),
-        amplitude=float(c.path_amplitude_m), D=float(c.cone_spacing_m), psi0=psi0,
-        noise_factor=per_sample_std(1.0, dt, c.noise_mode),
-        sigma_star=per_sample_std(c.sigma_star_rad_s, dt, c.noise_mode) if c.omega_star_noise else 0.0,
-        rescale=bool(c.vestibular_rescaling), steer_factor=steer_factor, k_path=float(c.k_path),
+        config=c, model=model, N=len(X), X=X,
+        amplitude=float(c.path_amplitude_m), D=float(c.cone_spacing_m), psi0=psi0, k_path=float(c.k_path),
         k_steer=float(c.k_steer_effective),
         exact=c.kinematics == "small_angle" and c.omega_star_mode == "arc_small_angle")
 
@@ -117,27 +137,9 @@ def perceived_gain(W_vis, alpha, rescale: bool):
     return W_vis + (1 - W_vis) * (1 if rescale else alpha)
 
 
-def delta_error_noise_variance(K, W_vis, alpha, sigma_vis, sigma_ves, sigma_star, rescale: bool):
-    """q = Var(w) of the noise on Δδ = −K(ω̂ − ω̂*): K²(W_vis²σ_vis² + W_ves²σ_ves²[/α²] + σ*²)."""
-    ves = (1 - W_vis) ** 2 * sigma_ves ** 2
-    if rescale:
-        ves = ves / alpha ** 2
-    return K ** 2 * (W_vis ** 2 * sigma_vis ** 2 + ves + sigma_star ** 2)
-
-
 def _transition(loop: LinearLoop, z, y_target, K, gain, T_P):
-    """One sample of the closed loop (simulator order); returns z_i from z_{i-1}."""
-    F, g, v, dt = loop.F, loop.g, loop.v, loop.dt
-    Y, psi, vy, r, delta = z[0], z[1], z[2], z[3], z[4]
-    buf = z[5:]
-    Yn = Y + v * dt * psi  # small angle: sin ψ → ψ
-    psin = psi + dt * r
-    vyn = F[0, 0] * vy + F[0, 1] * r + g[0] * delta
-    rn = F[1, 0] * vy + F[1, 1] * r + g[1] * delta
-    deltan = delta + dt * buf[loop.L] / loop.delta_T  # δ_i = δ_{i-1} + δ̇_{i-1}Δt
-    omega_star = 2.0 * ((y_target - Yn) - v * T_P * psin) / (v * T_P ** 2)  # arc, small angle
-    P = -K * (gain * rn - omega_star)  # Eq. 1 (mean part of ω̂)
-    return ca.vertcat(Yn, psin, vyn, rn, deltan, P, buf[:loop.L])
+    """One sample of the closed loop (simulator order, ``ContinuousLoop.step``); z_i from z_{i-1}."""
+    return ca.vertcat(*loop.model.step(z, y_target, K, gain, T_P))
 
 
 def _build(loop: LinearLoop):
@@ -179,8 +181,7 @@ def _build(loop: LinearLoop):
     traj = run(s0f(pp), ca.DM(data), ca.repmat(pp, 1, N - 1))
     final = traj[:, -1]
     a = final[2 * nz:]
-    q = delta_error_noise_variance(pp[0], pp[1], pp[3], loop.noise_factor * pp[4], loop.noise_factor * pp[5],
-                                   loop.sigma_star, loop.rescale)
+    q = loop.model.noise_variance(pp[0], pp[1], pp[3], loop.noise_factor * pp[4], loop.noise_factor * pp[5])
     # the start sample's own noise enters through h_0; its Y- and δ̇-components are zero
     Jp = (a[0] + q * a[2]) / N
     Js = (a[1] + q * a[3]) / (N * loop.dt) * loop.steer_factor
@@ -194,16 +195,14 @@ def _build(loop: LinearLoop):
 
 def _transition_nonlinear(loop: LinearLoop, z, K, gain, T_P, exact_kinematics: bool, exact_arc: bool):
     """Noise-free step of the simulator's loop with X as a state: z = [X, Y, ψ, v_y, r, δ, Δδ buffer]."""
-    F, g, v, dt = loop.F, loop.g, loop.v, loop.dt
+    v, dt = loop.v, loop.dt
     X, Y, psi, vy, r, delta = (z[j] for j in range(6))
     buf = z[6:]
     c, sn = (ca.cos(psi), ca.sin(psi)) if exact_kinematics else (1.0, psi)
     Xn = X + v * c * dt
     Yn = Y + v * sn * dt
     psin = psi + dt * r
-    vyn = F[0, 0] * vy + F[0, 1] * r + g[0] * delta
-    rn = F[1, 0] * vy + F[1, 1] * r + g[1] * delta
-    deltan = delta + dt * buf[loop.L] / loop.delta_T
+    vyn, rn, deltan = loop.model.vehicle_step(vy, r, delta, buf[loop.L])
     y_t = loop.amplitude * ca.sin(math.pi * (Xn + v * T_P) / loop.D)
     dxw, dyw = v * T_P, y_t - Yn
     if exact_arc:
@@ -261,8 +260,7 @@ def _build_nonlinear(loop: LinearLoop):
     pp = ca.MX.sym("p", len(PARAMS))
     traj = run(s0f(pp), ca.DM(np.arange(1, n_steps)).T, ca.repmat(pp, 1, n_steps - 1))
     a = traj[2 * nz + 1:, -1]
-    q = delta_error_noise_variance(pp[0], pp[1], pp[3], loop.noise_factor * pp[4], loop.noise_factor * pp[5],
-                                   loop.sigma_star, loop.rescale)
+    q = loop.model.noise_variance(pp[0], pp[1], pp[3], loop.noise_factor * pp[4], loop.noise_factor * pp[5])
     N = a[2]
     # Σ_i Σ_{l≤i} h_l² = Σ_l (N − l) h_l² = N Σh² − Σ l h²  (h has decayed long before l ≈ N)
     Jp = (a[0] + q * (N * a[4] - a[5])) / N
@@ -361,8 +359,7 @@ def covariance_reference(config: SteeringConfig, **values) -> dict:
     fz = ca.Function("f", [z, yt], [_transition(loop, z, yt, K, gain, T_P)])
     A = np.array(ca.Function("A", [z, yt], [ca.jacobian(fz(z, yt), z)])(np.zeros(nz), 0.0))
     b = np.array(fz(np.zeros(nz), 1.0)).ravel()
-    q = float(delta_error_noise_variance(K, W_vis, alpha, loop.noise_factor * s_vis, loop.noise_factor * s_ves,
-                                         loop.sigma_star, loop.rescale))
+    q = float(loop.model.noise_variance(K, W_vis, alpha, loop.noise_factor * s_vis, loop.noise_factor * s_ves))
     kx = math.pi / loop.D
     ystar = loop.amplitude * np.sin(kx * loop.X)
     ytar = loop.amplitude * np.sin(kx * (loop.X + loop.v * T_P))
