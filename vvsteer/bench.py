@@ -1,7 +1,7 @@
 """``vvsteer bench``: speed of the compiled engine against a plain per-step Python loop.
 
-``plain_run`` is an independent, straightforward transcription of the spec's per-step algorithm
-(model.md §6.6), written the way a one-off research script would be (numpy state vectors, slices
+``plain_run`` is an independent, straightforward transcription of the model's per-step algorithm
+(docs/model.md), written the way a one-off research script would be (numpy state vectors, slices
 for the primitive superposition). It lives here, not in the library: it is the reference the
 engine is checked against (tests/model/test_engine.py::test_engine_equals_plain_loop) and the
 baseline of the speed-up. It supports the slalom with exact kinematics, per-sample noise,
@@ -23,6 +23,8 @@ from .model.engine.packing import batch_params
 from .model.engine.streams import RunStreams, draw_noise
 from .model.primitives import motor_primitive_rate, prediction_primitive
 from .model.vehicle import discretise, steady_state_yaw_gain, vehicle_from_config
+
+__all__ = ["DRIVERS", "SPEED_ROUNDS", "benchmark", "engine_breakdown", "format_benchmark", "plain_run"]
 
 
 def plain_run(config: SteeringConfig, seed_sequence) -> dict:

@@ -6,6 +6,8 @@ import os
 import platform
 from pathlib import Path
 
+__all__ = ["cpu_model", "register", "run"]
+
 
 def cpu_model() -> str:
     """The CPU's name: /proc/cpuinfo's "model name", else what ``platform`` knows."""

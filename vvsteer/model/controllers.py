@@ -1,12 +1,14 @@
 """Drivers: the intermittent evidence-accumulation controller and the continuous delay-gain variant.
 
-Paper Eq. 1 and §2.1.2 (intermittent, spec §6.4) and §2.2 (continuous, spec §7).
+Paper Eq. 1 and §2.1.2 (intermittent) and §2.2 (continuous).
 """
 from __future__ import annotations
 
 import math
 
 from numba import njit
+
+__all__ = ["accumulator_step", "continuous_rate", "needed_adjustment"]
 
 
 @njit(cache=True)

@@ -162,7 +162,7 @@ class PreviewModel:
 
 
 def preview_model(config: SteeringConfig, F: np.ndarray, g: np.ndarray, opts: dict) -> PreviewModel:
-    """Build the small-angle linear model of the loop with the simulator's Euler steps (spec §3.2)."""
+    """Build the small-angle linear model of the loop with the simulator's Euler steps (docs/model.md)."""
     dt, v = config.dt_s, config.speed_m_s
     d, Np = opts["n_delay"], opts["n_preview"]
     n = 5 + d + Np + 1

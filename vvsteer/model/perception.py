@@ -1,4 +1,4 @@
-"""Visual–vestibular cue integration (paper Eqs. 2–4, §2.1.4; spec §5).
+"""Visual–vestibular cue integration (paper Eqs. 2–4, §2.1.4).
 
 The per-step functions are compiled so the engine can compose them; the reliability estimate
 (Eq. 4) and weights (Eq. 3) are plain numpy.
@@ -10,11 +10,14 @@ import math
 import numpy as np
 from numba import njit
 
+__all__ = ["NOISE_MODES", "integrate_cues", "optimal_weights", "per_sample_std", "reliabilities", "vestibular_cue",
+           "weights_from_noise"]
+
 NOISE_MODES = ("per_sample", "density", "evidence_step")
 
 
 def per_sample_std(sigma_rad_s: float, dt_s: float, noise_mode: str) -> float:
-    """Per-sample standard deviation of ν for a noise level σ (spec §5.2).
+    """Per-sample standard deviation of ν for a noise level σ (docs/model.md).
 
     ``per_sample``: σ; ``density``: σ/√Δt (σ in (rad/s)/√Hz); ``evidence_step``: σ·(1 s)/Δt.
     """

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["describe", "plot_path_and_steering", "plot_simulation", "plot_yaw_rate_estimation"]
+
 
 def plot_yaw_rate_estimation(ts: dict, ax, t_max_s: float | None = 10.0, title: str | None = None):
     """Paper Fig. 3: visual, vestibular and combined yaw-rate estimates against the true yaw rate."""

@@ -1,9 +1,11 @@
-"""Motor primitive Ġ, G and prediction primitive H (paper §2.1.2; spec §6.2–6.3)."""
+"""Motor primitive Ġ, G and prediction primitive H (paper §2.1.2)."""
 from __future__ import annotations
 
 import numpy as np
 from scipy.integrate import cumulative_trapezoid, trapezoid
 from scipy.stats import norm
+
+__all__ = ["motor_primitive", "motor_primitive_rate", "prediction_primitive", "yaw_rate_burst_response"]
 
 
 def motor_primitive_rate(delta_T_s: float = 0.4, dt_s: float = 0.01) -> np.ndarray:
@@ -32,7 +34,7 @@ def yaw_rate_burst_response(F: np.ndarray, g: np.ndarray, G: np.ndarray, n_sampl
 
 
 def prediction_primitive(F, g, delta_T_s=0.4, dt_s=0.01, H_duration_s=2.0, scale=1.0, persist=False) -> np.ndarray:
-    """H(t) = 1 − scale·r_G(t)/r_G(T_H) on [0, T_H], with H(0) = H(T_H) = 0 (spec §6.3).
+    """H(t) = 1 − scale·r_G(t)/r_G(T_H) on [0, T_H], with H(0) = H(T_H) = 0 (paper §2.1.2).
 
     ``scale`` = 1 for ``H_scaling="normalised"``; K·G_ss for ``"scaled_K_Gss"``. ``persist``
     (``"scaled_K_Gss_persist"``): H(T_H) keeps its value 1 − scale, which the kernels carry on for t > T_H.

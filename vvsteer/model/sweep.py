@@ -1,4 +1,4 @@
-"""Grids and parameter sweeps over joblib, one ``SeedSequence`` per task (spec §10.5).
+"""Grids and parameter sweeps over joblib, one ``SeedSequence`` per task.
 
 A *task* is a call ``fn(**kwargs, seed=SeedSequence)`` of a module-level function. Its randomness
 comes only from its own seed, so results do not depend on the number of workers, the joblib backend
@@ -19,6 +19,8 @@ from numpy.random import SeedSequence
 
 from .config import SteeringConfig
 from .simulator import PER_RUN, per_run_values, prepare, run_prepared, run_seeds
+
+__all__ = ["SweepResult", "grid_sweep", "run_tasks", "task_seeds"]
 
 
 def task_seeds(seed, n_tasks: int) -> list[SeedSequence]:

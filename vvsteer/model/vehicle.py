@@ -1,4 +1,4 @@
-"""Linear lateral vehicle models as python-control ``StateSpace`` objects (paper §2.2, spec §3).
+"""Linear lateral vehicle models as python-control ``StateSpace`` objects (paper §2.2).
 
 State q = [v_y, r] (lateral velocity m/s, yaw rate rad/s), input δ = steering-wheel angle (rad),
 outputs [v_y, r, a_y] with a_y = v̇_y + u r (lateral acceleration, m/s²).
@@ -10,7 +10,11 @@ import control as ct
 import numpy as np
 from numba import njit
 
-#: Fitted 2-state model (spec §3.1; steady-state yaw gain 0.5103 1/s).
+__all__ = ["A_FITTED", "B_FITTED", "FITTED_SPEED_M_S", "SINGLE_TRACK_BASELINE", "TARGET_YAW_GAIN_1_S", "discretise",
+           "fitted_2state", "kinematics_step", "single_track", "solve_rear_stiffness", "steady_state_yaw_gain",
+           "vehicle_from_config", "vehicle_step"]
+
+#: Fitted 2-state model (paper §2.2; steady-state yaw gain 0.5103 1/s).
 A_FITTED = np.array([[-3.8986, -18.8082], [0.2965, -8.7535]])
 B_FITTED = np.array([2.5504, 5.0029])
 FITTED_SPEED_M_S = 70.0 / 3.6
@@ -30,7 +34,7 @@ def _with_outputs(A, b, u, name):
 
 
 def fitted_2state() -> ct.StateSpace:
-    """The fitted 2-state model (spec §3.1), valid at 70 km/h."""
+    """The fitted 2-state model (paper §2.2), valid at 70 km/h."""
     return _with_outputs(A_FITTED, B_FITTED, FITTED_SPEED_M_S, "fitted_2state")
 
 
@@ -72,7 +76,7 @@ def steady_state_yaw_gain(vehicle: ct.StateSpace) -> float:
 
 
 def discretise(vehicle: ct.StateSpace, dt_s: float, method: str = "euler"):
-    """Discrete (F, g) of q_{i} = F q_{i-1} + g δ_{i-1}: ``euler`` as the simulator (spec §3.2), or ``zoh``."""
+    """Discrete (F, g) of q_{i} = F q_{i-1} + g δ_{i-1}: ``euler`` as the simulator (docs/model.md), or ``zoh``."""
     A, b = np.asarray(vehicle.A), np.asarray(vehicle.B)[:, 0]
     if method == "euler":
         return np.eye(A.shape[0]) + A * dt_s, b * dt_s
@@ -84,7 +88,7 @@ def discretise(vehicle: ct.StateSpace, dt_s: float, method: str = "euler"):
 
 @njit(cache=True)
 def kinematics_step(X, Y, psi, cos_psi, sin_psi, v, v_y, r, dt, sideslip, small_angle):
-    """Explicit-Euler position and heading update (spec §3.2); v_y enters only with sideslip.
+    """Explicit-Euler position and heading update (docs/model.md); v_y enters only with sideslip.
 
     ``cos_psi``, ``sin_psi`` are those of ψ_{i−1} (the engine keeps them up to date).
     ``small_angle``: cos ψ → 1, sin ψ → ψ (the linearised kinematics of the frequency and OCP views).

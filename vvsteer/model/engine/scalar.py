@@ -1,4 +1,4 @@
-"""The compiled loop: task → vehicle → perception → controller → costs (spec §6.6).
+"""The compiled loop: task → vehicle → perception → controller → costs (paper §2.1; docs/model.md).
 
 ``run_kernel`` only composes the small compiled functions of the model modules; each equation
 lives in its own module. One call simulates a chunk of up to ``lockstep.CHUNK`` runs, one after the other (so the

@@ -22,6 +22,9 @@ from numba import njit, types
 from numba.extending import intrinsic
 from numpy.random import Generator, PCG64, SeedSequence
 
+__all__ = ["RunStreams", "draw_noise", "fill_standard_normal", "pcg64_seeded_state", "run_generator",
+           "seed_words_from_pool"]
+
 try:  # the ziggurat tables of numba's (and numpy's) standard normal
     from numba.np.random._constants import fi_double, ki_double, wi_double, ziggurat_nor_inv_r, ziggurat_nor_r
 except ImportError:  # another numba: the compiled copy below is not used (RunStreams.inline is False)
