@@ -500,9 +500,38 @@ def _verdict(best: dict, same: dict, best_scaling: dict | None, floor: dict | No
 
 def run_study(base: SteeringConfig | None = None, manoeuvres=MANOEUVRES, gains=GAINS, breaks_hz=BREAKS_HZ,
               order: int = 2, yaw_limit_deg: float = 3.0, n_runs: int = 20, n_confirm: int = 50,
-              seed: int = 2018, quick: bool = False, front_limits_deg=(1.0, 2.0, 3.0, 4.0, 6.0, 8.0)
-              ) -> MotionCueingResult:
-    """Run the whole study (see the module docstring). ``quick``: small grid and few runs."""
+              seed: int = 2018, quick: bool = False, front_limits_deg=(1.0, 2.0, 3.0, 4.0, 6.0, 8.0),
+              progress: bool = True) -> MotionCueingResult:
+    """Run the whole study (see the module docstring).
+
+    Parameters
+    ----------
+    base : SteeringConfig, optional
+        Model options (default ``SteeringConfig()``); manoeuvre and driver are set per cell.
+    manoeuvres : sequence of str
+        Some of ``MANOEUVRES``.
+    gains, breaks_hz : sequence of float
+        The grid of washout gains G (-) and break frequencies f_b (Hz).
+    order : int
+        Washout order n.
+    yaw_limit_deg : float
+        Platform yaw envelope ± (deg).
+    n_runs, n_confirm : int
+        Runs per grid point and per confirmation.
+    seed : int
+        Root seed (the confirmations use ``seed + 1``).
+    quick : bool
+        Small grid and few runs (5 per grid point, 10 per confirmation, no envelope front).
+    front_limits_deg : sequence of float
+        Yaw envelopes (deg) of the envelope front.
+    progress : bool
+        Show the progress bar.
+
+    Returns
+    -------
+    MotionCueingResult
+        Grids, optima, confirmations and verdicts per manoeuvre.
+    """
     base = base or SteeringConfig()
     if quick:
         gains, breaks_hz, n_runs, n_confirm = GAINS_QUICK, BREAKS_QUICK_HZ, 5, 10
@@ -516,7 +545,8 @@ def run_study(base: SteeringConfig | None = None, manoeuvres=MANOEUVRES, gains=G
         if m not in MANOEUVRES:
             raise ValueError(f"manoeuvre {m!r}; expected some of {MANOEUVRES}")
     grids, optima, confirmation, verdicts, timing, lateral = {}, {}, {}, {}, {}, {}
-    bar = tqdm(total=len(manoeuvres) * (len(DRIVERS) * len(breaks_hz) + 1), desc="motion cueing", unit="step")
+    bar = tqdm(total=len(manoeuvres) * (len(DRIVERS) * len(breaks_hz) + 1), desc="motion cueing", unit="step",
+               disable=not progress)
     for m in manoeuvres:
         t0 = time.perf_counter()
         loop = CueingLoop(linear_config(base, m), order)
