@@ -1,5 +1,6 @@
 """The Kalman-vs-cue-integration study: outputs, seeds, the headline relations at small size."""
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -90,9 +91,12 @@ def test_bad_arguments():
 
 
 def test_script_help():
+    """The script (on this checkout) is ``vvsteer kalman-vs-cue``; tests/cli/test_front_ends.py compares all options."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
     out = subprocess.run([sys.executable, str(ROOT / "comparisons" / "kalman_vs_cue.py"), "--help"],
-                         capture_output=True, text=True, timeout=60)
+                         capture_output=True, text=True, timeout=120, env=env)
     assert out.returncode == 0 and "--quick" in out.stdout and "--jobs" in out.stdout
+    assert "vvsteer kalman-vs-cue" in out.stdout
 
 
 @pytest.mark.slow

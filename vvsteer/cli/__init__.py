@@ -14,6 +14,8 @@ COMMANDS = [
     "freq",
     "reproduce",
     "optimise",
+    "kalman",
+    "cueing",
 ]
 
 
