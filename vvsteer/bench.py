@@ -17,6 +17,7 @@ import time
 import numpy as np
 
 from .model import SteeringConfig, prepare, run_prepared, run_seeds, per_run_values
+from .model.drivers import ENGINE_DRIVERS
 from .model.engine.dispatch import CHUNK, ChunkBuffers, fill_chunk, noise_block_sizes, noise_block_tiers
 from .model.engine.lockstep import run_lockstep
 from .model.engine.packing import batch_params
@@ -192,7 +193,7 @@ def engine_breakdown(config: SteeringConfig, n_runs: int = 256, repeat: int = 3)
 #: in turn, so the rounds spread over several seconds and a slow phase of a shared host is unlikely to
 #: cover all of them.
 SPEED_ROUNDS = 5
-DRIVERS = ("intermittent", "continuous")
+DRIVERS = ENGINE_DRIVERS
 
 
 def benchmark(n_runs: int = 1000, n_plain: int = 10, scaling=(1, 4, 16), progress: bool = True) -> dict:

@@ -6,7 +6,7 @@ import pytest
 
 from vvsteer.model import SteeringConfig, simulate
 from vvsteer.model.config import OPTIONS
-from vvsteer.model.drivers import DRIVER_NAMES, DRIVERS, get_driver, kernel_code
+from vvsteer.model.drivers import DRIVER_NAMES, DRIVERS, ENGINE_DRIVERS, get_driver, kernel_code
 from vvsteer.model.lqg import LQGDriver, LQGOptions
 
 
@@ -14,6 +14,7 @@ def test_registry_is_the_config_choice_list():
     assert DRIVER_NAMES == ("intermittent", "continuous", "lqg")
     assert OPTIONS["driver"].choices == DRIVER_NAMES
     assert [kernel_code(n) for n in DRIVER_NAMES] == [0, 1, -1]
+    assert ENGINE_DRIVERS == ("intermittent", "continuous")
     with pytest.raises(ValueError, match="human"):
         get_driver("human")
     for d in DRIVERS.values():

@@ -11,9 +11,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Callable, Optional  # noqa: UP035
 
-__all__ = ["DRIVERS", "DRIVER_NAMES", "Driver", "get_driver", "kernel_code"]
+__all__ = ["DRIVERS", "DRIVER_NAMES", "ENGINE_DRIVERS", "Driver", "get_driver", "kernel_code"]
 
 
 @dataclass(frozen=True)
@@ -57,6 +57,8 @@ DRIVERS = {d.name: d for d in (
 )}
 #: Names of the drivers, in the registry's order.
 DRIVER_NAMES = tuple(DRIVERS)
+#: The drivers simulated by the engine's kernels (scalar and lock-step).
+ENGINE_DRIVERS = tuple(n for n, d in DRIVERS.items() if d.kernel_code is not None)
 
 
 def get_driver(name: str) -> Driver:

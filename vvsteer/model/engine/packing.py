@@ -14,7 +14,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..config import SteeringConfig
+from ..config import PER_RUN, SteeringConfig, lockstep_supported, per_run_values
 from ..manoeuvres import path_from_config
 from ..perception import per_sample_std
 from ..primitives import motor_primitive_rate, prediction_primitive
@@ -24,40 +24,6 @@ from . import slots as S
 
 __all__ = ["PER_RUN", "PER_RUN_DERIVED", "Prepared", "SHARED", "batch_params", "estimator_for", "lockstep_eligible",
            "per_run_values", "prepare", "scaled_H"]
-
-try:  # the per-run parameters as declared with the options
-    from ..config import PER_RUN, per_run_values
-except ImportError:  # pragma: no cover - older config without the options metadata
-    #: Parameters that may vary from run to run within one batch.
-    PER_RUN = ("alpha", "W_vis", "K_s", "k", "T_P_s", "sigma_vis_rad_s", "sigma_ves_rad_s", "vestibular_rescaling")
-
-    def per_run_values(config: SteeringConfig, n_runs: int, overrides: dict) -> dict:
-        """Per-run arrays (length ``n_runs``) of every ``PER_RUN`` parameter: ``overrides`` or the config's."""
-        unknown = set(overrides) - set(PER_RUN)
-        if unknown:
-            raise ValueError(f"unknown per-run parameter(s) {sorted(unknown)}; per-run parameters are {PER_RUN}")
-        values = {}
-        for name in PER_RUN:
-            v = overrides.get(name, getattr(config, name))
-            arr = np.broadcast_to(np.asarray(v, dtype=bool if name == "vestibular_rescaling" else float),
-                                  (n_runs,)) if np.ndim(v) == 0 else np.asarray(v)
-            if arr.shape != (n_runs,):
-                raise ValueError(f"{name} has {arr.shape[0] if arr.ndim else 1} values; expected 1 or n_runs={n_runs}")
-            if name != "vestibular_rescaling":
-                arr = arr.astype(float)
-                if not np.all(np.isfinite(arr)):
-                    i = int(np.flatnonzero(~np.isfinite(arr))[0])
-                    raise ValueError(f"{name} must be finite; run {i} has {arr[i]!r}")
-                strict = name in ("K_s", "k", "T_P_s")
-                bad = arr <= 0 if strict else arr < 0
-                if name == "W_vis":
-                    bad |= arr > 1
-                if np.any(bad):
-                    i = int(np.flatnonzero(bad)[0])
-                    want = "> 0" if strict else ("in [0, 1]" if name == "W_vis" else ">= 0")
-                    raise ValueError(f"{name} must be {want}; run {i} has {arr[i]!r}")
-            values[name] = arr
-        return values
 
 
 @dataclass
@@ -156,9 +122,9 @@ PER_RUN_DERIVED = {
 }
 
 
-def _pack(table, row: np.ndarray, config: SteeringConfig, lookup) -> None:
+def _pack(table, row: np.ndarray, lookup) -> None:
     """Write every column of ``row`` (1-D or 2-D, runs × slots) whose source ``lookup`` knows."""
-    for index, (const, source) in enumerate(table):
+    for index, (_, source) in enumerate(table):
         if source is None:
             continue
         found, value = lookup(source)
@@ -209,11 +175,11 @@ def prepare(config: SteeringConfig, path=None) -> Prepared:
 
     prm = np.zeros(S.N_PRM)
     iprm = np.zeros(S.N_IPRM, dtype=np.int64)
-    _pack(S.FLOAT_SLOTS, prm, c, shared)
-    _pack(S.INT_SLOTS, iprm, c, shared)
+    _pack(S.FLOAT_SLOTS, prm, shared)
+    _pack(S.INT_SLOTS, iprm, shared)
     Gdot = motor_primitive_rate(c.delta_T_s, c.dt_s)
     Hn = prediction_primitive(F, g, c.delta_T_s, c.dt_s, c.H_duration_s)
-    if c.cueing or _kalman_option(c, "scc"):
+    if c.cueing or c.kalman.get("scc"):
         from ..cueing import vestibular_channel  # motion cueing (washout) and canal dynamics
 
         ves = vestibular_channel(c)
@@ -230,13 +196,12 @@ def prepare(config: SteeringConfig, path=None) -> Prepared:
                     lateral, lat_prm, lockstep=lockstep)
 
 
-def _kalman_option(c: SteeringConfig, name: str):
-    k = c.kalman
-    return k.get(name) if isinstance(k, dict) else getattr(k, name, None)
-
-
 def lockstep_eligible(config: SteeringConfig) -> bool:
-    """Whether the lock-step kernel implements every option of ``config`` (from the options metadata).
+    """Whether the lock-step kernel implements every option of ``config``.
+
+    Generated from the options' metadata (``config.OPTIONS[name].lockstep``, via
+    ``config.lockstep_supported``); ``prepare`` also requires the built channels to be empty (no
+    vestibular filter, no lateral channel).
 
     Parameters
     ----------
@@ -246,14 +211,8 @@ def lockstep_eligible(config: SteeringConfig) -> bool:
     Returns
     -------
     bool
-        True when every field away from its default is marked as supported by the lock-step kernel.
     """
-    from .. import config as cfg
-
-    supported = getattr(cfg, "lockstep_supported", None)
-    if supported is not None:
-        return bool(supported(config))
-    return config.perception == "cue_integration" and not config.cueing and not _kalman_option(config, "scc")
+    return lockstep_supported(config)
 
 
 def batch_params(prep: Prepared, values: dict):
@@ -287,8 +246,8 @@ def batch_params(prep: Prepared, values: dict):
 
     prm = np.tile(prep.prm, (n, 1))
     iprm = np.tile(prep.iprm, (n, 1))
-    _pack(S.FLOAT_SLOTS, prm, c, per_run)
-    _pack(S.INT_SLOTS, iprm, c, per_run)
+    _pack(S.FLOAT_SLOTS, prm, per_run)
+    _pack(S.INT_SLOTS, iprm, per_run)
     return prm, iprm, v["W_vis_used"]
 
 
