@@ -302,7 +302,9 @@ def test_continuous_loop_step_is_the_same_for_floats_and_casadi():
 
 
 @pytest.mark.parametrize("cfg, kw", [(CONT, dict(alpha=0.4, W_vis=0.5)), (WASH, dict(alpha=1.0, W_vis=0.5)),
-                                     (CONT.replace(tau_s=0.05, sideslip=True), dict(alpha=0.7))])
+                                     (CONT.replace(tau_s=0.05, sideslip=True), dict(alpha=0.7)),
+                                     (WASH, dict(alpha=0.5, vestibular_rescaling=True)),
+                                     (WASH, dict(alpha=0.0, vestibular_rescaling=True))])
 def test_state_space_closed_loop_equals_the_frequency_analysis(cfg, kw):
     from vvsteer.comparisons.frequency import discrete_closed_loop
 

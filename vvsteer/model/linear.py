@@ -595,7 +595,14 @@ class ContinuousLoop:
         return 6 + self.n_filter + self.delay_steps
 
     def states(self) -> tuple:
-        """Names of the state vector z, in order."""
+        """Names of the state vector z, in order.
+
+        Returns
+        -------
+        tuple of str
+            "Y", "psi", "v_y", "r", "delta", ["washout_1".."washout_n", "omega_body", "psi_platform"],
+            "delta_error" (Δδ_i), "delta_error_lag_1".."delta_error_lag_L".
+        """
         wash = ()
         if self.washout_order:
             wash = tuple(f"washout_{k + 1}" for k in range(self.washout_order)) + ("omega_body", "psi_platform")
@@ -648,7 +655,12 @@ class ContinuousLoop:
             u = y
         psi_pn = psi_p + G * ob_prev * dt
         W_vis = self.W_vis
-        P = -K * (W_vis * rn + (1 - W_vis) * G * u - omega_star)  # Eq. 1 with ω_ves = G ω_body
+        if not self.rescale:
+            P = -K * (W_vis * rn + (1 - W_vis) * G * u - omega_star)  # Eq. 1 with ω_ves = G ω_body
+        elif self.alpha == 0.0:
+            P = -K * (rn - omega_star)  # mechanism (B) at α = 0: vision only (``perceived_yaw_gain``)
+        else:
+            P = -K * (W_vis * rn + (1 - W_vis) * u - omega_star)  # (B): ω_ves/G = ω_body
         return [Yn, psin, vyn, rn, deltan, *xn, u, psi_pn, P, buf[:L]]
 
     def vehicle_step(self, vy, r, delta, delayed_error):
@@ -729,7 +741,13 @@ class ContinuousLoop:
                      outputs=list(LOOP_OUTPUTS), name="continuous_loop")
 
     def plant_matrices(self):
-        """(F, g) of the plant alone for the states [v_y, r, ψ, Y]: x_i = F x_{i−1} + g δ_{i−1}."""
+        """The plant alone (Euler vehicle and small-angle kinematics), in the frequency analysis' state order.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            (F, g) of x_i = F x_{i−1} + g δ_{i−1} for x = [v_y, r, ψ, Y] (δ in rad).
+        """
         F = np.eye(4)
         F[:2, :2] = self.F
         F[2, 1] = self.dt_s
