@@ -77,3 +77,21 @@ def test_simulate_then_fit_recovers_the_cue_weight(tmp_path):
     fit = json.loads((tmp_path / "fit" / "fit.json").read_text())
     assert fit["parameters"]["c"]["value"] == pytest.approx(0.8, rel=0.02)
     assert fit["config"]["alpha"] == 0.6
+
+
+def test_simulate_flags_from_the_options_and_config_file(tmp_path, capsys):
+    """Every option has a flag; --driver and its alias --model set ``driver``; a --config file's values stay
+    unless a flag is given; a bad sub-option in the file is an error naming --config."""
+    cfg_file = tmp_path / "c.json"
+    cfg_file.write_text(json.dumps({"driver": "continuous", "kalman": {"sigma_u_deg": 2.0}}))
+    assert main(["simulate", "--config", str(cfg_file), "--sigma-vis-deg-s", "1", "--n-cones", "2",
+                 "--out", str(tmp_path / "a")]) == 0
+    cfg = json.loads((tmp_path / "a" / "results.json").read_text())["config"]
+    assert cfg["driver"] == "continuous" and cfg["kalman"] == {"sigma_u_deg": 2.0} and cfg["n_cones"] == 2
+    assert cfg["sigma_vis_rad_s"] == pytest.approx(0.017453292519943295)
+    assert main(["simulate", "--driver", "continuous", "--n-cones", "2", "--out", str(tmp_path / "b")]) == 0
+    assert json.loads((tmp_path / "b" / "results.json").read_text())["config"]["driver"] == "continuous"
+    cfg_file.write_text(json.dumps({"kalman": {"bogus": 1}}))
+    assert main(["simulate", "--config", str(cfg_file), "--out", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err
+    assert "--config" in err and "bogus" in err

@@ -20,8 +20,22 @@ COMMANDS = [
 
 
 def load_config(path, **changes):
-    """``SteeringConfig`` from a ``--config`` JSON file (its fields, or a result file's ``"config"``),
-    with ``changes`` applied; a missing file, bad JSON or unknown field is a ValueError naming --config."""
+    """``SteeringConfig`` from a ``--config`` JSON file, with ``changes`` applied.
+
+    Parameters
+    ----------
+    path : str or Path or None
+        A JSON object of ``SteeringConfig`` fields, or a result file (its ``"config"``); ``kalman`` and
+        ``cueing`` as dicts of options (``docs/options.md``). None: the defaults.
+    **changes
+        Fields to set on top of the file's.
+
+    Returns
+    -------
+    SteeringConfig
+        A missing file, bad JSON, an unknown field or option, or a bad value is a ValueError naming
+        --config.
+    """
     import json
     from pathlib import Path
 
@@ -39,8 +53,14 @@ def load_config(path, **changes):
         if not isinstance(fields, dict):
             raise ValueError(f"--config {str(path)!r} must hold a JSON object of SteeringConfig fields")
         fields = dict(fields.get("config", fields))
-    fields.update(changes)
-    return SteeringConfig.from_dict(fields)
+    try:
+        return SteeringConfig.from_dict({**fields, **changes})
+    except ValueError as exc:
+        try:
+            SteeringConfig.from_dict(fields)
+        except ValueError as file_exc:  # the file itself is at fault: name it
+            raise ValueError(f"--config {str(path)!r}: {file_exc}") from None
+        raise exc from None
 
 
 def build_parser() -> argparse.ArgumentParser:

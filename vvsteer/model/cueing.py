@@ -485,7 +485,7 @@ _IDENTITY = (np.zeros((0, 0)), np.zeros(0), np.zeros(0), np.ones(1))
 
 
 def lateral_channel(config, speed_m_s: float):
-    """Engine inputs of the lateral (otolith) channel, used when ``config.kalman["otolith"]`` is set.
+    """Engine inputs of the lateral (otolith) channel, used when ``sensors.otolith_model(config)`` is set.
 
     Returns ``(systems, lat_prm)``: ``systems`` the discrete (A, B, C, D) of the translational washout
     W_a, the tilt low-pass L (both unit gain; G_a is applied by the engine) and the otolith organ
