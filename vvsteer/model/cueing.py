@@ -40,7 +40,6 @@ and the otoliths' response to f_y uses the Nash, Cole & Bigler (2016, Table 3) t
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -48,6 +47,7 @@ import control as ct
 import numpy as np
 from scipy.signal import lfilter
 
+from .suboptions import SubOptions
 from .sensors import canal_dynamics, otolith_discrete, otolith_model, otolith_noise_std, otolith_ss, scc_discrete
 
 __all__ = ["CUEING_KINDS", "CueingOptions", "DEFAULT_TILT_RATE_LIMIT_DEG_S", "G_M_S2", "apply_discrete",
@@ -78,13 +78,12 @@ _HELP = {
 }
 
 
-@dataclass(frozen=True)
-class CueingOptions:
+@dataclass(frozen=True, eq=False)
+class CueingOptions(SubOptions):
     """Options of the motion-cueing block (``SteeringConfig.cueing``); never a gain (module docstring).
 
-    Validated on construction, hashable, JSON round-trip (``to_dict``/``from_dict``). ``to_dict``
-    returns the keys as given; attributes give the effective values; ``opts["key"]``, ``get``,
-    ``keys``, ``in``, ``len`` and truthiness behave as on the dict of the given keys.
+    Validated on construction, hashable, JSON round-trip (``to_dict``/``from_dict``); the keys given and
+    the dict compatibility as ``vvsteer.model.suboptions.SubOptions``.
 
     Parameters
     ----------
@@ -117,11 +116,12 @@ class CueingOptions:
     tilt_rate_limit_deg_s: float = DEFAULT_TILT_RATE_LIMIT_DEG_S
     given: tuple | None = field(default=None, repr=False)
 
+    _DEFAULTS = _DEFAULTS
+    _HELP = _HELP
+    _LABEL = "cueing"
+
     def __post_init__(self):
-        if self.given is None:
-            object.__setattr__(self, "given", tuple(k for k in _DEFAULTS if getattr(self, k) != _DEFAULTS[k]))
-        else:
-            object.__setattr__(self, "given", tuple(self.given))
+        self._set_given()
         self.resolved()  # validates
 
     def resolved(self) -> dict:
@@ -162,10 +162,6 @@ class CueingOptions:
         return self.resolved() != CueingOptions().resolved()
 
     # ------------------------------------------------------------------ serialisation
-    def to_dict(self) -> dict:
-        """The options as given (JSON-ready), the inverse of ``from_dict``."""
-        return {k: getattr(self, k) for k in self.given}
-
     @classmethod
     def from_dict(cls, data: dict) -> "CueingOptions":
         """Options from a dict of given keys (unknown key: ValueError naming it and the known ones)."""
@@ -181,62 +177,6 @@ class CueingOptions:
         if "kind" not in kw and "washout_break_hz" in kw:
             kw["kind"] = "washout"
         return cls(**kw, given=tuple(data))
-
-    @classmethod
-    def coerce(cls, value) -> "CueingOptions":
-        """``value`` as ``CueingOptions`` (a dict is read with ``from_dict``; None: no cueing)."""
-        if isinstance(value, cls):
-            return value
-        if value is None:
-            return cls()
-        if isinstance(value, dict):
-            return cls.from_dict(value)
-        raise ValueError(f"cueing must be a dict of options, got {type(value).__name__}")
-
-    def replace(self, **changes) -> "CueingOptions":
-        """A copy with some options set (added to the given ones)."""
-        return self.from_dict({**self.to_dict(), **changes})
-
-    @classmethod
-    def describe(cls) -> list:
-        """(key, default, help) of every option, for the options table."""
-        return [(k, v, _HELP[k]) for k, v in _DEFAULTS.items()]
-
-    # ------------------------------------------------------------------ dict compatibility
-    def __eq__(self, other):
-        if isinstance(other, dict):  # as the old dict of options: the options given
-            return self.to_dict() == other
-        if other.__class__ is not self.__class__:
-            return NotImplemented
-        return dataclasses.astuple(self) == dataclasses.astuple(other)
-
-    def __hash__(self):
-        return hash(dataclasses.astuple(self))
-
-    def __getitem__(self, key):
-        if key not in _DEFAULTS:
-            raise KeyError(f"unknown cueing option {key!r}; known: {sorted(_DEFAULTS)}")
-        return getattr(self, key)
-
-    def get(self, key, default=None):
-        """The effective value of option ``key`` (``default`` for an unknown name)."""
-        return self[key] if key in _DEFAULTS else default
-
-    def keys(self):
-        """The names given (as the keys of the old dict)."""
-        return list(self.given)
-
-    def items(self):
-        return [(k, getattr(self, k)) for k in self.given]
-
-    def __iter__(self):
-        return iter(self.given)
-
-    def __len__(self) -> int:
-        return len(self.given)
-
-    def __contains__(self, key) -> bool:
-        return key in self.given
 
 
 def cueing_options(cueing) -> dict:

@@ -6,13 +6,15 @@ remember which keys were given: ``to_dict()`` returns exactly those (so result f
 For code written against the old dict, ``opts["key"]``, ``opts.get("key")``, ``keys()``, ``in``, ``len``
 and ``dict(opts)`` behave as on the dict of the given keys (item access also gives defaults).
 
-This module imports nothing from the rest of the package (the configuration imports it).
+This module imports only ``vvsteer.model.suboptions`` (the configuration imports it).
 """
 from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
+
+from ..suboptions import SubOptions
 
 __all__ = ["KALMAN_OPTIONS", "KalmanOptions"]
 
@@ -50,8 +52,8 @@ def _is_number(v) -> bool:
     return not isinstance(v, bool) and isinstance(v, (int, float))
 
 
-@dataclass(frozen=True)
-class KalmanOptions:
+@dataclass(frozen=True, eq=False)
+class KalmanOptions(SubOptions):
     """Options of the Kalman yaw-rate estimator (``SteeringConfig.kalman``); see ``KALMAN_OPTIONS``.
 
     Parameters
@@ -90,6 +92,10 @@ class KalmanOptions:
     internal_model: str = "plant"
     given: tuple | None = dataclasses.field(default=None, repr=False)
 
+    _DEFAULTS = KALMAN_OPTIONS
+    _HELP = _HELP
+    _LABEL = "kalman"
+
     def __post_init__(self):
         d = self.delays
         if isinstance(d, dict):
@@ -98,11 +104,7 @@ class KalmanOptions:
             object.__setattr__(self, "delays", tuple(d.items()))
         elif d is not None and not (isinstance(d, tuple) and all(isinstance(p, tuple) and len(p) == 2 for p in d)):
             raise ValueError(f"kalman delays must be a dict with keys 'vis_s', 'ves_s', got {d!r}")
-        if self.given is None:
-            object.__setattr__(self, "given", tuple(
-                k for k in KALMAN_OPTIONS if getattr(self, k) != _default(k)))
-        else:
-            object.__setattr__(self, "given", tuple(self.given))
+        self._set_given()
         self._validate()
 
     def _validate(self):
@@ -181,10 +183,6 @@ class KalmanOptions:
         return out
 
     # ------------------------------------------------------------------ serialisation
-    def to_dict(self) -> dict:
-        """The options as given (JSON-ready), the inverse of ``from_dict``."""
-        return {k: self[k] for k in self.given}
-
     @classmethod
     def from_dict(cls, data: dict) -> "KalmanOptions":
         """Options from a dict of given keys (unknown key: ValueError naming it and the known ones)."""
@@ -195,62 +193,8 @@ class KalmanOptions:
             raise ValueError(f"unknown kalman option(s) {sorted(unknown)}; known: {sorted(KALMAN_OPTIONS)}")
         return cls(**data, given=tuple(data))
 
-    @classmethod
-    def coerce(cls, value) -> "KalmanOptions":
-        """``value`` as ``KalmanOptions`` (a dict is read with ``from_dict``)."""
-        if isinstance(value, cls):
-            return value
-        if isinstance(value, dict):
-            return cls.from_dict(value)
-        raise ValueError(f"kalman must be a dict of options or KalmanOptions, got {type(value).__name__}")
-
-    def replace(self, **changes) -> "KalmanOptions":
-        """A copy with some options set (added to the given ones)."""
-        return self.from_dict({**self.to_dict(), **changes})
-
-    @classmethod
-    def describe(cls) -> list:
-        """(key, default, help) of every option, for the options table."""
-        return [(k, v, _HELP[k]) for k, v in KALMAN_OPTIONS.items()]
-
-    # ------------------------------------------------------------------ dict compatibility
-    def __eq__(self, other):
-        if isinstance(other, dict):  # as the old dict of options: the options given
-            return self.to_dict() == other
-        if other.__class__ is not self.__class__:
-            return NotImplemented
-        return dataclasses.astuple(self) == dataclasses.astuple(other)
-
-    def __hash__(self):
-        return hash(dataclasses.astuple(self))
-
     def __getitem__(self, key):
-        if key not in KALMAN_OPTIONS:
-            raise KeyError(f"unknown kalman option {key!r}; known: {sorted(KALMAN_OPTIONS)}")
         if key == "delays":
             return None if self.delays is None else dict(self.delays)
-        return getattr(self, key)
+        return super().__getitem__(key)
 
-    def get(self, key, default=None):
-        """The effective value of option ``key`` (``default`` for an unknown name)."""
-        return self[key] if key in KALMAN_OPTIONS else default
-
-    def keys(self):
-        """The names given (as the keys of the old dict)."""
-        return list(self.given)
-
-    def items(self):
-        return [(k, self[k]) for k in self.given]
-
-    def __iter__(self):
-        return iter(self.given)
-
-    def __len__(self) -> int:
-        return len(self.given)
-
-    def __contains__(self, key) -> bool:
-        return key in self.given
-
-
-def _default(key):
-    return {f.name: f.default for f in fields(KalmanOptions)}[key]
