@@ -1,4 +1,4 @@
-"""The reproduction protocol, its claim rules, outputs and CLI (spec §10, §11)."""
+"""The reproduction protocol, its claim rules, outputs and CLI (docs/reproduction.md)."""
 import json
 import math
 

@@ -1,7 +1,7 @@
 """Study: Kalman-filter perception (Nash & Cole style) versus the paper's static cue integration,
 plus an optimal-control (LQG) driver — does an optimal driver show the sub-unity motion-scaling optimum?
 
-Grid (issue 5; spec ``kalman_and_vehicle.md`` §2.2): α ∈ {0, 0.2, …, 1} × perception {static cue
+Grid (docs/kalman_vs_cue.md): α ∈ {0, 0.2, …, 1} × perception {static cue
 integration (Eqs. 2–3), KF σ_u ∈ {0.3, 1, 3}°, KF α̂ = α (mechanism-B analogue), KF with R adapted
 from residuals (mechanism-A analogue)} × driver {intermittent, continuous}, plus the LQG driver with
 the same Kalman filter (α̂ = 1 and α̂ = α) and, as a control, a short-preview LQG. Every cell uses the
@@ -21,8 +21,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..model.config import DEG, SteeringConfig
-from ..model.kalman import estimate_noise_sd, perceived_gain, simulate_R_adapted
+from ..model.adaptation import simulate_R_adapted
+from ..model.kalman import estimate_noise_sd, perceived_gain
 from ..model.simulator import run_seeds, seed_record, simulate
+
+__all__ = ["ALPHAS", "EXAMPLE_ALPHA", "K_GRID", "K_GRID_QUICK", "LQG_VARIANTS", "PERCEPTIONS", "KalmanVsCueResult",
+           "run_engine_condition", "run_lqg_condition", "run_study", "sub_unity_test", "tune_K"]
 
 ALPHAS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 #: Perception strategies of the engine drivers: key → (label, SteeringConfig changes).
@@ -308,10 +312,31 @@ class KalmanVsCueResult:
 
 def run_study(quick: bool = False, jobs: int = 1, seed: int = 2018, n_runs: int | None = None, alphas=ALPHAS,
               progress: bool = True, lqg: bool = True, K_s: float | None = None) -> KalmanVsCueResult:
-    """Run the whole comparison. ``quick``: 5 runs per cell and a coarse K grid (≤ 30 s).
+    """Run the whole comparison (``vvsteer kalman-vs-cue``, ``python comparisons/kalman_vs_cue.py``).
 
-    ``K_s``: use this steering gain (s) for every engine row instead of tuning it at α = 1
-    (e.g. the paper's 2.04 s).
+    Parameters
+    ----------
+    quick : bool
+        5 runs per cell and a coarse K grid (≤ 30 s).
+    jobs : int
+        Parallel joblib workers (-1: all cores).
+    seed : int
+        Root seed; every cell uses the same runs ``run_seeds(seed, n_runs)`` (common random numbers).
+    n_runs : int, optional
+        Runs per cell (default 10, 5 with ``quick``; at least 2).
+    alphas : sequence of float
+        Motion scalings α (-).
+    progress : bool
+        Show the progress bar.
+    lqg : bool
+        Include the LQG driver's rows.
+    K_s : float, optional
+        Steering gain K (s) of every engine row instead of tuning it at α = 1 (e.g. the paper's 2.04 s).
+
+    Returns
+    -------
+    KalmanVsCueResult
+        One row per driver × perception, with settings, seeds and timing.
     """
     if K_s is not None and (isinstance(K_s, bool) or not isinstance(K_s, (int, float)) or not K_s > 0):
         raise ValueError(f"K_s must be None or a number > 0 (s), got {K_s!r}")

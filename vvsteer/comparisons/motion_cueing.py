@@ -1,4 +1,4 @@
-"""Study: which yaw-washout settings give behaviour closest to full-motion driving (issue 8).
+"""Study: which yaw-washout settings give behaviour closest to full-motion driving (docs/motion_cueing.md).
 
 For each manoeuvre (slalom, lane change, ISO 3888-1 double lane change) and each driver, sweep the
 washout gain G (= ``alpha``, the one gain convention of ``vvsteer.model.cueing``) and break
@@ -297,7 +297,7 @@ def plot_manoeuvres(config: SteeringConfig | None = None, fig=None):
     import matplotlib.pyplot as plt
 
     from ..model.manoeuvres import lane_boundaries
-    from ..model.task import path_from_config
+    from ..model.manoeuvres import path_from_config
 
     config = config or SteeringConfig()
     if fig is None:

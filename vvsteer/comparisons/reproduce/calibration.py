@@ -28,7 +28,7 @@ from .protocol import ReproduceSettings, default_config, reproduce
 __all__ = ["AMBIGUITIES", "LEADS", "READINGS", "Stability", "calibration_report", "calibration_search", "claim_margin",
            "incompatible_claims", "pareto_front", "score", "screen_settings", "stability"]
 
-#: Discrete readings of the model the paper leaves open (spec §12), with their choices.
+#: Discrete readings of the model the paper leaves open (docs/reproduction.md §4), with their choices.
 READINGS: dict = {
     "omega_star_mode": ("arc", "arc_small_angle", "bearing"),
     "omega_star_reference": ("heading", "course"),
@@ -56,7 +56,18 @@ IDS = tuple(f"C{i}" for i in range(1, 17))
 
 
 def screen_settings(**kw) -> ReproduceSettings:
-    """The search's reduced protocol: coarse grids, few runs (about 10 s a reading on 2 cores)."""
+    """The search's reduced protocol: coarse grids, few runs (about 10 s a reading on 2 cores).
+
+    Parameters
+    ----------
+    **kw
+        ``ReproduceSettings`` fields to change.
+
+    Returns
+    -------
+    ReproduceSettings
+        The screen protocol.
+    """
     base = dict(name="screen", n_runs=12, n_grid_runs=6,
                 grid_k=(5.0, 10.0, 20.0, 40.0, 70.0, 100.0, 200.0, 300.0, 500.0, 800.0, 1200.0),
                 grid_K=tuple(float(x) for x in np.round(np.arange(1.0, 3.6 + 1e-9, 0.1), 2)),
@@ -68,7 +79,18 @@ def screen_settings(**kw) -> ReproduceSettings:
 # ----------------------------------------------------------------------------------- scoring
 def claim_margin(claim: dict) -> float:
     """The claim's weakest counted sub-test, as the distance of its interval from the decision in
-    standard errors (> 0: on the holding side, < 0: on the failing side), clipped to ±5."""
+    standard errors (> 0: on the holding side, < 0: on the failing side), clipped to ±5.
+
+    Parameters
+    ----------
+    claim : dict
+        One claim of ``evaluate_claims``.
+
+    Returns
+    -------
+    float
+        The margin in standard errors, in [−5, 5].
+    """
     zs = []
     for t in claim["subtests"]:
         if t["spec_extra"]:
@@ -86,7 +108,18 @@ def claim_margin(claim: dict) -> float:
 
 
 def score(verdicts: dict, margins: dict) -> tuple:
-    """Ranking key of a reading: (claims held, summed claim margins)."""
+    """Ranking key of a reading: (claims held, summed claim margins).
+
+    Parameters
+    ----------
+    verdicts, margins : dict
+        Claim id → verdict, claim id → ``claim_margin``.
+
+    Returns
+    -------
+    tuple
+        (number of claims holding, summed margins); larger is better.
+    """
     return (sum(v == "holds" for v in verdicts.values()), float(sum(margins.values())))
 
 
@@ -179,7 +212,28 @@ def stability(config: SteeringConfig | None = None, settings: ReproduceSettings 
               seeds=(2018, 1, 7), offsets=(0.0, 0.5), n_jobs: int | None = 1, progress: bool = True) -> Stability:
     """Repeat the protocol over ``seeds`` × ``offsets`` (fractions of a grid step by which the k and K
     grids are shifted) and collect every claim's verdict. With ``n_jobs`` ≠ 1 the repetitions run in
-    parallel, one protocol per worker (the numbers do not depend on it)."""
+    parallel, one protocol per worker (the numbers do not depend on it).
+
+    Parameters
+    ----------
+    config : SteeringConfig, optional
+        The reading (default ``default_config()``).
+    settings : ReproduceSettings, optional
+        The protocol of every repetition (default ``ReproduceSettings.full()``).
+    seeds : sequence of int
+        Root seeds.
+    offsets : sequence of float
+        Grid offsets, in steps of the k and K grids.
+    n_jobs : int or None
+        Parallel joblib workers (-1: all cores).
+    progress : bool
+        Show progress bars.
+
+    Returns
+    -------
+    Stability
+        Every repetition's verdicts and margins.
+    """
     config = config or default_config()
     settings = settings or ReproduceSettings.full()
     if len(seeds) < 1 or len(offsets) < 1:
@@ -234,6 +288,38 @@ def calibration_search(start: dict | None = None, settings: ReproduceSettings | 
        mean summed margins.
 
     Every evaluated candidate is kept (``candidates``); ``out_path``: JSON rewritten after each.
+
+    Parameters
+    ----------
+    start : dict, optional
+        Options of the starting reading, as changes to ``SteeringConfig()``.
+    settings : ReproduceSettings, optional
+        The screen protocol (default ``screen_settings()``).
+    n_random : int
+        Random combinations in stage 3.
+    n_confirm : int
+        Best candidates confirmed by ``stability``.
+    confirm_settings : ReproduceSettings, optional
+        Protocol of the confirmations (default ``settings``).
+    confirm_seeds : sequence of int
+        Root seeds of the confirmations.
+    n_jobs : int or None
+        Parallel joblib workers (-1: all cores).
+    seed : int
+        Seed of the random combinations.
+    out_path : str or Path, optional
+        JSON file rewritten after every batch of candidates.
+    progress : bool
+        Show progress bars.
+    readings, ambiguities : dict, optional
+        Option → choices searched (default ``READINGS`` and ``AMBIGUITIES``).
+    leads : sequence of dict
+        Option sets screened as candidates.
+
+    Returns
+    -------
+    dict
+        ``settings``, ``space``, ``start``, ``candidates``, ``confirmed``, ``pareto``, ``incompatible``, ``seconds``.
     """
     from tqdm.auto import tqdm
 
@@ -344,7 +430,18 @@ def _opts(o: dict) -> str:
 
 def calibration_report(res: dict) -> str:
     """Markdown summary of ``calibration_search``: confirmed readings, the screen, the Pareto front,
-    the claims no reading reproduced."""
+    the claims no reading reproduced.
+
+    Parameters
+    ----------
+    res : dict
+        The result of ``calibration_search``.
+
+    Returns
+    -------
+    str
+        Markdown (``calibration.md``).
+    """
     mark = {"holds": "✓", "fails": "✗", "undecided": "?"}
     lines = ["# Calibration search", "",
              f"{len(res['candidates'])} readings evaluated on the `{res['settings']['name']}` protocol "

@@ -36,14 +36,14 @@ __all__ = ["ALPHAS", "DEFAULT_OPTIONS", "HELD_OUT", "REPRO_GRID_k", "STUDIES", "
            "reproduce", "shift_grid"]
 
 ALPHAS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
-#: The reproduction's k grid: the spec's grid (50 … 2000) extended down to 5, so a low optimum is interior.
+#: The reproduction's k grid: the paper's grid (``GRID_k``, 50 … 2000) extended down to 5, so a low optimum is interior.
 REPRO_GRID_k = (5.0, 10.0, 20.0, 30.0, 40.0) + GRID_k
 
 
 @dataclass(frozen=True)
 class ReproduceSettings:
-    """Sizes and grids of the protocol. ``full()``: the spec's grids (k extended down to 5) with more runs than
-    the spec's 10, so that the claims' intervals decide (docs/reproduction.md); ``quick()``: a reduced one."""
+    """Sizes and grids of the protocol. ``full()``: the paper's grids (k extended down to 5) with more runs than
+    the paper's 10, so that the claims' intervals decide (docs/reproduction.md); ``quick()``: a reduced one."""
 
     name: str = "full"
     n_runs: int = 50
@@ -216,6 +216,14 @@ def reproduce(config: SteeringConfig | None = None, settings: ReproduceSettings 
     -------
     Reproduction
         The results, the claims C1–C16 and the figure time series.
+
+    Examples
+    --------
+    >>> from vvsteer.comparisons.reproduce import ReproduceSettings, reproduce
+    >>> rep = reproduce(settings=ReproduceSettings.quick(), n_jobs=2)  # doctest: +SKIP
+    >>> rep.counts()  # doctest: +SKIP
+    {'holds': 8, 'fails': 7, 'undecided': 1}
+    >>> paths = rep.save("out/quick")  # doctest: +SKIP
     """
     config = config or default_config()
     settings = settings or ReproduceSettings.full()
