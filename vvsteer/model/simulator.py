@@ -27,6 +27,19 @@ def run_seeds(seed: int | SeedSequence, n_runs: int, offset: int = 0) -> list[Se
 
     Run i is ``SeedSequence(entropy, spawn_key=root_key + (i,))``, i.e. the i-th child of ``spawn()``,
     whatever the batch it is simulated in.
+
+    Parameters
+    ----------
+    seed : int or SeedSequence
+        Root of the experiment.
+    n_runs : int
+        Number of runs.
+    offset : int
+        Index of the first run.
+
+    Returns
+    -------
+    list of SeedSequence
     """
     root = seed if isinstance(seed, SeedSequence) else SeedSequence(seed)
     return [SeedSequence(root.entropy, spawn_key=tuple(root.spawn_key) + (offset + i,))

@@ -176,7 +176,24 @@ def run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, blocks
 
 
 def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False) -> SimulationResult:
-    """Simulate the runs ``seeds`` with per-run ``values`` (see ``per_run_values``), CHUNK at a time."""
+    """Simulate the runs ``seeds`` with per-run ``values``, ``CHUNK`` runs per kernel call.
+
+    Parameters
+    ----------
+    prep : Prepared
+        ``prepare(config)`` (a driver of the engine's kernels).
+    seeds : sequence of SeedSequence
+        One per run; run j draws its numbers from ``Generator(PCG64(seeds[j]))``.
+    values : dict
+        ``per_run_values(config, len(seeds), overrides)``.
+    record : bool or int
+        Keep the time series (``slots.SIGNALS``) of all runs (True) or of the first ``record`` runs.
+
+    Returns
+    -------
+    SimulationResult
+        J_path (m²), J_steer and J_tot (paper Eqs. 5–6) and the diagnostics of every run.
+    """
     c = prep.config
     if prep.iprm[E.I_DRIVER] < 0:
         raise ValueError(f"driver={c.driver!r} has no engine kernel; use simulate()")

@@ -10,7 +10,9 @@ contributes nothing more to its sums.
 
 It covers the configurations the studies run in bulk: cue integration (``perception=
 "cue_integration"``) without a motion-cueing/canal filter or lateral channel, and no time series.
-``dispatch`` sends everything else to ``scalar.run_kernel``.
+Which option values it supports is declared with the options (``config.OPTIONS[name].lockstep``,
+read by ``packing.lockstep_eligible``; ``tests/model/test_lockstep.py`` compares both kernels for
+every option); ``dispatch`` sends everything else to ``scalar.run_kernel``.
 
 Buffers are per run: the sensory noise block is a row of ``noise_sense`` (read one column per step),
 the primitive superpositions live in rings of a power-of-two length per run.

@@ -1,11 +1,12 @@
-"""The compiled loop: task → vehicle → perception → controller → costs (paper §2.1; docs/model.md).
+"""The scalar kernel: task → vehicle → perception → controller → costs, run by run (paper §2.1, docs/model.md).
 
-``run_kernel`` only composes the small compiled functions of the model modules; each equation
-lives in its own module. One call simulates a chunk of up to ``lockstep.CHUNK`` runs, one after the other (so the
-per-call overhead is shared); every run has its own parameters (rows of ``prm``/``iprm``, columns
-named in ``slots``), its own buffers and its own standard-normal numbers, drawn beforehand from the run's numpy ``Generator``
-(see ``streams.draw_noise``): a sensory block consumed in a fixed order (per step ν_vis, ν_ves,
-[ν_star], [ν_oto], [n_acc]) and a motor block (one number per adjustment). A run's numbers are therefore the
+``run_kernel`` only composes the small compiled functions of the model modules; each equation lives
+in its own module. It implements every option. One call simulates a chunk of up to
+``lockstep.CHUNK`` runs, one after the other (so the per-call overhead is shared); every run has its
+own parameters (rows of ``prm``/``iprm``, columns named in ``slots``), its own buffers and its own
+standard-normal numbers, drawn beforehand from the run's numpy ``Generator`` (see
+``streams.draw_noise``): a sensory block consumed in a fixed order (per step ν_vis, ν_ves, [ν_star],
+[ν_oto], [n_acc]) and a motor block (one number per adjustment). A run's numbers are therefore the
 same whichever chunk or batch it is simulated in. A run that would need more numbers than its blocks
 hold (a step draws at most ``N_STEP_MAX``) stops with ``O_EXHAUSTED`` set, and the caller repeats it
 with larger blocks.
