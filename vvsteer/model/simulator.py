@@ -71,6 +71,16 @@ def simulate(config: SteeringConfig | None = None, n_runs: int | None = None, se
     -------
     SimulationResult
         Per-run J_path (m²), J_steer, J_tot and diagnostics (Eqs. 5–6 of the paper).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from vvsteer.model import SteeringConfig, simulate
+    >>> r = simulate(SteeringConfig(), n_runs=4, seed=1, alpha=np.linspace(0.4, 1.0, 4))
+    >>> r.J_tot.shape, bool(r.diverged.any())
+    ((4,), False)
+    >>> simulate(SteeringConfig(driver="lqg"), n_runs=2, seed=1).n_runs
+    2
     """
     from .drivers import get_driver
 

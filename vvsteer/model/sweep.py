@@ -160,6 +160,32 @@ def grid_sweep(config: SteeringConfig, grid: dict, n_runs: int = 10, seed=0, n_j
     ``common_random_numbers`` every point uses runs ``run_seeds(seed, n_runs)``; otherwise point i
     uses the runs of child i of ``seed``. Tasks are chunks of points; each task gets its own
     ``SeedSequence`` built from ``seed``, so the numbers are the same for any ``n_jobs``/backend.
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        The model at every point, apart from the grid's names.
+    grid : dict
+        ``{name: values}``; the points are the cartesian product.
+    n_runs : int
+        Runs per point.
+    seed : int or SeedSequence
+        Root of the experiment.
+    n_jobs : int or None
+        joblib workers (1: in this process).
+    n_chunks : int or None
+        Tasks the points are split into (default: about four per worker).
+    common_random_numbers : bool
+        Every point uses the same runs' seeds.
+    progress : bool
+        Show a progress bar.
+    desc : str or None
+        Label of the progress bar.
+
+    Returns
+    -------
+    SweepResult
+        Mean J_path (m²), J_steer, J_tot (paper Eqs. 5–6) and the runs' numbers per point.
     """
     if not grid:
         raise ValueError("grid must name at least one parameter")
