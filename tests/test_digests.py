@@ -23,7 +23,7 @@ BATCHES = {
 #: sha256 of the numeric content of the quick reproduction's results.json and claims.
 REPRODUCE_QUICK = "1d2144c29ae331cb"
 #: sha256 of the rows of the quick Kalman study's results.json.
-KALMAN_QUICK = "da71c4ad558010e8"
+KALMAN_QUICK = "3848edb7b2085d39"
 
 
 def _h(*parts) -> str:
@@ -70,7 +70,8 @@ def reproduce_digest() -> str:
 def kalman_digest() -> str:
     from vvsteer.comparisons.kalman_vs_cue import run_study
 
-    return json_digest(run_study(quick=True, progress=False).to_dict()["rows"])
+    rows = run_study(quick=True, progress=False).to_dict()["rows"]
+    return json_digest([{k: v for k, v in r.items() if k != "time_s"} for r in rows])  # wall clock out
 
 
 @pytest.mark.parametrize("name", sorted(BATCHES))
