@@ -27,7 +27,7 @@ import numpy as np
 from .cueing import CueingOptions
 from .drivers import DRIVER_NAMES
 from .kalman.options import KalmanOptions
-from .lqg import LQGOptions
+from .lqg.options import LQGOptions
 from .manoeuvres import MANOEUVRES
 from .task import OMEGA_STAR_MODES, START_STATES
 
