@@ -5,11 +5,6 @@ import dataclasses
 import json
 import math
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:
-    from ..config import SteeringConfig
-
 __all__ = ["LQGOptions"]
 
 
@@ -85,7 +80,7 @@ class LQGOptions:
         """Options from ``to_json`` text."""
         return cls.from_dict(json.loads(text))
 
-    def resolve(self, config: SteeringConfig) -> dict:
+    def resolve(self, config) -> dict:
         """The options for ``config``: ``delay_s`` and ``k_steer`` as numbers, ``n_preview``/``n_delay`` in steps.
 
         Parameters
