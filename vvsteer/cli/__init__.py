@@ -5,6 +5,8 @@ import argparse
 import importlib
 import sys
 
+__all__ = ["COMMANDS", "build_parser", "load_config", "main"]
+
 # Each module defines ``register(subparsers)`` which adds its sub-command and sets ``func``.
 COMMANDS = [
     "simulate",

@@ -34,6 +34,15 @@ from ..model.cueing import platform_yaw_rad
 from ..model.simulator import seed_record
 from .cueing_loop import CueingLoop
 
+__all__ = [
+    "BREAKS_HZ", "BREAKS_QUICK_HZ", "COMPONENTS", "DRIVERS", "GAINS", "GAINS_QUICK", "GridSweep",
+    "LATERAL_BREAKS_HZ", "LATERAL_GAINS", "MANOEUVRES", "MotionCueingResult", "PURE_SCALING_HZ", "best_settings",
+    "cueing_config", "distance_components", "envelope_front", "lateral_closed_loop", "lateral_fidelity",
+    "linear_config", "linear_grid", "mean_trace", "optimise_cueing", "plot_front", "plot_heatmaps",
+    "plot_manoeuvres", "run_study", "simulate_quiet", "simulate_setting", "simulated_grid",
+    "simulated_reference", "table_md",
+]
+
 MANOEUVRES = ("slalom", "lane_change", "double_lane_change", "curve")
 DRIVERS = ("continuous", "intermittent")
 GAINS = tuple(np.round(np.arange(0.2, 1.001, 0.1), 2))
