@@ -2,15 +2,17 @@
 
 Which modules are public: every module under ``vvsteer`` whose dotted name has no component starting with
 ``_`` (``vvsteer.model.engine._x`` and ``__main__`` are private), except the command modules of the command
-line, ``vvsteer.cli.<command>`` (their public surface is ``vvsteer <command> --help``); the package
-``vvsteer.cli`` itself (``main``, ``load_config``) is public. ``PUBLIC_MODULES`` lists the public modules whose
-``__all__`` is checked; it grows as modules gain ``__all__`` until it equals ``discover_public_modules()``.
+line, ``vvsteer.cli.<command>`` for each name in ``vvsteer.cli.COMMANDS`` (their public surface is
+``vvsteer <command> --help``); the package ``vvsteer.cli`` itself (``main``, ``load_config``) and its helper
+modules (``vvsteer.cli.options``) are public. ``PUBLIC_MODULES`` is that discovery; every public module needs
+an ``__all__`` whose names exist, and ``docs/api/`` documents every one of them.
 
 ``ENTRY_POINTS`` are the documented entry points: each needs a numpydoc docstring with a Parameters section
 naming exactly the parameters of its signature, in order (``*args``/``**kwargs`` documented as ``*args``/
 ``**kwargs``; ``self`` not documented), a Returns (or Yields) section unless it is a class or annotated
-``-> None``, and, for the first ``N_EXAMPLES`` entries, an Examples section. Entries in ``PENDING`` are skipped
-("docstring pending"); every other entry must pass.
+``-> None``, and, for the first ``N_EXAMPLES`` entries, an Examples section. The Examples of every entry point
+run as doctests (lines marked ``# doctest: +SKIP`` need files or minutes and are not run). Entries in
+``PENDING`` would be skipped ("docstring pending"); it is empty and stays so.
 """
 from __future__ import annotations
 
@@ -32,25 +34,6 @@ REPO = Path(__file__).resolve().parents[1]
 
 TOP_LEVEL = ("SteeringConfig", "simulate", "run_mechanism", "reproduce", "fit")
 
-#: Public modules whose ``__all__`` is checked (extend as modules gain ``__all__``).
-PUBLIC_MODULES = [
-    "vvsteer",
-    "vvsteer.io",
-    "vvsteer.identification",
-    "vvsteer.identification.continuous",
-    "vvsteer.identification.intermittent",
-    "vvsteer.identification.logs",
-    "vvsteer.identification.metrics",
-    "vvsteer.identification.onsets",
-    "vvsteer.identification.real_data",
-    "vvsteer.model",
-    "vvsteer.ocp",
-    "vvsteer.ocp.mechanisms",
-    "vvsteer.ocp.optimal_steering",
-    "vvsteer.ocp.optimise",
-    "vvsteer.ocp.study",
-    "vvsteer.ocp.surrogate",
-]
 
 #: The entry points whose docstrings are checked; the first N_EXAMPLES also need an Examples section.
 ENTRY_POINTS = [
@@ -90,33 +73,26 @@ ENTRY_POINTS = [
 ]
 N_EXAMPLES = 10
 
-#: Entry points in modules whose docstrings are still being rewritten (skipped; to be emptied).
-PENDING = {
-    "vvsteer.model.simulate",                             # Examples
-    "vvsteer.model.SteeringConfig",                       # Parameters (the fields), Examples
-    "vvsteer.model.adaptation.run_mechanism",
-    "vvsteer.comparisons.reproduce.reproduce",            # Examples
-    "vvsteer.model.run_prepared",
-    "vvsteer.model.run_seeds",
-    "vvsteer.model.sweep.grid_sweep",
-    "vvsteer.model.linear.loop_margins",
-    "vvsteer.comparisons.frequency.frequency_study",
-    "vvsteer.comparisons.kalman_vs_cue.run_study",
-    "vvsteer.ocp.expected_cost.evaluate_expected_cost",
-}
+#: Entry points whose docstrings are still being written (skipped); empty: every entry point is checked.
+PENDING: set = set()
 
 
 def discover_public_modules() -> list[str]:
     """Every public module under vvsteer, by the rule of the module docstring."""
+    from vvsteer.cli import COMMANDS
+
+    commands = {f"vvsteer.cli.{name}" for name in COMMANDS}
     names = ["vvsteer"]
     for info in pkgutil.walk_packages(vvsteer.__path__, "vvsteer."):
         parts = info.name.split(".")
-        if any(p.startswith("_") for p in parts):
-            continue
-        if parts[:2] == ["vvsteer", "cli"] and len(parts) > 2:
+        if any(p.startswith("_") for p in parts) or info.name in commands:
             continue
         names.append(info.name)
     return sorted(names)
+
+
+#: Every public module (each needs an ``__all__`` and a page in ``docs/api/``).
+PUBLIC_MODULES = discover_public_modules()
 
 
 def resolve(dotted: str):
@@ -182,10 +158,27 @@ def test_fit_dispatches_to_the_model_fitters(tmp_path):
 
 # ------------------------------------------------------------------------------------------------ (b)
 
-def test_public_modules_are_public_and_exist():
-    found = set(discover_public_modules())
-    assert sorted(set(PUBLIC_MODULES) - found) == []
-    assert len(set(PUBLIC_MODULES)) == len(PUBLIC_MODULES)
+def test_public_module_discovery():
+    found = set(PUBLIC_MODULES)
+    assert {"vvsteer", "vvsteer.model", "vvsteer.model.engine", "vvsteer.cli", "vvsteer.cli.options",
+            "vvsteer.comparisons.reproduce", "vvsteer.identification", "vvsteer.ocp", "vvsteer.io"} <= found
+    assert not {"vvsteer.cli.simulate", "vvsteer.cli.__main__"} & found  # a command module; a private one
+    assert not [m for m in found if any(p.startswith("_") for p in m.split("."))]
+    assert len(found) == len(PUBLIC_MODULES)
+
+
+def documented_modules() -> set[str]:
+    """The modules the API reference (``docs/api/*.rst``) documents with ``automodule``."""
+    import re
+
+    pattern = re.compile(r"^\.\. automodule:: *(\S+)", re.M)
+    return {m for page in (REPO / "docs" / "api").glob("*.rst") for m in pattern.findall(page.read_text())}
+
+
+def test_api_reference_covers_every_public_module():
+    documented = documented_modules()
+    assert sorted(set(PUBLIC_MODULES) - documented) == [], "public modules without a docs/api/ page"
+    assert sorted(documented - set(PUBLIC_MODULES)) == [], "docs/api/ documents modules that are not public"
 
 
 @pytest.mark.parametrize("name", PUBLIC_MODULES)
@@ -262,6 +255,30 @@ def test_entry_point_docstring(index):
 def test_entry_point_lists():
     assert len(set(ENTRY_POINTS)) == len(ENTRY_POINTS)
     assert set(PENDING) <= set(ENTRY_POINTS)
+    assert not PENDING, f"docstrings pending: {sorted(PENDING)}"
+
+
+def example_problems(obj, name: str, globs: dict | None = None) -> list[str]:
+    """Failures of the docstring's ``>>>`` Examples of ``obj`` run as a doctest (empty when they pass).
+
+    The Examples start from empty globals (``globs`` aside): they import what they use, as a reader would.
+    """
+    import doctest
+    import io
+
+    text = inspect.getdoc(obj) or ""
+    test = doctest.DocTestParser().get_doctest(text, {"__name__": "__doctest__", **(globs or {})}, name, None, 0)
+    out = io.StringIO()
+    runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE, verbose=False)
+    runner.run(test, out=out.write)
+    return [out.getvalue()] if runner.failures else []
+
+
+@pytest.mark.parametrize("index", range(len(ENTRY_POINTS)), ids=ENTRY_POINTS)
+def test_entry_point_examples_run(index):
+    name = ENTRY_POINTS[index]
+    problems = example_problems(resolve(name), name)
+    assert problems == [], f"{name}: the Examples fail\n{problems[0] if problems else ''}"
 
 
 def test_docstring_check_can_fail():
@@ -308,6 +325,9 @@ def test_docstring_check_can_fail():
         return a
 
     assert docstring_problems(documented, examples=True) == []
+    assert example_problems(documented, "documented", {"documented": documented}) == []
+    documented.__doc__ = documented.__doc__.replace(">>> documented(1)", ">>> documented(2)")
+    assert example_problems(documented, "documented", {"documented": documented}) != []  # a wrong output fails
     assert set(docstring_problems(undocumented, examples=True)) == {
         "no Parameters section", "no Returns section", "no Examples section"}
     assert docstring_problems(wrong_order, examples=False) == ["Parameters ['b', 'a'] != signature ['a', 'b']"]

@@ -359,6 +359,33 @@ def frequency_study(config: SteeringConfig | None = None, alphas=lin.ALPHAS, W_v
     empirical responses of the continuous driver (α = 1) and the intermittent driver (``intermittent_alphas``).
 
     Seeds: the sweep uses ``seed``; empirical run sets use children of ``seed`` (one per response).
+
+    Parameters
+    ----------
+    config : SteeringConfig or None
+        Task, vehicle and driver parameters (default ``SteeringConfig()``).
+    alphas : sequence of float
+        Motion scalings α of the continuous-loop sweep (``linear.loop_sweep``).
+    W_vis : float or None
+        Visual weight W_vis held fixed over the sweep (default ``config.W_vis``).
+    n_runs : int
+        Simulated runs per α of the sweep's stability cross-check.
+    n_runs_frf : int
+        Runs per empirical frequency response (multisine path).
+    seed : int
+        Root seed.
+    multisine : Multisine or None
+        The multisine desired path of the empirical responses (default ``Multisine()``).
+    intermittent_alphas : sequence of float
+        α of the intermittent driver's empirical responses.
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    FrequencyStudy
+        The vehicle analyses, the loop sweep (margins, crossover, simulator cross-check per α) and the
+        empirical responses L̂, Ĉ, T̂ (continuous at α = 1; intermittent per α); ``elapsed_s`` its wall time.
     """
     from tqdm import tqdm
 

@@ -253,11 +253,54 @@ def run_mechanism(config: SteeringConfig, mechanism: str, alpha: float, n_runs: 
                   record: int = 0, prep=None, n_select_runs: int | None = None) -> MechanismResult:
     """Mechanism ``mechanism`` (none, A–F) at motion scaling ``alpha``: ``n_runs`` reported runs.
 
-    k0, K0: pre-exposure gains (default ``config.k``, ``config.K_s``); W0: initial W_vis (default
-    from r = σ⁻², Eq. 3); grids: override ``default_grids()`` entries; n_convergence_runs: default
-    ``config.n_convergence_runs``; record: keep time series of the first ``record`` reported runs;
-    n_select_runs: runs per grid point of a search (C, D, E, F; default ``n_runs``), simulated on the
-    selection seeds, disjoint from the reported runs' seeds.
+    The mechanisms of the paper's §2.1.5 (this module's docstring; ``docs/model.md``). A search (C, D,
+    E, F) selects its optimum on the selection seeds and reports fresh runs on the report seeds.
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        The driver and task; ``config.driver`` decides whether the accumulator gain k exists (D needs the
+        intermittent driver).
+    mechanism : str
+        One of ``MECHANISMS``: ``"none"``, ``"A"`` … ``"F"``.
+    alpha : float
+        Motion scaling α (≥ 0) of the exposure.
+    n_runs : int
+        Number of reported runs.
+    seed : int or SeedSequence
+        Root seed of the condition; its child keys ``REPORT_KEYS`` and ``SELECT_KEYS`` give the report and
+        selection run sets.
+    k0, K0 : float or None
+        Pre-exposure gains k and K [s] (default ``config.k``, ``config.K_s``).
+    W0 : float or None
+        Initial visual weight W_vis (default from r = σ⁻², Eq. 3; ``initial_W_vis``).
+    grids : dict or None
+        Replacements of ``default_grids()`` entries, ``{"k" | "K_s" | "W_vis": values}``.
+    n_convergence_runs : int or None
+        Runs before the reported ones in (A), (B), (E) (default ``config.n_convergence_runs``).
+    record : int
+        Keep the time series of the first ``record`` reported runs.
+    prep : Prepared or None
+        ``prepare(config)``, to share the precomputed inputs between calls (built when None).
+    n_select_runs : int or None
+        Runs per grid point of a search (C, D, E, F; default ``n_runs``), on the selection seeds.
+
+    Returns
+    -------
+    MechanismResult
+        The reported runs (``runs``), the gains used (``k``, ``K_s``), W_vis of each reported run, the
+        weight history of a reweighting mechanism and the grid of a search; ``skipped`` (and ``runs``
+        None) for (B) at α = 0 under ``B_alpha0="skip"``.
+
+    Examples
+    --------
+    >>> from vvsteer import SteeringConfig, run_mechanism
+    >>> res = run_mechanism(SteeringConfig(n_cones=4), "A", alpha=0.5, n_runs=3, seed=1)
+    >>> res.runs.n_runs, res.W_vis_runs.shape, res.W_vis > 0.5  # vision weighted up at α = 0.5
+    (3, (3,), True)
+    >>> res = run_mechanism(SteeringConfig(n_cones=4), "C", alpha=0.5, n_runs=2, grids={"K_s": (1.5, 2.0, 2.5)})
+    >>> res.K_s in (1.5, 2.0, 2.5), res.grid["names"]
+    (True, ['K_s'])
     """
     if mechanism not in MECHANISMS:
         raise ValueError(f"mechanism={mechanism!r}; expected one of {MECHANISMS}")

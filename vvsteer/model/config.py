@@ -161,7 +161,23 @@ class SteeringConfig:
 
     Symbols follow the paper; SI units and radians (``*_rad_s`` is rad/s). ``k_steer=None``
     means the paper's default for the driver: 10 (intermittent), 0.1 (continuous). Each field's
-    bounds, unit and help are in its metadata (``OPTIONS``; table in ``docs/options.md``).
+    bounds, unit and help are in its metadata (``OPTIONS``; table in ``docs/options.md``); the
+    Parameters section below is generated from it.
+
+    Examples
+    --------
+    >>> from vvsteer import SteeringConfig
+    >>> cfg = SteeringConfig(driver="continuous", alpha=0.5)
+    >>> cfg.alpha, cfg.k_steer_effective
+    (0.5, 0.1)
+    >>> cfg.replace(alpha=1.0) == SteeringConfig(driver="continuous")
+    True
+    >>> SteeringConfig.from_json(cfg.to_json()) == cfg, hash(cfg) == hash(cfg.replace())
+    (True, True)
+    >>> SteeringConfig(alpha=-1.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: alpha must be >= 0, got -1.0
     """
 
     # --- driver and time base -------------------------------------------------------------
@@ -555,3 +571,26 @@ def _cell(value) -> str:
     if isinstance(value, float):
         return f"`{value:.6g}`"
     return f"`{value!r}`"
+
+
+def _parameters_doc(indent: str = "    ") -> str:
+    """The numpydoc Parameters section of ``SteeringConfig``: name, type, default, unit, help and allowed values."""
+    defaults = SteeringConfig()
+    types = {f.name: str(f.type).replace(" | ", " or ") for f in fields(SteeringConfig)}
+    lines = ["Parameters", "----------"]
+    for o in OPTIONS.values():
+        value = getattr(defaults, o.name)
+        default = "its defaults" if o.kind == "sub" else repr(float(f"{value:.6g}") if isinstance(value, float)
+                                                             else value)
+        unit = f" [{o.unit}]" if o.unit else ""
+        allowed = (f"a {types[o.name]} or a dict of its options (docs/options.md)" if o.kind == "sub" else
+                   o.bound_text() + (", whole" if o.whole else "") + (", whole steps of dt_s" if o.steps else "")
+                   + (", or None" if o.none_ok else ""))
+        lines += [f"{o.name} : {types[o.name]}, default {default}",
+                  f"    {o.help[0].upper()}{o.help[1:]}{unit}. Allowed: {allowed}." + (" Per run." if o.per_run else "")]
+    return "\n".join(indent + line for line in lines)
+
+
+if SteeringConfig.__doc__:  # the Parameters section comes from OPTIONS (absent under python -OO)
+    _head, _examples, _tail = SteeringConfig.__doc__.partition("\n    Examples\n")
+    SteeringConfig.__doc__ = f"{_head.rstrip()}\n\n{_parameters_doc()}\n{_examples}{_tail}"

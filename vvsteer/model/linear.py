@@ -403,6 +403,22 @@ def loop_margins(loop: DriverLoop, omega_rad_s=MARGIN_GRID_RAD_S) -> dict:
     ``gain_reduction_margin_db`` (≤ 0 dB) is at the last −180° crossing below it. ``phase_margin_deg``
     is at the (highest) gain crossover. ``stable_margins`` is the margins' verdict: PM > 0, GM > 0
     and |L| > 1 at every −180° crossing below crossover.
+
+    Parameters
+    ----------
+    loop : DriverLoop
+        The loop broken at the steering angle δ (``driver_loop``).
+    omega_rad_s : array_like
+        Frequencies ω [rad/s] at which L(jω) is evaluated (default ``MARGIN_GRID_RAD_S``, 10⁻² to 10² rad/s).
+
+    Returns
+    -------
+    dict
+        ``crossover_rad_s`` ω_c [rad/s], ``phase_margin_deg`` [°], ``gain_margin_db`` and
+        ``gain_reduction_margin_db`` [dB], ``stable_margins`` (bool), ``stability_margin`` (the smallest
+        distance of L(jω) from −1), and every crossing found: ``all_gain_crossovers_rad_s``,
+        ``all_phase_margins_deg``, ``all_phase_crossovers_rad_s`` and ``all_gain_margins_db`` (those below
+        30 rad/s). NaN margins (``stable_margins`` False) when |L| never crosses 1.
     """
     omega = np.asarray(omega_rad_s, float)
     L = loop_frequency_response(loop, omega)

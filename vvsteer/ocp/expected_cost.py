@@ -339,7 +339,34 @@ def expected_cost_for(config: SteeringConfig) -> "ExpectedCost":
 
 
 def evaluate_expected_cost(config: SteeringConfig, **values) -> dict:
-    """E[J_path], E[J_steer], E[J_tot] of the continuous driver (config values, ``values`` overriding)."""
+    """E[J_path], E[J_steer], E[J_tot] of the continuous driver (config values, ``values`` overriding).
+
+    Exact for small-angle kinematics and ω̂* (this module's docstring), the small-angle linearisation
+    otherwise; Eqs. 5–6 of the paper in expectation over the cue noise.
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        The continuous driver's task and parameters (the symbolic model is cached per config, ``PARAMS`` aside).
+    **values
+        Values of some of ``PARAMS`` (K_s [s], W_vis, T_P_s [s], alpha, sigma_vis_rad_s, sigma_ves_rad_s
+        [rad/s]) in place of the config's.
+
+    Returns
+    -------
+    dict
+        ``J_path`` [m²] (Eq. 5), ``J_steer`` (Eq. 6, angles in ``config.steer_cost_units``) and ``J_tot``
+        (expected costs, floats), and ``sum_r2`` (E[Σ r²] [rad²/s²], for the expected reliabilities of Eq. 4).
+
+    Examples
+    --------
+    >>> from vvsteer import SteeringConfig
+    >>> from vvsteer.ocp.expected_cost import evaluate_expected_cost
+    >>> cfg = SteeringConfig(driver="continuous", kinematics="small_angle", omega_star_mode="arc_small_angle")
+    >>> E = evaluate_expected_cost(cfg.replace(n_cones=4), K_s=1.5)
+    >>> sorted(E), E["J_tot"] > 0
+    (['J_path', 'J_steer', 'J_tot', 'sum_r2'], True)
+    """
     return expected_cost_for(config)(**values)
 
 
