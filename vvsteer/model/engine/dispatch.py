@@ -6,9 +6,19 @@ that uses up a block is repeated with the next, longer tier of blocks (``noise_b
 begins with the same numbers, so a run gives the same numbers in any batch. Chunks of at least
 ``LOCKSTEP_MIN_RUNS`` runs whose options the lock-step kernel covers (``Prepared.lockstep``) go
 through ``lockstep.run_lockstep``, the rest through ``scalar.run_kernel``; both give the same numbers.
+
+**Recorded motion.** ``with_motion`` (or ``run_prepared(..., motion=...)``) makes the runs take a
+recorded platform yaw rate and lateral specific force (``vvsteer.model.motion.RecordedMotion``) as
+their vestibular stimulus instead of the built-in cueing's. The recording is indexed by the step
+(step i reads the sample at t = iΔt, resampled onto that grid when needed), whatever the driver
+steers in the run, so it is open-loop: the same recording can drive any number of runs and be
+compared with the built-in cueing. Such runs always go through the scalar kernel (``slots.SCALAR_ONLY``).
+A recording shorter than the nominal run is refused before any run; a run that goes on past its end
+(e.g. one that weaves and takes longer) makes ``run_prepared`` refuse the batch, naming the run.
 """
 from __future__ import annotations
 
+import dataclasses
 import threading
 from functools import lru_cache
 
@@ -24,7 +34,7 @@ from .scalar import row_prefixes, run_kernel
 from .streams import RunStreams
 
 __all__ = ["CHUNK", "LOCKSTEP_MIN_RUNS", "MOTOR_BLOCK", "MOTOR_FIRST", "ChunkBuffers", "fill_chunk",
-           "noise_block_sizes", "noise_block_tiers", "run_chunk", "run_prepared", "seed_record"]
+           "noise_block_sizes", "noise_block_tiers", "run_chunk", "run_prepared", "seed_record", "with_motion"]
 
 
 def seed_record(ss: SeedSequence) -> dict:
@@ -139,6 +149,52 @@ def _no_estimators(m: int) -> tuple:
     return est + (np.zeros((m, 1, E.N_SIG)),)
 
 
+_NO_MOTION = (np.zeros(0), np.zeros(0))
+
+
+def with_motion(prep: Prepared, motion) -> Prepared:
+    """A copy of ``prep`` whose runs take the recorded platform motion as their vestibular stimulus.
+
+    Parameters
+    ----------
+    prep : Prepared
+        ``prepare(config)``.
+    motion : vvsteer.model.motion.RecordedMotion
+        Platform yaw rate ω_p (rad/s, the motion gain α included) and felt lateral specific force
+        f_y (m/s²) against time t (s from the start of the run).
+
+    Returns
+    -------
+    Prepared
+        The same batch inputs, with the recording on the simulation's grid t = iΔt (``motion``),
+        the canal dynamics alone as the yaw filter (``motion_ves``), ``iprm[I_MOTION]`` set and the
+        lock-step kernel off.
+
+    Raises
+    ------
+    ValueError
+        When the recording does not cover a nominal run (n_nominal Δt) from t = 0.
+    """
+    from ..motion import canal_channel
+
+    c = prep.config
+    yaw, f_y = motion.on_grid(c.dt_s)
+    if yaw.size < prep.n_nominal:
+        raise ValueError(
+            f"recorded motion{motion.where}: lasts {yaw.size} samples at dt_s={c.dt_s:g} s "
+            f"(t = 0 … {(yaw.size - 1) * c.dt_s:.4g} s) but a run of this track takes at least {prep.n_nominal} "
+            f"steps ({prep.n_nominal * c.dt_s:.4g} s); record a longer run or shorten the track")
+    if prep.lat_prm[E.L_ON] != 0 and motion.f_y_m_s2 is None:
+        raise ValueError(f"recorded motion{motion.where} has no lateral specific force f_y_m_s2, which the otolith "
+                         "channel of this configuration senses; record it, or turn the otolith channel off")
+    new = dataclasses.replace(prep, iprm=prep.iprm.copy(), lockstep=False)
+    new.iprm[E.I_MOTION] = 1
+    new.motion = (np.ascontiguousarray(yaw, float), np.ascontiguousarray(f_y, float))
+    new.motion_ves = canal_channel(c)
+    new.motion_where = motion.where
+    return new
+
+
 def run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, blocks, buf=None, batch=None):
     """Run up to CHUNK runs in one kernel call; returns per-run outputs, adjustments, time series.
 
@@ -153,17 +209,19 @@ def run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, blocks
     prm, iprm, H, noise_s, noise_m = buf.prm, buf.iprm, buf.H, buf.noise_s, buf.noise_m
     adj_t, adj_amp, out = buf.adj_t, buf.adj_amp, buf.out
     rec = None
-    if prep.lockstep and not recording and m >= LOCKSTEP_MIN_RUNS and len(buf.out) == CHUNK:
+    motion = getattr(prep, "motion", None)
+    ves, mot = (prep.ves_filter, _NO_MOTION) if motion is None else (prep.motion_ves, motion)
+    if prep.lockstep and motion is None and not recording and m >= LOCKSTEP_MIN_RUNS and len(buf.out) == CHUNK:
         run_lockstep(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, adj_t, adj_amp, out)
     elif prep.config.perception == "cue_integration" and not recording:  # no estimator, no time series
-        run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, *prep.ves_filter,
-                     prep.lateral, prep.lat_prm, *_no_estimators(m), adj_t, adj_amp, out)
+        run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, *ves, prep.lateral, prep.lat_prm,
+                   *mot, *_no_estimators(m), adj_t, adj_amp, out)
     else:
         ests = [estimator_for(prep, float(values["alpha"][i])) for i in idx]
         est = [np.ascontiguousarray(np.stack([e[q] for e in ests])) for q in range(5)]
         rec = np.zeros((m, n_max if recording else 1, E.N_SIG))
-        run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, *prep.ves_filter,
-                     prep.lateral, prep.lat_prm, *est, rec, adj_t, adj_amp, out)
+        run_kernel(prm, iprm, m, noise_s, noise_m, prep.Gdot, H, prep.table, *ves, prep.lateral, prep.lat_prm,
+                   *mot, *est, rec, adj_t, adj_amp, out)
     n_adj = np.minimum(out[:m, E.O_NADJ].astype(np.int64), cap)
     ends = np.cumsum(n_adj).tolist()
     flat_t, flat_amp = row_prefixes(adj_t, adj_amp, n_adj)
@@ -175,7 +233,7 @@ def run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, blocks
     return out[:m].copy(), adj, ts
 
 
-def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False) -> SimulationResult:
+def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False, motion=None) -> SimulationResult:
     """Simulate the runs ``seeds`` with per-run ``values``, ``CHUNK`` runs per kernel call.
 
     Parameters
@@ -188,6 +246,8 @@ def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False
         ``per_run_values(config, len(seeds), overrides)``.
     record : bool or int
         Keep the time series (``slots.SIGNALS``) of all runs (True) or of the first ``record`` runs.
+    motion : vvsteer.model.motion.RecordedMotion, optional
+        Recorded platform motion as the vestibular stimulus of every run (``with_motion``).
 
     Returns
     -------
@@ -197,6 +257,8 @@ def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False
     c = prep.config
     if prep.iprm[E.I_DRIVER] < 0:
         raise ValueError(f"driver={c.driver!r} has no engine kernel; use simulate()")
+    if motion is not None:
+        prep = with_motion(prep, motion)
     n_runs = len(seeds)
     n_rec = n_runs if record is True else int(record)
     outs = np.zeros((n_runs, E.N_OUT))
@@ -229,6 +291,12 @@ def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False
                 motor_only = out[j, E.O_NADJ] >= blocks[1] and tiers[tier + 1][0] == blocks[0]
                 queue[tier + 1 if motor_only else -1].append(idx[j])
         buf.release()
+    ended = np.flatnonzero(outs[:, E.O_MOTION_ENDED] > 0)
+    if ended.size:
+        j = int(ended[0])
+        raise ValueError(f"recorded motion{_motion_where(prep)}: run {j} (of {n_runs}; {ended.size} in all) "
+                         f"goes on past the end of the recording at t = {outs[j, E.O_N] * c.dt_s:.4g} s; "
+                         "record a longer run (the recording must cover every step of every run)")
     timeseries = [t for t in timeseries if t is not None]
     n = outs[:, E.O_N]
     div = outs[:, E.O_DIVERGED] > 0
@@ -246,3 +314,8 @@ def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False
         peak_yaw_rate_rad_s=outs[:, E.O_PEAK_R], ssq_vis=outs[:, E.O_SSQ_VIS],
         ssq_ves=outs[:, E.O_SSQ_VES], sum_r2=outs[:, E.O_SUM_R2],
         adjustments=adjustments, timeseries=timeseries)
+
+
+def _motion_where(prep: Prepared) -> str:
+    """`` (file)`` of the recording attached by ``with_motion``, for messages."""
+    return getattr(prep, "motion_where", "")

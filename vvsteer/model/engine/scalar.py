@@ -24,8 +24,8 @@ from ..task import PATH_SINE, course_direction, desired_yaw_rate, path_y
 from ..vehicle import kinematics_step, vehicle_step
 from .slots import *  # noqa: F401,F403  the slot constants (P_*, I_*, L_*, O_*), N_STEP_MAX, KERNEL_CACHE
 
-__all__ = ["ROTATE_SERIES_MAX", "accumulate_run_sums", "row_prefixes", "run_kernel", "superpose", "tilt_command",
-           "tilt_step_limited"]
+__all__ = ["ROTATE_SERIES_MAX", "accumulate_run_sums", "filter_series", "recorded_vestibular_cue", "row_prefixes", "run_kernel",
+           "superpose", "tilt_command", "tilt_step_limited"]
 
 
 @njit(cache=KERNEL_CACHE)
@@ -41,10 +41,34 @@ def _linear_filter_step(x, u, A, B, C, D):
 
 
 @njit(cache=KERNEL_CACHE)
+def filter_series(u, A, B, C, D0):
+    """The kernel's discrete filter (``_linear_filter_step``, from rest) over a whole input series u.
+
+    Gives, bit for bit, the values the kernel computes step by step (e.g. the built-in washout's
+    output, ``vvsteer.model.motion.cued_motion``).
+    """
+    x = np.zeros(A.shape[0])
+    y = np.empty(u.size)
+    for i in range(u.size):
+        y[i] = u[i] if x.size == 0 else _linear_filter_step(x, u[i], A, B, C, D0)
+    return y
+
+
+@njit(cache=KERNEL_CACHE)
 def accumulate_run_sums(sum_e2, ssq_vis, ssq_ves, sum_r2, peak_r, e, om_vis, om_ves, r):
     """Per-step sums behind J_path (Σe²), Eq. 4's reliabilities (Σ(ω̂_cue − ω)²), Σω² and the peak |ω|."""
     return (sum_e2 + e * e, ssq_vis + (om_vis - r) * (om_vis - r), ssq_ves + (om_ves - r) * (om_ves - r),
             sum_r2 + r * r, max(peak_r, abs(r)))
+
+
+@njit(cache=KERNEL_CACHE)
+def recorded_vestibular_cue(omega_platform, alpha, nu_ves, rescale):
+    """ω̂_ves from a recorded platform yaw rate ω_p, which holds the motion gain α already: ω_p + ν_ves;
+    with rescaling (mechanism B) (ω_p + ν_ves)/α (0 at α = 0), as ``perception.vestibular_cue``."""
+    z = omega_platform + nu_ves
+    if rescale:
+        return z / alpha if alpha > 0.0 else 0.0
+    return z
 
 
 @njit(cache=KERNEL_CACHE)
@@ -112,18 +136,31 @@ def row_prefixes(a, b, n):
 
 @njit(cache=KERNEL_CACHE, error_model="numpy")
 def run_kernel(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, vesC, vesD,
-               lateral, lat_prm, estF, estG, estH, estK, est_x0, record, adj_t, adj_amp, out):
-    """Simulate runs 0 … n_active−1 of a chunk; row j of every array belongs to run j."""
+               lateral, lat_prm, motion_yaw, motion_fy, estF, estG, estH, estK, est_x0, record, adj_t, adj_amp,
+               out):
+    """Simulate runs 0 … n_active−1 of a chunk; row j of every array belongs to run j.
+
+    ``motion_yaw``, ``motion_fy``: the recorded platform yaw rate (rad/s) and lateral specific force
+    (m/s²) at steps 0, 1, … (shared by the runs; read when ``iprm[I_MOTION]``, else empty).
+    """
     for j in range(n_active):
         _run_one(prm[j], iprm[j], noise_sense[j], noise_motor[j], Gdot, H[j], table, vesA, vesB, vesC,
-                 vesD, lateral, lat_prm, estF[j], estG[j], estH[j], estK[j], est_x0[j], record[j], adj_t[j],
-                 adj_amp[j], out[j])
+                 vesD, lateral, lat_prm, motion_yaw, motion_fy, estF[j], estG[j], estH[j], estK[j], est_x0[j],
+                 record[j], adj_t[j], adj_amp[j], out[j])
 
 
 @njit(cache=KERNEL_CACHE, error_model="numpy")
 def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, vesC, vesD,
-             lateral, lat_prm, estF, estG, estH, estK, est_x0, record, adj_t, adj_amp, out):
-    """One run; fills ``out`` (O_* slots), ``record`` (when ``iprm[I_RECORD]``) and the adjustments."""
+             lateral, lat_prm, motion_yaw, motion_fy, estF, estG, estH, estK, est_x0, record, adj_t, adj_amp,
+             out):
+    """One run; fills ``out`` (O_* slots), ``record`` (when ``iprm[I_RECORD]``) and the adjustments.
+
+    With ``iprm[I_MOTION]`` the vestibular stimulus is the recording, read at step i: the platform yaw
+    rate ω_p,i (already scaled: ω̂_ves = S(ω_p) + ν_ves, divided by α under rescaling; ``ves*`` then
+    hold only the canal dynamics S) and the felt lateral specific force f_y,i (no built-in lateral
+    cueing, so no cab tilt: θ is NaN where tilt coordination would run). A run that needs a step
+    beyond the recording stops with ``O_MOTION_ENDED`` set.
+    """
     dt = prm[P_DT]
     v = prm[P_V]
     T_P = prm[P_TP]
@@ -164,6 +201,9 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
     cap = adj_t.size
     do_record = iprm[I_RECORD] != 0
     n_sense, n_motor = noise_sense.size, noise_motor.size
+    recorded = iprm[I_MOTION] != 0
+    n_motion = motion_yaw.size
+    motion_ended = 0
 
     P = np.zeros(n_max)  # Δδ as seen by the controller (after the sensory delay)
     ddot = np.zeros(n_max + nG + n_m + 1)
@@ -184,6 +224,8 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
     lp_state = np.zeros(lpA.shape[0])
     oto_state = np.zeros(oA.shape[0])
     theta = 0.0
+    if recorded and lat_on and tilt_on:
+        theta = math.nan  # the recording's f_y holds whatever tilt the platform made
     a_y = 0.0
     f_y = 0.0
     z_oto = 0.0
@@ -249,6 +291,10 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
             exhausted = 1
             n = i
             break
+        if recorded and i >= n_motion:  # the recording ends before the run: the caller refuses the batch
+            motion_ended = 1
+            n = i
+            break
         # --- task: desired yaw rate ----------------------------------------------------------------
         if course:  # ω̂* with the course χ = ψ + atan2(v_y, v) for ψ
             c_ref, s_ref = course_direction(cps, sps, v, vy)
@@ -262,16 +308,23 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
         if star_noise:
             om_star += sig_star * noise_sense[ks]
             ks += 1
-        om_body = r if nv == 0 else _linear_filter_step(ves_state, r, vesA, vesB, vesC, vesD[0])
         om_vis = r + nu_vis
-        om_ves = vestibular_cue(om_body, alpha, nu_ves, rescale)
+        if not recorded:
+            om_body = r if nv == 0 else _linear_filter_step(ves_state, r, vesA, vesB, vesC, vesD[0])
+            om_ves = vestibular_cue(om_body, alpha, nu_ves, rescale)
+        else:  # recorded platform yaw rate (scaled by its α already), through the canals only
+            om_p = motion_yaw[i]
+            om_body = om_p if nv == 0 else _linear_filter_step(ves_state, om_p, vesA, vesB, vesC, vesD[0])
+            om_ves = recorded_vestibular_cue(om_body, alpha, nu_ves, rescale)
+            f_y = motion_fy[i]
         if lat_on:  # lateral specific force of the vehicle, as cued in the cab, through the otoliths
             a_y = a11 * vy + a12 * r + b1 * delta + v * r  # a_y = v̇_y + u r
-            a_p = G_a * _linear_filter_step(hp_state, a_y, hpA, hpB, hpC, hpD[0])
-            if tilt_on:
-                lp = G_a * _linear_filter_step(lp_state, a_y, lpA, lpB, lpC, lpD[0])
-                theta = tilt_step_limited(theta, tilt_command(lp, g_acc), tilt_step)
-            f_y = a_p + g_acc * math.sin(theta)
+            if not recorded:
+                a_p = G_a * _linear_filter_step(hp_state, a_y, hpA, hpB, hpC, hpD[0])
+                if tilt_on:
+                    lp = G_a * _linear_filter_step(lp_state, a_y, lpA, lpB, lpC, lpD[0])
+                    theta = tilt_step_limited(theta, tilt_command(lp, g_acc), tilt_step)
+                f_y = a_p + g_acc * math.sin(theta)
             z_oto = _linear_filter_step(oto_state, f_y, oA, oB, oC, oD[0]) + sig_oto * noise_sense[ks]
             ks += 1
         if not estimator:
@@ -362,3 +415,4 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
     out[O_PEAK_R] = peak_r
     out[O_DIVERGED_AT] = diverged_at
     out[O_EXHAUSTED] = exhausted
+    out[O_MOTION_ENDED] = motion_ended

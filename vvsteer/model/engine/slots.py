@@ -31,7 +31,7 @@ import hashlib
 import os
 
 __all__ = ["FLOAT_SLOTS", "INT_SLOTS", "LATERAL_SLOTS", "OUTPUTS", "SIGNALS", "N_PRM", "N_IPRM", "N_LAT", "N_OUT",
-           "N_SIG", "N_STEP_MAX", "TABLE_DIGEST", "KERNEL_CACHE", "slot_sources"]
+           "N_SIG", "N_STEP_MAX", "SCALAR_ONLY", "TABLE_DIGEST", "KERNEL_CACHE", "slot_sources"]
 
 #: Float parameter slots (row ``prm``): (constant, source).
 FLOAT_SLOTS = (
@@ -89,6 +89,7 @@ INT_SLOTS = (
     ("I_SMALLANGLE", "small_angle"),  # kinematics="small_angle"
     ("I_OMEGAREF", "course_reference"),  # omega_star_reference="course"
     ("I_HPERSIST", "H_persist"),  # H_scaling="scaled_K_Gss_persist"
+    ("I_MOTION", None),  # recorded platform motion replaces the cued stimulus (set by ``dispatch.with_motion``)
 )
 
 #: Lateral (otolith) channel slots (row ``lat_prm``, built by ``cueing.lateral_channel``).
@@ -96,13 +97,18 @@ LATERAL_SLOTS = ("L_ON", "L_GAIN", "L_TILT", "L_RATE_STEP", "L_G", "L_SIGOTO")
 
 #: Kernel outputs (row ``out``).
 OUTPUTS = ("O_N", "O_SUM_E2", "O_STEER", "O_NADJ", "O_DIVERGED", "O_SSQ_VIS", "O_SSQ_VES", "O_SUM_R2", "O_PEAK_R",
-           "O_DIVERGED_AT", "O_EXHAUSTED")
+           "O_DIVERGED_AT", "O_EXHAUSTED", "O_MOTION_ENDED")
 
 #: Columns of the recorded time series (``record`` array), in order.
 SIGNALS = ("t_s", "x_m", "y_m", "y_target_m", "psi_rad", "yaw_rate_rad_s", "omega_vis_rad_s",
            "omega_ves_rad_s", "omega_hat_rad_s", "omega_star_rad_s", "steering_wheel_angle_rad",
            "steering_rate_rad_s", "delta_error_rad", "accumulator", "v_y_m_s", "a_y_m_s2",
            "f_y_cued_m_s2", "tilt_rad", "otolith_m_s2", "predicted_delta_rad")
+
+#: Slots only the scalar kernel reads: a run that sets any of them is never sent to the lock-step kernel
+#: (``dispatch.run_chunk``). ``I_MOTION``: the recorded platform motion (``vvsteer.model.motion``), an input
+#: table indexed by the step, which ``O_MOTION_ENDED`` reports as too short.
+SCALAR_ONLY = ("I_MOTION", "O_MOTION_ENDED")
 
 #: Most sensory numbers one step draws (ν_vis, ν_ves, ν_star, ν_oto, n_acc): a run stops as exhausted
 #: when fewer are left in its block.
