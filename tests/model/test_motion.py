@@ -208,3 +208,30 @@ def test_recording_after_the_start_is_refused():
 def test_missing_file():
     with pytest.raises(ValueError, match="does not exist"):
         read_motion("/nonexistent/platform.csv")
+
+
+def test_simulate_cli_motion_flag(tmp_path, capsys):
+    """``vvsteer simulate --motion FILE`` with a column map and units gives the API's recorded-motion run."""
+    import json
+
+    import pandas as pd
+
+    from vvsteer.cli import main
+
+    cfg = SteeringConfig(alpha=0.7)
+    m = cued_motion(simulate(cfg, 1, seed=3, record=1).timeseries[0], cfg)
+    m = RecordedMotion(m.t_s, m.yaw_rate_rad_s * 0.5, m.f_y_m_s2)  # not the built-in cueing any more
+    path = tmp_path / "platform.csv"
+    pd.DataFrame({"time_s": 100.0 + m.t_s, "yaw_deg_s": np.degrees(m.yaw_rate_rad_s)}).to_csv(path, index=False)
+    out = tmp_path / "out"
+    assert main(["simulate", "--alpha", "0.7", "--seed", "3", "--motion", str(path), "--motion-columns",
+                 "t_s=time_s,yaw_rate_rad_s=yaw_deg_s", "--out", str(out)]) == 0
+    got = json.loads((out / "results.json").read_text())["J_tot"]
+    want = simulate(cfg, 1, seed=3, motion=read_motion(path, "t_s=time_s,yaw_rate_rad_s=yaw_deg_s")).J_tot[0]
+    assert got == pytest.approx(want, rel=1e-12)
+    assert got != pytest.approx(simulate(cfg, 1, seed=3).J_tot[0], rel=1e-6)
+    assert main(["simulate", "--motion", str(path), "--out", str(tmp_path / "o2")]) == 2  # no time column
+    assert "t_s" in capsys.readouterr().err
+    assert main(["simulate", "--motion-units", "f_y_m_s2=g", "--out", str(tmp_path / "o3")]) == 2
+    assert main(["simulate", "--motion", str(path), "--motion-columns", "t_s=time_s,yaw_rate_rad_s=yaw_deg_s",
+                 "--mechanism", "A", "--out", str(tmp_path / "o4")]) == 2
