@@ -18,6 +18,7 @@ COMMANDS = [
     "optimise",
     "kalman",
     "cueing",
+    "onsets",
 ]
 
 
@@ -45,16 +46,22 @@ def load_config(path, **changes):
 
     fields = {}
     if path:
-        path = Path(path)
-        if not path.is_file():
-            raise ValueError(f"--config {str(path)!r} does not exist")
+        from .common import check_input_file
+
+        path = check_input_file(path, "--config")
         try:
-            fields = json.loads(path.read_text())
+            fields = json.loads(path.read_text(encoding="utf-8"))
+        except UnicodeDecodeError:
+            raise ValueError(f"--config {str(path)!r} is not a text (JSON) file") from None
         except json.JSONDecodeError as exc:
             raise ValueError(f"--config {str(path)!r} is not valid JSON: {exc}") from None
         if not isinstance(fields, dict):
             raise ValueError(f"--config {str(path)!r} must hold a JSON object of SteeringConfig fields")
-        fields = dict(fields.get("config", fields))
+        fields = fields.get("config", fields)
+        if not isinstance(fields, dict):
+            raise ValueError(f"--config {str(path)!r}: \"config\" must be a JSON object of SteeringConfig fields, "
+                             f"got {type(fields).__name__}")
+        fields = dict(fields)
     try:
         return SteeringConfig.from_dict({**fields, **changes})
     except ValueError as exc:
@@ -66,20 +73,74 @@ def load_config(path, **changes):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="vvsteer", description=__doc__)
+    """The ``vvsteer`` parser: ``--version``, the verbosity flags and one sub-parser per command.
+
+    Every sub-command gets ``--quiet``/``-v``/``--no-progress`` (``cli.common``), and its ``--seed`` and
+    ``--jobs`` are checked before the command runs.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+    """
+    from .. import __version__
+    from .common import add_common_arguments
+
+    parser = argparse.ArgumentParser(prog="vvsteer", description=__doc__,
+                                     epilog="exit codes: 0 success, 1 unexpected failure, 2 bad input, 3 did not "
+                                            "converge or failed the fit's quality checks, 130 interrupted")
+    parser.add_argument("--version", action="version", version=f"vvsteer {__version__}")
+    parser.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                        help="only errors on stderr; no summary text on stdout")
+    parser.add_argument("-v", "--verbose", dest="verbose", action="count", default=argparse.SUPPRESS,
+                        help="more log output (-vv: debug)")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
         importlib.import_module(f"vvsteer.cli.{name}").register(sub)
+    for sp in sub.choices.values():
+        add_common_arguments(sp)
     return parser
 
 
+def _sub_parser(parser, command):
+    for action in parser._actions:  # noqa: SLF001 - argparse has no public lookup of sub-parsers
+        if isinstance(action, argparse._SubParsersAction):  # noqa: SLF001
+            return action.choices.get(command)
+    return None
+
+
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    """Run ``vvsteer`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code.
+
+    Every error goes through one handler (``cli.common.handle_error``): one line naming the problem,
+    exit code 2 for bad input, 3 for a solver that did not converge or a fit that failed its quality
+    checks, 130 for Ctrl-C (no worker left running), 1 otherwise.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after ``vvsteer``.
+
+    Returns
+    -------
+    int
+    """
+    from . import common
+
+    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # unknown flags: the sub-command's usage, not the top-level one
+        (_sub_parser(parser, args.command) or parser).error(f"unrecognized arguments: {' '.join(extra)}")
+    quiet, verbose = bool(getattr(args, "quiet", False)), int(getattr(args, "verbose", 0) or 0)
+    common._STATE.update(command=args.command, quiet=quiet, json=bool(getattr(args, "json", False)), argv=argv)
+    common.setup_logging(quiet=quiet, verbose=verbose)
     try:
+        common.check_values(args)
         return int(args.func(args) or 0)
-    except ValueError as exc:  # bad input: a clear message, no traceback
-        print(f"vvsteer {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - the one handler: a line, an exit code
+        return common.handle_error(exc, args.command)
+    finally:
+        sys.stdout.flush()
 
 
 if __name__ == "__main__":

@@ -6,6 +6,8 @@ from pathlib import Path
 from ..model import SteeringConfig, simulate
 from ..model.adaptation import MECHANISMS
 from ..model.cueing import CUEING_KINDS, cueing_options_from_cli
+from .common import check_memory, check_out_dir, emit_json, output_set, say
+from .motion import add_motion_arguments, motion_from_args
 from .options import add_config_arguments, config_changes
 
 __all__ = ["build_config", "register", "run"]
@@ -25,12 +27,17 @@ def register(sub):
                    help="washout gain G (it is the motion gain α: do not combine with --alpha)")
     p.add_argument("--washout-break-hz", type=float, default=None, help="washout break frequency (Hz)")
     p.add_argument("--washout-order", type=int, default=None, help="washout order 1-3 (default 2)")
+    add_motion_arguments(p)
     p.add_argument("--mechanism", default="none", choices=list(MECHANISMS),
                    help="behavioural adaptation mechanism (paper §2.1.5)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--runs", type=int, default=1)
     p.add_argument("--config", type=Path, default=None, help="JSON file of SteeringConfig options")
-    p.add_argument("--out", type=Path, default=Path("out/simulate"))
+    p.add_argument("--out", type=Path, default=Path("out/simulate"),
+                   help="output folder, replaced as a whole set with manifest.json (default out/simulate)")
+    p.add_argument("--json", action="store_true", help="print results.json on stdout (no other text)")
+    p.add_argument("--force", action="store_true",
+                   help="run even when the memory estimate exceeds the available memory")
     p.set_defaults(func=run)
     return p
 
@@ -62,12 +69,18 @@ def build_config(args) -> SteeringConfig:
 
 
 def run(args) -> int:
+    """Run ``simulate`` with the parsed ``args``: checks, simulation, the output set; returns the exit code."""
+    import json
+
     if args.runs < 1:
         raise ValueError(f"--runs must be >= 1, got {args.runs}")
+    out = check_out_dir(args.out)
     config = build_config(args)
+    check_memory(config, args.runs, record=1, force=args.force)
     alpha = config.alpha
+    motion = motion_from_args(args)  # recorded platform motion (cli.motion), or None
     if args.mechanism == "none":
-        result = simulate(config, n_runs=args.runs, seed=args.seed, record=1)
+        result = simulate(config, n_runs=args.runs, seed=args.seed, record=1, motion=motion)
     else:
         from ..model.adaptation import run_mechanism
 
@@ -75,13 +88,17 @@ def run(args) -> int:
         if mech.runs is None:
             raise ValueError(f"mechanism {args.mechanism} is not defined here: {mech.skipped}")
         result = mech.runs
-        print(f"mechanism {args.mechanism}: k={mech.k:.0f}, K={mech.K_s:.3f} s, mean W_vis={mech.W_vis:.3f}")
-    paths = result.save(args.out)
+        say(f"mechanism {args.mechanism}: k={mech.k:.0f}, K={mech.K_s:.3f} s, mean W_vis={mech.W_vis:.3f}")
+    with output_set(out, config=config) as files:
+        paths = files.finals(result.save(files.path))
+    if args.json:
+        emit_json(json.loads(Path(paths["results"]).read_text()))
+        return 0
     s = result.summary()
     cue = f", cueing={config.cueing.to_dict()}" if config.cueing else ""
-    print(f"{config.driver}, {config.manoeuvre}, alpha={alpha}{cue}, mechanism={args.mechanism}, {args.runs} run(s): "
-          f"J_path={s['J_path']:.4f} m^2  J_steer={s['J_steer']:.4g}  J_tot={s['J_tot']:.4f}  "
-          f"adjustments={s['n_adjustments']:.1f}  diverged={s['diverged']}")
+    say(f"{config.driver}, {config.manoeuvre}, alpha={alpha}{cue}, mechanism={args.mechanism}, {args.runs} run(s): "
+        f"J_path={s['J_path']:.4f} m^2  J_steer={s['J_steer']:.4g}  J_tot={s['J_tot']:.4f}  "
+        f"adjustments={s['n_adjustments']:.1f}  diverged={s['diverged']}")
     for p in paths.values():
-        print(f"wrote {p}")
+        say(f"wrote {p}")
     return 0

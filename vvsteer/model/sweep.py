@@ -12,6 +12,8 @@ prepared model per combination.
 from __future__ import annotations
 
 import itertools
+import logging
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,7 +22,59 @@ from numpy.random import SeedSequence
 from .config import SteeringConfig
 from .simulator import PER_RUN, per_run_values, prepare, run_prepared, run_seeds
 
-__all__ = ["SweepResult", "grid_sweep", "run_tasks", "task_seeds"]
+__all__ = ["SweepResult", "grid_sweep", "resolve_jobs", "run_tasks", "task_seeds", "usable_cpu_count"]
+
+log = logging.getLogger(__name__)
+_WARNED_JOBS: set = set()
+
+
+def usable_cpu_count() -> int:
+    """CPUs this process may run on (its affinity mask where the OS has one, else ``os.cpu_count()``)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def resolve_jobs(n_jobs, name: str = "n_jobs"):
+    """The number of joblib workers to start for ``n_jobs``: at most the usable CPUs.
+
+    Parameters
+    ----------
+    n_jobs : int or None
+        Whole number >= 1, or -1 for every usable CPU; None: the active joblib backend's default.
+    name : str
+        How to name the value in messages (e.g. ``--jobs``).
+
+    Returns
+    -------
+    int or None
+        ``n_jobs`` capped at :func:`usable_cpu_count` (a larger value is logged once as a warning);
+        -1 becomes the usable count.
+    """
+    if n_jobs is None:
+        return None
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, (int, np.integer)) or n_jobs == 0 or n_jobs < -1:
+        raise ValueError(f"{name} must be a whole number >= 1 or -1 (all cores), got {n_jobs!r}")
+    usable = usable_cpu_count()
+    if n_jobs == -1:
+        return usable
+    if n_jobs > usable:
+        if int(n_jobs) not in _WARNED_JOBS:
+            _WARNED_JOBS.add(int(n_jobs))
+            log.warning("%s=%d is more than the %d usable CPU(s); using %d", name, n_jobs, usable, usable)
+        return usable
+    return int(n_jobs)
+
+
+def _stop_workers() -> None:
+    """Kill joblib's reusable loky workers (after Ctrl-C, so no worker keeps running)."""
+    try:
+        from joblib.externals.loky import get_reusable_executor
+
+        get_reusable_executor().shutdown(wait=False, kill_workers=True)
+    except Exception:  # noqa: BLE001 - best effort while already handling an interrupt
+        pass
 
 
 def task_seeds(seed, n_tasks: int) -> list[SeedSequence]:
@@ -33,15 +87,15 @@ def run_tasks(fn, tasks: list[dict], n_jobs: int | None = 1, progress: bool = Tr
     """``[fn(**task) for task in tasks]`` through joblib, in task order, with a tqdm bar.
 
     n_jobs: joblib workers (1: a plain loop in this process unless a non-default backend such as
-    dask is active; -1: all cores; None: the active backend's default). backend: a joblib backend
+    dask is active; -1: all usable cores; None: the active backend's default), capped at the usable
+    CPUs (``resolve_jobs``). On Ctrl-C the loky workers are killed before the interrupt propagates. backend: a joblib backend
     name, or None for the active one (``with joblib.parallel_backend("dask"): …``).
     """
     from joblib import Parallel, delayed
     from joblib.parallel import get_active_backend
     from tqdm.auto import tqdm
 
-    if n_jobs is not None and (not isinstance(n_jobs, (int, np.integer)) or n_jobs == 0 or n_jobs < -1):
-        raise ValueError(f"n_jobs must be a whole number >= 1 or -1 (all cores), got {n_jobs!r}")
+    n_jobs = resolve_jobs(n_jobs)
     bar = tqdm(total=len(tasks), desc=desc, disable=not progress, leave=False)
     active, _ = get_active_backend()
     context_backend = type(active).__name__ not in ("LokyBackend", "SequentialBackend")
@@ -58,10 +112,15 @@ def run_tasks(fn, tasks: list[dict], n_jobs: int | None = 1, progress: bool = Tr
     if n_jobs is not None and not (context_backend and n_jobs == 1):
         kw["n_jobs"] = n_jobs
     out = []
-    for r in Parallel(**kw)(delayed(fn)(**t) for t in tasks):
-        out.append(r)
-        bar.update()
-    bar.close()
+    try:
+        for r in Parallel(**kw)(delayed(fn)(**t) for t in tasks):
+            out.append(r)
+            bar.update()
+    except KeyboardInterrupt:
+        _stop_workers()
+        raise
+    finally:
+        bar.close()
     return out
 
 
@@ -210,7 +269,8 @@ def grid_sweep(config: SteeringConfig, grid: dict, n_runs: int = 10, seed=0, n_j
         d = dict(zip(names, p))
         key = tuple(d[n] for n in cfg_names)
         groups.setdefault(key, []).append((i, {n: d[n] for n in run_names} | {"_index": i}))
-    n_chunks = n_chunks or max(1, min(len(all_points), 4 * (2 if n_jobs in (None, -1) else n_jobs)))
+    n_jobs = resolve_jobs(n_jobs)
+    n_chunks = n_chunks or max(1, min(len(all_points), 4 * (2 if n_jobs is None else n_jobs)))
     tasks, where = [], []
     for key, members in groups.items():
         cfg = config.replace(**dict(zip(cfg_names, key))) if cfg_names else config
