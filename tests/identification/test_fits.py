@@ -72,7 +72,7 @@ def test_continuous_free_delay_and_rate_gain(continuous_log):
     _, _, path = continuous_log
     log = read_log(path)
     start = SteeringConfig(driver="continuous", alpha=ALPHA, K_s=CONT["K_s"])
-    fit = fit_continuous(log, "T_P,c,delay,rate_gain", config=start)
+    fit = fit_continuous(log, "T_P,c,delay,rate_gain", config=start, ci="none")
     assert abs(fit.values["delay_s"] - 0.2) < 0.03
     assert abs(fit.values["rate_gain_per_s"] / 2.5 - 1) < 0.1
 
@@ -164,7 +164,7 @@ def test_intermittent_with_measurement_noise(intermittent_log):
     noisy = validate(cols)
     rate_noise = noise_rad * math.sqrt(2) / noisy.dt_s
     fit = fit_intermittent(noisy, "K,c", config=SteeringConfig(driver="intermittent", alpha=ALPHA),
-                           tol_rad_s=5 * rate_noise, window=10, min_amplitude_rad=1e-3)
+                           tol_rad_s=5 * rate_noise, window=10, min_amplitude_rad=1e-3, ci="none")
     assert abs(fit.values["K_s"] / INTER["K_s"] - 1) < 0.15
     assert abs(fit.values["k"] / INTER["k"] - 1) < 0.25
 
@@ -177,12 +177,12 @@ def test_continuous_small_angle_mode_and_slalom_path():
     log = validate({c: ts[c] for c in ("t_s", "x_m", "y_m", "psi_rad", "yaw_rate_rad_s",
                                        "steering_wheel_angle_rad")})
     cfg = SteeringConfig(driver="continuous", alpha=ALPHA, omega_star_mode="arc_small_angle")
-    fit = fit_continuous(log, "K,T_P,c", config=cfg, path="auto")
+    fit = fit_continuous(log, "K,T_P,c", config=cfg, path="auto", ci="none")
     assert fit.quality["path_source"] == "slalom"
     assert abs(fit.values["K_s"] / CONT["K_s"] - 1) < 0.10
     assert abs(fit.values["T_P_s"] / CONT["T_P_s"] - 1) < 0.10
     # the wrong ω* formula fits worse on the same data
-    wrong = fit_continuous(log, "K,T_P,c", config=cfg.replace(omega_star_mode="arc"), path="auto")
+    wrong = fit_continuous(log, "K,T_P,c", config=cfg.replace(omega_star_mode="arc"), path="auto", ci="none")
     assert wrong.quality["residual_std_rad_s"] >= fit.quality["residual_std_rad_s"]
 
 
@@ -190,11 +190,11 @@ def test_continuous_small_angle_mode_and_slalom_path():
 def test_intermittent_recovers_accumulator_noise(tmp_path_factory, sigma_n):
     """With accumulator noise enabled, the moment estimate of σ_n from the timing recovers it (25 %)."""
     cfg, _, path = _simulated_log(tmp_path_factory, dict(INTER, sigma_n=sigma_n), seed=3)
-    fit = fit_intermittent(read_log(path), ("K", "c"), config=cfg)
+    fit = fit_intermittent(read_log(path), ("K", "c"), config=cfg, ci="none")
     assert fit.values["sigma_n"] == pytest.approx(sigma_n, rel=0.25)
     assert 0 < fit.stderr["sigma_n"] < 0.3 * sigma_n
 
 
 def test_intermittent_without_accumulator_noise_reports_none(intermittent_log):
     cfg, _, path = intermittent_log
-    assert "sigma_n" not in fit_intermittent(read_log(path), ("K", "c"), config=cfg).values
+    assert "sigma_n" not in fit_intermittent(read_log(path), ("K", "c"), config=cfg, ci="none").values

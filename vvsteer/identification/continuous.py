@@ -12,8 +12,12 @@ steering-wheel angle δ, the measured rate is the forward difference (δ_{i+1} �
 chosen explicitly; the rest stay at the values of the ``SteeringConfig``. Estimates minimise the residual sum of
 squares (the model, residuals and exact Jacobians in casadi, solved by ``scipy.optimize.least_squares``;
 a free delay by a bounded scalar search over τ with the other parameters re-optimised, the delayed states from
-cubic splines of the log); standard errors are Gauss–Newton:
-cov = s²(JᵀJ)⁻¹ with s² = RSS/(n − p).
+cubic splines of the log).
+
+Observation model (``vvsteer.identification.likelihood``): the rate residuals are independent Gaussian with
+one variance σ² (fitted, profiled out), so the estimate is the maximum-likelihood one; the fit reports the
+log-likelihood, AIC, BIC (σ counted as a parameter), standard errors from the exact Hessian of −ℓ (casadi; with
+a free delay from ``numdifftools``) and profile-likelihood, bootstrap or Wald 95 % intervals.
 
 K and g enter only as the product g·K, so they cannot both be free.
 """
@@ -102,6 +106,11 @@ class FitResult:
         Further quality measures and settings of the fit.
     notes : list, optional
         Warnings about the fit (parameters at bounds, non-identifiable quantities).
+    likelihood : LikelihoodSummary, optional
+        Observation model, log-likelihood, AIC/BIC, Hessian errors and intervals
+        (:mod:`vvsteer.identification.likelihood`).
+    ci : dict, optional
+        Reported name -> (lower, upper) interval of each free (and derived) parameter.
     """
 
     model: str
@@ -117,6 +126,38 @@ class FitResult:
     derived: dict = field(default_factory=dict)
     quality: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
+    likelihood: object = field(repr=False, default=None)
+    ci: dict = field(default_factory=dict)
+
+    @property
+    def loglik(self) -> float:
+        """Maximised log-likelihood ℓ̂ of the observation model."""
+        return self.likelihood.loglik
+
+    @property
+    def n_params(self) -> int:
+        """Free parameters k, the residual σ's included."""
+        return self.likelihood.n_params
+
+    @property
+    def aic(self) -> float:
+        """AIC = 2k − 2ℓ̂."""
+        return self.likelihood.criteria["aic"]
+
+    @property
+    def bic(self) -> float:
+        """BIC = k·log n − 2ℓ̂."""
+        return self.likelihood.criteria["bic"]
+
+    @property
+    def at_bound(self) -> tuple:
+        """Reported names of the free parameters at a bound of the search (the CLI exits 3 on any)."""
+        return tuple(self.likelihood.at_bound) if self.likelihood is not None else ()
+
+    @property
+    def converged(self) -> bool:
+        """Whether the optimiser converged to the maximum of the likelihood."""
+        return bool(self.likelihood.converged) if self.likelihood is not None else True
 
     @property
     def residuals(self) -> np.ndarray:
@@ -133,7 +174,19 @@ class FitResult:
                       "free": n in self.free_names} for n in self.values}
         for n, (v, s) in self.derived.items():
             params[n] = {"value": num(v), "stderr": num(s), "free": False, "derived": True}
-        return {"model": self.model, "parameters": params, "vaf": num(self.vaf), "n_samples": int(self.n_samples),
+        for n, iv in self.ci.items():
+            if n in params:
+                params[n]["ci"] = [num(iv[0]), num(iv[1])]
+                params[n]["at_bound"] = n in self.at_bound
+        lik = {}
+        if self.likelihood is not None:
+            L = self.likelihood
+            lik = {"observation_model": L.description, "loglik": num(L.loglik), "n_params": int(L.n_params),
+                   "n_obs": int(L.n_obs), **{k: num(v) for k, v in L.criteria.items()},
+                   "sigma": {k: num(v) for k, v in L.sigma.items()}, "hessian": L.hessian, "ci_method": L.ci_method,
+                   "ci_level": L.level, "converged": bool(L.converged), "at_bound": list(self.at_bound)}
+        return {"model": self.model, "parameters": params, **lik, "vaf": num(self.vaf),
+                "n_samples": int(self.n_samples),
                 "quality": {k: num(v) if isinstance(v, (int, float, np.floating)) else v
                             for k, v in self.quality.items()},
                 "notes": list(self.notes), "config": self.config}
@@ -415,7 +468,8 @@ def vaf(measured, predicted) -> float:
 
 def fit_continuous(log: LabLog, free=("K", "T_P", "c"), config=None, initial: dict | None = None,
                    bounds: dict | None = None, path: str = "auto", omega_star_mode: str | None = None,
-                   t_range_s: tuple[float, float] | None = None) -> FitResult:
+                   t_range_s: tuple[float, float] | None = None, ci: str = "profile", level: float = 0.95,
+                   n_boot: int = 200, seed: int = 0) -> FitResult:
     """Fit the continuous driver δ̇ = g·Δδ(t − τ), Δδ = −K(c·r − ω*) (paper §2.2, Eq. 1) to a log.
 
     Parameters
@@ -438,6 +492,12 @@ def fit_continuous(log: LabLog, free=("K", "T_P", "c"), config=None, initial: di
         Default ``config.omega_star_mode``.
     t_range_s : (float, float), optional
         Use only samples with t in this range [s].
+    ci : {"profile", "bootstrap", "wald", "none"}, optional
+        Interval method (default profile likelihood; see :func:`vvsteer.identification.likelihood.analyse`).
+    level : float, optional
+        Coverage of the intervals (default 0.95).
+    n_boot, seed : int, optional
+        Resamples and seed of ``ci="bootstrap"`` (default 200, 0).
 
     Returns
     -------
@@ -564,43 +624,79 @@ def fit_continuous(log: LabLog, free=("K", "T_P", "c"), config=None, initial: di
     else:
         tau_hat = fixed["delay"]
     p_inner, _ = solve_inner(tau_hat, x_start)
-    # residual Jacobian for the Gauss–Newton covariance: casadi for the inner parameters, the chain rule through
-    # the spline derivatives for τ
-    fe = ca.Function("fe", [p, d, tau_sym], [pred, ca.jacobian(e, p), ca.jacobian(e, tau_sym)
-                                              + ca.jtimes(e, d, ca.MX(states_dtau(tau_hat)))])
-    pr, J_in, J_tau = fe(p_inner, states_at(tau_hat), tau_hat)
-    pr = np.asarray(pr).reshape(-1)
-    cols, phat = [], []
-    for f in free:
-        if f == "delay":
-            cols.append(np.asarray(J_tau).reshape(-1, 1))
-            phat.append(tau_hat)
-        else:
-            i = inner.index(f)
-            cols.append(np.asarray(J_in)[:, [i]])
-            phat.append(p_inner[i])
-    J = np.hstack(cols) if cols else np.zeros((n_use, 0))
-    phat = np.asarray(phat)
+
+    # Observation model: rate residuals iid N(0, σ²), σ profiled out (docs/lab_logs.md). Predictions and their
+    # Jacobian in the order of ``free``: casadi for the inner parameters, the chain rule through the spline
+    # derivatives of the delayed states for τ.
+    from .likelihood import GaussianBlocks, analyse
+
+    ddir = ca.MX.sym("ddir", 4 * n_use)
+    f_pred = ca.Function("pred_rate", [p, d, tau_sym], [pred])
+    f_jac = ca.Function("pred_jac", [p, d, tau_sym], [ca.jacobian(pred, p)])
+    f_jtau = ca.Function("jtau", [p, d, tau_sym, ddir], [ca.jacobian(pred, tau_sym) + ca.jtimes(pred, d, ddir)])
+    i_delay = free.index("delay") if "delay" in free else None
+    i_inner = [free.index(f) for f in inner]
+
+    def split(theta):
+        theta = np.asarray(theta, float)
+        return theta[i_inner], (float(theta[i_delay]) if i_delay is not None else tau_hat)
+
+    def predict(theta):
+        pin, tau = split(theta)
+        return [np.asarray(f_pred(pin, states_at(tau), tau)).reshape(-1)]
+
+    def jacobian(theta):
+        pin, tau = split(theta)
+        par = states_at(tau)
+        J = np.zeros((n_use, len(free)))
+        if inner:
+            J[:, i_inner] = np.asarray(f_jac(pin, par, tau)).reshape(n_use, -1)
+        if i_delay is not None:
+            J[:, i_delay] = np.asarray(f_jtau(pin, par, tau, states_dtau(tau))).reshape(-1)
+        return J
+
+    exact = None
+    if i_delay is None and inner:  # −ℓ = n/2·log(RSS/n) + const: its exact Hessian from casadi's of RSS
+        y_sym = ca.MX.sym("y", n_use)
+        rss = ca.sumsqr(y_sym - pred)
+        f_h = ca.Function("rss_hess", [p, d, y_sym], [rss, ca.gradient(rss, p), ca.hessian(rss, p)[0]])
+        par_hat = states_at(tau_hat)
+
+        def exact(theta, observed):
+            R, g_, H_ = (np.asarray(v, float) for v in f_h(np.asarray(theta, float), par_hat, observed[0]))
+            R = float(R.item())
+            g_ = g_.reshape(-1, 1)
+            return n_use / (2 * R) * H_ - n_use / (2 * R * R) * (g_ @ g_.T)
+
+    phat0 = np.array([tau_hat if f == "delay" else p_inner[inner.index(f)] for f in free], float)
+    blocks = GaussianBlocks(
+        names=tuple(PARAMETERS[f] for f in free), theta=phat0, lower=np.array([bnds[f][0] for f in free], float),
+        upper=np.array([bnds[f][1] for f in free], float), predict=predict, observed=[rate[use].copy()],
+        block_names=("steering_rate_rad_s",), jacobian=jacobian, exact_hessian=exact,
+        description="steering rate: forward-difference δ̇ [rad/s] = g·Δδ(t − τ) + e, e iid N(0, σ²), σ fitted")
+    lik = analyse(blocks, ci=ci, level=level, n_boot=n_boot, seed=seed)
+    phat = lik.theta
+    se = lik.stderr
+    pr = predict(phat)[0]
     res = rate[use] - pr
-    se, s2 = gauss_newton_stderr(J, res)
-    notes = []
+    s2 = float(res @ res) / max(n_use - len(free), 1)
+    notes = list(lik.notes)
     if not stats.get("success", False):
         notes.append(f"optimizer: {stats.get('return_status')}")
-    for i, f in enumerate(free):
-        lo, hi = bnds[f]
-        if min(phat[i] - lo, hi - phat[i]) < 1e-6 * max(1.0, abs(hi)):
-            notes.append(f"{f} at its bound [{lo}, {hi}]: standard error not meaningful")
-    values, stderr = {}, {}
+    values, stderr, cis = {}, {}, {}
     for k, name in PARAMETERS.items():
         if k in free:
             i = free.index(k)
             values[name], stderr[name] = float(phat[i]), float(se[i])
+            cis[name] = (float(lik.ci[i, 0]), float(lik.ci[i, 1]))
         else:
             values[name], stderr[name] = float(fixed[k]), float("nan")
     derived = {}
     if "c" in free and abs(1 - alpha) > 1e-9:
         i = free.index("c")
         derived["W_vis"] = ((phat[i] - alpha) / (1 - alpha), se[i] / abs(1 - alpha))
+        cis["W_vis"] = tuple(sorted((float((lik.ci[i, 0] - alpha) / (1 - alpha)),
+                                     float((lik.ci[i, 1] - alpha) / (1 - alpha)))))
     elif "c" in free:
         notes.append("alpha = 1 (from the log's alpha column, or --alpha/--config, default 1): c = W_vis + W_ves = 1 "
                      "for any W_vis, so W_vis is not identifiable")
@@ -612,4 +708,4 @@ def fit_continuous(log: LabLog, free=("K", "T_P", "c"), config=None, initial: di
     cfg = config.to_dict() if hasattr(config, "to_dict") else dict(config)
     return FitResult(model="continuous", values=values, stderr=stderr, free=free, vaf=quality["vaf_rate"],
                      n_samples=int(use.size), config=cfg, t_s=t[use], measured=rate[use], predicted=pr,
-                     derived=derived, quality=quality, notes=notes)
+                     derived=derived, quality=quality, notes=notes, likelihood=lik, ci=cis)

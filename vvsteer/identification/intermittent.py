@@ -8,12 +8,14 @@
 2. **Amplitudes.** At an adjustment the model sets g_j = ε̃_j, the (motor-noisy) prediction error
    ε_j = Δδ_j − P_p,j with Δδ = −K(c·r − ω*(T_P)) and P_p,j = Σ_{l<j} g_l H(t_j − t_l) (H: prediction primitive,
    paper §2.1.2, ``docs/model.md``). So g_j + P_p,j = −K(c·r_j − ω*_j) + motor noise, a nonlinear least-squares problem for K, c (and
-   optionally T_P), solved with ``scipy.optimize.least_squares``; Gauss–Newton standard errors.
+   optionally T_P), solved with ``scipy.optimize.least_squares``.
 3. **Timing.** Between adjustments the accumulator integrates A_i = A_{i−1} + k ε_i Δt from 0 to |A| = 1, so the
    reconstructed evidence S_j = Σ ε_i Δt over the interval before adjustment j satisfies k·|S_j| ≈ 1.
    ε(t) = Δδ(t) − P_p(t) is a small difference of large terms, so the timing also pins down K: amplitudes
    and timing are fitted jointly (``scipy.optimize.least_squares``, each block of residuals scaled to unit
-   variance by a two-pass reweighting), with Gauss–Newton standard errors for K, c (T_P) and log k.
+   variance by re-weighting). Observation model: both blocks Gaussian, each with its own fitted σ, so this is
+   the maximum-likelihood fit (``vvsteer.identification.likelihood``): log-likelihood, AIC/BIC, standard errors
+   of K, c (T_P) and log k from the ``numdifftools`` Hessian of −ℓ, profile or bootstrap intervals.
 
 Known biases (measured on vvsteer simulations, see ``docs/lab_logs.md``): adjustments are triggered when the
 sensory noise pushes the accumulator over the threshold, so the noise at onsets is not zero-mean; this biases
@@ -34,7 +36,7 @@ import math
 import numpy as np
 from scipy import optimize
 
-from .continuous import (FitResult, PathModel, gauss_newton_stderr, log_speed, omega_star_expr, parse_free,
+from .continuous import (FitResult, PathModel, log_speed, omega_star_expr, parse_free,
                          perceived_gain_alpha, vaf)
 from .logs import LabLog
 
@@ -257,7 +259,8 @@ def predicted_adjustment(onsets, amps, H, n: int) -> np.ndarray:
 def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | None = None,
                      path: str = "auto", omega_star_mode: str | None = None,
                      min_amplitude_rad: float = 1e-5, tol_rad_s: float | None = None,
-                     window: int = 4) -> FitResult:
+                     window: int = 4, ci: str = "profile", level: float = 0.95, n_boot: int = 200,
+                     seed: int = 0) -> FitResult:
     """Fit the intermittent driver (paper §2.1.2): K, c (and T_P) from adjustment amplitudes, k from timing.
 
     Parameters
@@ -278,6 +281,13 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
         Default ``config.omega_star_mode``.
     min_amplitude_rad, tol_rad_s, window
         Settings of :func:`decompose_adjustments`.
+    ci : {"profile", "bootstrap", "wald", "none"}, optional
+        Interval method (default profile likelihood; see :func:`vvsteer.identification.likelihood.analyse`);
+        the interval of k is that of log k, transformed.
+    level : float, optional
+        Coverage of the intervals (default 0.95).
+    n_boot, seed : int, optional
+        Resamples and seed of ``ci="bootstrap"`` (default 200, 0).
 
     Returns
     -------
@@ -376,20 +386,39 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
         w_amp = max(float(np.std(sol.fun[:na] * w_amp)), 1e-9)
         w_time = max(float(np.std(sol.fun[na:] * w_time)), 1e-9)
         x0 = sol.x
-    se, s2 = gauss_newton_stderr(sol.jac, sol.fun)
-    d = unpack(sol.x)
+    # Observation model: two Gaussian blocks, amplitudes and threshold residuals, each with its own σ
+    # (profiled out); the re-weighted least squares above is its maximum-likelihood fit (docs/lab_logs.md).
+    from .likelihood import GaussianBlocks, analyse
+
+    rep = {"K": "K_s", "c": "c", "T_P": "T_P_s"}
+    blocks = GaussianBlocks(
+        names=tuple(rep[f] for f in free) + ("log_k",), theta=np.array(sol.x, float), lower=np.array(lo_b, float),
+        upper=np.array(hi_b, float), predict=lambda th: [model_dd(unpack(th), idx),
+                                                         unpack(th)["k"] * evidence(unpack(th))],
+        observed=[target.copy(), np.ones(use.size)], block_names=("amplitude_rad", "threshold"),
+        description="adjustment amplitudes g_j + P_p,j [rad] = −K(c·r_j − ω*_j) + e_a, e_a iid N(0, σ_a²); "
+                    "threshold crossings k·|S_j| = 1 + e_t, e_t iid N(0, σ_t²); σ_a, σ_t fitted")
+    lik = analyse(blocks, ci=ci, level=level, n_boot=n_boot, seed=seed)
+    x_hat = lik.theta
+    se = lik.stderr
+    d = unpack(x_hat)
     evid = evidence(d)
     values = {"K_s": d["K"], "c": d["c"], "T_P_s": d["T_P"], "k": d["k"]}
     names = {"K": "K_s", "c": "c", "T_P": "T_P_s"}
     stderr = {"K_s": float("nan"), "c": float("nan"), "T_P_s": float("nan"), "k": d["k"] * float(se[-1])}
+    cis = {"k": (math.exp(lik.ci[-1, 0]), math.exp(lik.ci[-1, 1])) if np.all(np.isfinite(lik.ci[-1]))
+           else (float("nan"), float("nan"))}
     for i, f in enumerate(free):
         stderr[names[f]] = float(se[i])
+        cis[names[f]] = (float(lik.ci[i, 0]), float(lik.ci[i, 1]))
     m = float(np.mean(evid))
     derived = {}
-    notes = []
+    notes = list(lik.notes)
     if "c" in free and abs(1 - alpha) > 1e-9:
         i = free.index("c")
-        derived["W_vis"] = ((sol.x[i] - alpha) / (1 - alpha), se[i] / abs(1 - alpha))
+        derived["W_vis"] = ((x_hat[i] - alpha) / (1 - alpha), se[i] / abs(1 - alpha))
+        cis["W_vis"] = tuple(sorted((float((lik.ci[i, 0] - alpha) / (1 - alpha)),
+                                     float((lik.ci[i, 1] - alpha) / (1 - alpha)))))
     elif "c" in free:
         notes.append("alpha = 1 (from the log's alpha column, or --alpha/--config, default 1): c = W_vis + W_ves = 1 "
                      "for any W_vis, so W_vis is not identifiable")
@@ -411,7 +440,7 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
     cfg = config.to_dict() if hasattr(config, "to_dict") else dict(config)
     res = FitResult(model="intermittent", values=values, stderr=stderr, free=tuple(free) + ("k",),
                     vaf=quality["vaf_amplitudes"], n_samples=int(n), config=cfg, t_s=t[idx], measured=target,
-                    predicted=pred, derived=derived, quality=quality, notes=notes)
+                    predicted=pred, derived=derived, quality=quality, notes=notes, likelihood=lik, ci=cis)
     res.onsets_s = t[onsets]
     res.amplitudes_rad = amps
     return res
