@@ -40,7 +40,6 @@ def load_config(path, **changes):
         --config.
     """
     import json
-    from pathlib import Path
 
     from ..model import SteeringConfig
 

@@ -1,10 +1,11 @@
 """``vvsteer bench``: engine runs per second against the plain per-step Python loop and the numpy peers."""
 from __future__ import annotations
 
-import json
 import os
 import platform
 from pathlib import Path
+
+from .common import check_out_file, emit_json, progress_enabled, say
 
 __all__ = ["cpu_model", "register", "run"]
 
@@ -38,11 +39,16 @@ def run(args) -> int:
 
     if args.runs < 1 or args.plain_runs < 1:
         raise ValueError("--runs and --plain-runs must be >= 1")
-    b = benchmark(args.runs, args.plain_runs, progress=not args.json)
+    if args.out:
+        check_out_file(args.out)
+    b = benchmark(args.runs, args.plain_runs, progress=progress_enabled(args))
     b["cpu_count"] = os.cpu_count()
     b["cpu_model"] = cpu_model()
     b["load_average_1min"] = os.getloadavg()[0]
     if args.out:
         atomic_write_json(args.out, b)
-    print(json.dumps(b, indent=2) if args.json else format_benchmark(b))
+    if args.json:
+        emit_json(b)
+    else:
+        say(format_benchmark(b))
     return 0

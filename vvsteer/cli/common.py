@@ -398,6 +398,9 @@ def fit_problems(fit) -> list:
             problems.append(f"the optimiser did not converge ({text.split(':', 1)[1].strip()})")
         elif "at its bound" in text:
             problems.append(text.split(":", 1)[0])
+    for name in getattr(fit, "at_bound", None) or ():
+        if not any(str(name) in p and "bound" in p for p in problems):
+            problems.append(f"{name} at its bound")
     vaf = getattr(fit, "vaf", None)
     if vaf is None or not (isinstance(vaf, (int, float)) or hasattr(vaf, "__float__")) or not math.isfinite(float(vaf)):
         problems.append("the VAF is undefined (the steering signal has no variance to explain)")

@@ -7,6 +7,8 @@ table. ``python comparisons/motion_cueing.py`` is the same command.
 """
 from __future__ import annotations
 
+from .common import check_out_dir, emit_json, output_set, progress_enabled, say
+
 __all__ = ["register", "run"]
 
 
@@ -21,7 +23,8 @@ def register(subparsers) -> None:
     p.add_argument("--n-runs", type=int, default=20, help="runs per grid point (default 20; 5 with --quick)")
     p.add_argument("--n-confirm", type=int, default=50, help="runs per confirmation (default 50; 10 with --quick)")
     p.add_argument("--seed", type=int, default=2018, help="root seed of the experiment (default 2018)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (also off when stderr is not a terminal)")
+    p.add_argument("--json", action="store_true", help="print results.json on stdout (no other text)")
     p.set_defaults(func=run)
 
 
@@ -34,9 +37,17 @@ def run(args) -> int:
             raise ValueError(f"{flag} must be >= 2, got {value}")
     if not args.yaw_limit_deg > 0:
         raise ValueError(f"--yaw-limit-deg must be > 0, got {args.yaw_limit_deg}")
+    check_out_dir(args.out)
     result = run_study(order=args.order, yaw_limit_deg=args.yaw_limit_deg, n_runs=args.n_runs,
-                       n_confirm=args.n_confirm, seed=args.seed, quick=args.quick, progress=not args.no_progress)
-    paths = result.save(args.out)
-    print(result.table_md())
-    print("wrote", ", ".join(str(p) for p in paths.values()))
+                       n_confirm=args.n_confirm, seed=args.seed, quick=args.quick, progress=progress_enabled(args))
+    with output_set(args.out, config=getattr(result, "config", None)) as files:
+        paths = files.finals(result.save(files.path))
+    if args.json:
+        import json
+        from pathlib import Path
+
+        emit_json(json.loads(Path(paths["results"]).read_text()))
+        return 0
+    say(result.table_md())
+    say("wrote", ", ".join(str(p) for p in paths.values()))
     return 0

@@ -12,6 +12,8 @@ import math
 import sys
 from pathlib import Path
 
+from .common import check_out_dir, emit_json, output_set, progress_enabled, say
+
 __all__ = ["register", "run"]
 
 
@@ -29,7 +31,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("freq", help="vehicle and driver-loop frequency responses, margins vs motion scaling",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", default="freq_results", help="output folder (default: freq_results)")
-    p.add_argument("--json", action="store_true", help="also print the margins list as JSON on stdout")
+    p.add_argument("--json", action="store_true", help="print the margins list as JSON on stdout (no other text)")
     p.add_argument("--config", default=None, help="SteeringConfig JSON file (default: the paper's defaults)")
     p.add_argument("--W-vis", dest="W_vis", type=float, default=None,
                    help="visual weight W_vis for the α sweep (default: the config's, 0.5); c = W_vis + (1-W_vis)α")
@@ -42,7 +44,7 @@ def register(subparsers) -> None:
     p.add_argument("--n-runs", type=int, default=10, help="simulator runs per α for the divergence cross-check")
     p.add_argument("--n-runs-frf", type=int, default=8, help="simulator runs per empirical frequency response")
     p.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar (also off when stderr is not a terminal)")
     p.set_defaults(func=run)
 
 
@@ -59,27 +61,29 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--n-runs and --n-runs-frf must be >= 1, got {args.n_runs}, {args.n_runs_frf}")
     alphas = _floats(args.alphas, "--alphas")
     inter = _floats(args.intermittent_alphas, "--intermittent-alphas") if args.intermittent_alphas.strip() else ()
+    check_out_dir(args.out)
     study = frequency_study(config, alphas=alphas, W_vis=args.W_vis, n_runs=args.n_runs,
                             n_runs_frf=args.n_runs_frf, seed=args.seed, intermittent_alphas=inter,
-                            progress=not args.no_progress)
-    paths = study.save(args.out)
+                            progress=progress_enabled(args))
+    with output_set(args.out, config=config) as files:
+        paths = files.finals(study.save(files.path))
     rows = json.loads(Path(paths["margins"]).read_text())
     if args.json:
-        print(json.dumps(rows, indent=2))
+        emit_json(rows)
     else:
-        print(f"W_vis = {study.sweep.config.W_vis:g}; continuous driver loop, exact delay "
+        say(f"W_vis = {study.sweep.config.W_vis:g}; continuous driver loop, exact delay "
               f"{study.sweep.loops()[0].delay_s:g} s; {study.elapsed_s:.1f} s")
-        print("alpha  crossover rad/s  PM deg  GM dB  stable  sim.diverged (lin.) | intermittent (empirical): "
+        say("alpha  crossover rad/s  PM deg  GM dB  stable  sim.diverged (lin.) | intermittent (empirical): "
               "crossover rad/s  PM deg  driver gain 1/s, delay s")
         for r in rows:
             def f(x, fmt):
                 return "   -" if x is None else format(x, fmt)
             e = r.get("intermittent_empirical") or {}
-            print(f" {r['alpha']:4.2f}  {f(r['crossover_rad_s'], '15.3f')}  {f(r['phase_margin_deg'], '6.1f')}  "
+            say(f" {r['alpha']:4.2f}  {f(r['crossover_rad_s'], '15.3f')}  {f(r['phase_margin_deg'], '6.1f')}  "
                   f"{f(r['gain_margin_db'], '5.1f')}  {str(r['stable']):6s}  "
                   f"{f(r.get('sim_diverged_fraction_linearised'), '18.0%')} | "
                   f"{f(e.get('crossover_rad_s'), '15.3f')}  {f(e.get('phase_margin_deg'), '6.1f')}  "
                   f"{f(e.get('driver_gain_1_s'), '.2f')}, {f(e.get('driver_delay_s'), '.3f')}")
         for name, p in paths.items():
-            print(f"wrote {p}", file=sys.stderr)
+            say(f"wrote {p}", file=sys.stderr)
     return 0

@@ -7,6 +7,8 @@ command.
 """
 from __future__ import annotations
 
+from .common import check_out_dir, emit_json, output_set, progress_enabled, say
+
 __all__ = ["register", "run"]
 
 
@@ -19,7 +21,8 @@ def register(subparsers) -> None:
     p.add_argument("--jobs", type=int, default=1, help="joblib workers (default 1; -1 = all cores)")
     p.add_argument("--out", default="out/kalman_vs_cue", help="output folder (default: out/kalman_vs_cue)")
     p.add_argument("--seed", type=int, default=2018, help="root seed of the experiment (default 2018)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (also off when stderr is not a terminal)")
+    p.add_argument("--json", action="store_true", help="print results.json on stdout (no other text)")
     p.set_defaults(func=run)
 
 
@@ -31,9 +34,17 @@ def run(args) -> int:
         raise ValueError(f"--jobs must be >= 1 or -1 (all cores), got {args.jobs}")
     if args.runs is not None and args.runs < 2:
         raise ValueError(f"--runs must be >= 2 (paired tests need two runs), got {args.runs}")
+    check_out_dir(args.out)
     result = run_study(quick=args.quick, jobs=args.jobs, seed=args.seed, n_runs=args.runs,
-                       progress=not args.no_progress)
-    paths = result.save(args.out)
-    print(result.table())
-    print(f"{result.elapsed_s:.1f} s; wrote " + ", ".join(str(p) for p in paths.values()))
+                       progress=progress_enabled(args))
+    with output_set(args.out, config=getattr(result, "config", None)) as files:
+        paths = files.finals(result.save(files.path))
+    if args.json:
+        import json
+        from pathlib import Path
+
+        emit_json(json.loads(Path(paths["results"]).read_text()))
+        return 0
+    say(result.table())
+    say(f"{result.elapsed_s:.1f} s; wrote " + ", ".join(str(p) for p in paths.values()))
     return 0

@@ -7,11 +7,15 @@ grid's) are then judged on the same ``--eval-runs`` fresh simulator runs.
 """
 from __future__ import annotations
 
-import json
+import argparse
 import time
 from pathlib import Path
 
 import numpy as np
+
+from .common import QualityError, check_input_file, check_out_file, emit_json, progress_enabled, say
+
+__all__ = ["NAMES", "optimise_command", "parse_params", "register", "run"]
 
 #: CLI parameter names → config/per-run names.
 NAMES = {"K": "K_s", "K_s": "K_s", "W_vis": "W_vis", "k": "k", "T_P": "T_P_s", "T_P_s": "T_P_s"}
@@ -32,8 +36,9 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="root seed: grid uses it, search seed+1, evaluation seed+2")
     p.add_argument("--runs-per-point", type=int, default=20, help="intermittent surrogate: CRN runs per design point")
     p.add_argument("--out", default=None, help="result JSON path (default results/optimise/<model>_<params>_a<α>.json)")
-    p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument("--verbose", action="store_true", help="show ipopt output")
+    p.add_argument("--json", action="store_true", help="print the result as JSON (no other text)")
+    p.add_argument("-v", "--verbose", dest="verbose", action="count", default=argparse.SUPPRESS,
+                   help="more log output, and show ipopt's output")
     p.set_defaults(func=run)
 
 
@@ -99,35 +104,69 @@ def optimise_command(model: str, params: tuple, alpha: float, config=None, grid:
     return out
 
 
+def _at_bounds(out: dict) -> list:
+    """The optimum's parameters that sit at a bound of their search box (``ocp.optimise.BOUNDS``): the box
+    was too small, so the value is not an optimum. W_vis in [0, 1] is left out: its bounds are the
+    parameter's own range, where an optimum may lie."""
+    from vvsteer.ocp.optimise import BOUNDS
+
+    found = []
+    for name, value in (out.get("optimum") or {}).items():
+        if name == "W_vis":
+            continue
+        lo, hi = BOUNDS.get(name, (-np.inf, np.inf))
+        if np.isfinite(lo) and np.isfinite(hi) and min(value - lo, hi - value) <= 1e-6 * max(1.0, abs(hi)):
+            found.append(f"{name} = {value:.4g} at its bound [{lo:g}, {hi:g}]")
+    return found
+
+
 def run(args) -> int:
+    """Run ``optimise`` with the parsed ``args``; exit code 3 when the optimiser did not converge or the
+    optimum is at a bound of its box (the result file is written first, so it can be inspected)."""
     from vvsteer.io import atomic_write_json
     from vvsteer.model import SteeringConfig
 
     params = parse_params(args.params, args.model)
     from vvsteer.cli import load_config
 
+    if not np.isfinite(args.alpha) or args.alpha < 0:
+        raise ValueError(f"--alpha must be a finite number >= 0, got {args.alpha}")
+    if args.eval_runs < 2:
+        raise ValueError(f"--eval-runs must be >= 2, got {args.eval_runs}")
+    if args.runs_per_point < 2:
+        raise ValueError(f"--runs-per-point must be >= 2, got {args.runs_per_point}")
+    dest = Path(args.out) if args.out else Path("results/optimise") / (
+        f"{args.model}_{'_'.join(params)}_a{args.alpha:g}.json")
+    check_out_file(dest)
+    if args.config:
+        check_input_file(args.config, "--config")
     config = load_config(args.config) if args.config else None
     if args.small_angle:
         config = (config or SteeringConfig()).replace(kinematics="small_angle", omega_star_mode="arc_small_angle")
     out = optimise_command(args.model, params, args.alpha, config, grid=not args.no_grid,
                            eval_runs=args.eval_runs, seed=args.seed, runs_per_point=args.runs_per_point,
-                           verbose=args.verbose, progress=not args.json)
-    dest = Path(args.out) if args.out else Path("results/optimise") / (
-        f"{args.model}_{'_'.join(params)}_a{args.alpha:g}.json")
+                           verbose=getattr(args, "verbose", 0) >= 1, progress=progress_enabled(args))
     atomic_write_json(dest, out)
+    bounds = _at_bounds(out)
+    from vvsteer.ocp.optimise import CONVERGED
+
+    if out["status"] not in CONVERGED + ("radius_below_min",):
+        bounds.insert(0, f"the optimiser did not converge (status {out['status']})")
     if args.json:
-        print(json.dumps(out, indent=2, default=float))
-        return 0
-    opt = ", ".join(f"{k} = {v:.4g}" for k, v in out["optimum"].items())
-    print(f"{args.model} driver, α = {args.alpha:g}: optimum {opt}")
-    print(f"  J_tot (mean of {out['n_eval_runs']} fresh runs) = {out['J_tot']:.5g} ± {out['J_tot_se']:.2g}; "
-          f"model value {out['J_tot_model']:.5g}")
-    print(f"  {out['iterations']} iterations, {out['n_cost_evaluations']} cost evaluations, "
-          f"{out['n_simulated_runs']} simulated runs, {out['wall_s']:.2f} s ({out['method']})")
-    if out["grid_J_tot"] is not None:
-        gopt = ", ".join(f"{k} = {v:.4g}" for k, v in out["grid_optimum"].items())
-        print(f"  grid: optimum {gopt}; J_tot on the same fresh runs {out['grid_J_tot']:.5g} "
-              f"(in-sample {out['grid_J_tot_in_sample']:.5g}); {out['grid_n_simulated_runs']} simulated runs, "
-              f"{out['grid_wall_s']:.1f} s")
-    print(f"  written to {dest}")
+        emit_json(out)
+    else:
+        opt = ", ".join(f"{k} = {v:.4g}" for k, v in out["optimum"].items())
+        say(f"{args.model} driver, α = {args.alpha:g}: optimum {opt}")
+        say(f"  J_tot (mean of {out['n_eval_runs']} fresh runs) = {out['J_tot']:.5g} ± {out['J_tot_se']:.2g}; "
+            f"model value {out['J_tot_model']:.5g}")
+        say(f"  {out['iterations']} iterations, {out['n_cost_evaluations']} cost evaluations, "
+            f"{out['n_simulated_runs']} simulated runs, {out['wall_s']:.2f} s ({out['method']})")
+        if out["grid_J_tot"] is not None:
+            gopt = ", ".join(f"{k} = {v:.4g}" for k, v in out["grid_optimum"].items())
+            say(f"  grid: optimum {gopt}; J_tot on the same fresh runs {out['grid_J_tot']:.5g} "
+                f"(in-sample {out['grid_J_tot_in_sample']:.5g}); {out['grid_n_simulated_runs']} simulated runs, "
+                f"{out['grid_wall_s']:.1f} s")
+        say(f"  written to {dest}")
+    if bounds:
+        raise QualityError(f"not an optimum: {'; '.join(bounds)}; result written to {dest}")
     return 0

@@ -9,6 +9,10 @@ from __future__ import annotations
 
 import time
 
+from .common import check_out_dir, emit_json, output_set, progress_enabled, say
+
+__all__ = ["register", "run"]
+
 
 def _floats(text: str, name: str) -> tuple:
     try:
@@ -48,7 +52,9 @@ def register(subparsers) -> None:
     p.add_argument("--confirm", type=int, default=3,
                    help="--calibrate: readings confirmed by --stability on the protocol chosen by --quick/--runs/"
                         "--grid-runs (default 3)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars (also off when stderr is not a terminal)")
+    p.add_argument("--json", action="store_true",
+                   help="print the claims' verdicts and counts (or the stability summary) as JSON on stdout")
     p.set_defaults(func=run)
 
 
@@ -66,10 +72,12 @@ def _settings(args):
 
 
 def run(args) -> int:
+    """Run ``reproduce`` with the parsed ``args`` (checks first, the set of files replaced as a whole)."""
     from vvsteer.comparisons.reproduce import default_config, reproduce
 
     if args.jobs == 0 or args.jobs < -1:
         raise ValueError(f"--jobs must be >= 1 or -1 (all cores), got {args.jobs}")
+    check_out_dir(args.out)
     if args.optimiser == "casadi":
         try:
             from vvsteer.ocp.mechanisms import optimise_mechanism  # noqa: F401
@@ -93,24 +101,37 @@ def run(args) -> int:
         seeds = tuple(int(s) for s in _floats(args.seeds, "--seeds"))
         offsets = _floats(args.offsets, "--offsets")
         st = stability(config, settings, seeds=seeds, offsets=offsets, n_jobs=args.jobs,
-                       progress=not args.no_progress)
-        paths = st.save(args.out)
-        print(f"vvsteer reproduce --stability ({settings.name}, {len(st.repetitions)} repetitions): "
-              f"{st.robust_count}/16 claims hold in every repetition; {time.perf_counter() - t:.1f} s")
+                       progress=progress_enabled(args))
+        with output_set(args.out, config=config) as files:
+            paths = files.finals(st.save(files.path))
+        if args.json:
+            emit_json({"settings": settings.name, "repetitions": len(st.repetitions), "robust_count": st.robust_count,
+                       "fraction_holding": dict(st.fraction_holding), "files": paths})
+            return 0
+        say(f"vvsteer reproduce --stability ({settings.name}, {len(st.repetitions)} repetitions): "
+            f"{st.robust_count}/16 claims hold in every repetition; {time.perf_counter() - t:.1f} s")
         for c, f in st.fraction_holding.items():
-            print(f"  {c:>4} holds in {f:4.0%} of repetitions")
-        print(f"results in {paths['json'].rsplit('/', 1)[0]}/ (stability.json, stability.md, stability.png)")
+            say(f"  {c:>4} holds in {f:4.0%} of repetitions")
+        say(f"results in {paths['json'].rsplit('/', 1)[0]}/ (stability.json, stability.md, stability.png)")
         return 0
-    rep = reproduce(config, settings, n_jobs=args.jobs, progress=not args.no_progress)
-    paths = rep.save(args.out)
+    rep = reproduce(config, settings, n_jobs=args.jobs, progress=progress_enabled(args))
+    with output_set(args.out, config=config) as files:
+        paths = files.finals(rep.save(files.path))
     n = rep.counts()
-    print(f"vvsteer reproduce ({settings.name}, {settings.n_runs} runs per condition, {settings.n_grid_runs} per grid "
-          f"point): {n['holds']}/{len(rep.claims)} claims hold, {n['fails']} fail, {n['undecided']} undecided; "
-          f"alpha=1 optimum k={rep.results['initial']['k']:g}, K={rep.results['initial']['K_s']:.2f} s; "
-          f"{time.perf_counter() - t:.1f} s")
+    if args.json:
+        emit_json({"settings": settings.name, "n_runs": settings.n_runs, "n_grid_runs": settings.n_grid_runs,
+                   "counts": n, "claims": [{k: c[k] for k in ("id", "verdict", "statement") if k in c}
+                                           for c in rep.claims],
+                   "initial_optimum": {"k": rep.results["initial"]["k"], "K_s": rep.results["initial"]["K_s"]},
+                   "wall_s": time.perf_counter() - t, "files": paths})
+        return 0
+    say(f"vvsteer reproduce ({settings.name}, {settings.n_runs} runs per condition, {settings.n_grid_runs} per grid "
+        f"point): {n['holds']}/{len(rep.claims)} claims hold, {n['fails']} fail, {n['undecided']} undecided; "
+        f"alpha=1 optimum k={rep.results['initial']['k']:g}, K={rep.results['initial']['K_s']:.2f} s; "
+        f"{time.perf_counter() - t:.1f} s")
     for c in rep.claims:
-        print(f"  {c['id']:>4} {c['verdict']:<9} {c['statement']}")
-    print(f"results in {paths['report'].rsplit('/', 1)[0]}/ (report.md, claims.json, results.json, figures)")
+        say(f"  {c['id']:>4} {c['verdict']:<9} {c['statement']}")
+    say(f"results in {paths['report'].rsplit('/', 1)[0]}/ (report.md, claims.json, results.json, figures)")
     return 0
 
 
@@ -126,10 +147,14 @@ def _calibrate(args, settings) -> int:
         raise ValueError(f"--confirm must be >= 0, got {args.confirm}")
     seeds = tuple(int(s) for s in _floats(args.seeds, "--seeds"))
     res = calibration_search(settings=screen, confirm_settings=settings, n_confirm=args.confirm, confirm_seeds=seeds,
-                             n_jobs=args.jobs, out_path=out / "calibration.json", progress=not args.no_progress)
+                             n_jobs=args.jobs, out_path=out / "calibration.json", progress=progress_enabled(args))
     atomic_write_text(out / "calibration.md", calibration_report(res))
     best = res["confirmed"][0] if res["confirmed"] else None
-    print(f"vvsteer reproduce --calibrate: {len(res['candidates'])} readings screened in {res['seconds']:.0f} s; "
-          + (f"best confirmed {best['robust_count']}/16 robust with {best['options']}" if best else "none confirmed"))
-    print(f"results in {out}/ (calibration.json, calibration.md)")
+    if args.json:
+        emit_json({"screened": len(res["candidates"]), "seconds": res["seconds"], "best": best,
+                   "files": [str(out / "calibration.json"), str(out / "calibration.md")]})
+        return 0
+    say(f"vvsteer reproduce --calibrate: {len(res['candidates'])} readings screened in {res['seconds']:.0f} s; "
+        + (f"best confirmed {best['robust_count']}/16 robust with {best['options']}" if best else "none confirmed"))
+    say(f"results in {out}/ (calibration.json, calibration.md)")
     return 0

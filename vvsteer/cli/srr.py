@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 
@@ -10,6 +9,10 @@ import numpy as np
 
 from vvsteer.identification.logs import UNITS, read_mat_vectors, unit_of
 from vvsteer.identification.metrics import reversal_rate
+
+from .common import check_input_file, emit_json, say
+
+__all__ = ["register", "run"]
 
 _STEER_HINTS = ("steer", "swa", "sw_angle", "wheel")
 
@@ -91,9 +94,11 @@ def _sequences(path: Path, variable: str | None, rate_hz: float | None):
 
 
 def run(args: argparse.Namespace) -> int:
-    path = Path(args.file)
-    if not path.exists():
-        raise ValueError(f"file {str(path)!r} does not exist")
+    path = check_input_file(Path(args.file), "FILE")
+    if args.rate_hz is not None and not (math.isfinite(args.rate_hz) and args.rate_hz > 0):
+        raise ValueError(f"--rate-hz must be a positive number of samples per second, got {args.rate_hz}")
+    if not (math.isfinite(args.cutoff_hz) and args.cutoff_hz >= 0):
+        raise ValueError(f"--cutoff-hz must be >= 0 (0: no filter), got {args.cutoff_hz}")
     if not (math.isfinite(args.gap_deg) and args.gap_deg > 0):
         raise ValueError(f"--gap-deg must be positive, got {args.gap_deg}")
     cutoff = None if args.cutoff_hz == 0 else args.cutoff_hz
@@ -112,10 +117,10 @@ def run(args: argparse.Namespace) -> int:
                         "duration_s": r.duration_min * 60.0, "rate_hz": rate, "gap_deg": args.gap_deg,
                         "cutoff_hz": cutoff})
     if args.json:
-        print(json.dumps(results, indent=2))
+        emit_json(results)
     else:
-        print(f"gap {args.gap_deg:g} deg, low-pass {'none' if cutoff is None else f'{cutoff:g} Hz'}")
+        say(f"gap {args.gap_deg:g} deg, low-pass {'none' if cutoff is None else f'{cutoff:g} Hz'}")
         for r in results:
-            print(f"{r['name']}: {r['reversal_rate_per_min']:.2f} reversals/min ({r['n_reversals']} in "
+            say(f"{r['name']}: {r['reversal_rate_per_min']:.2f} reversals/min ({r['n_reversals']} in "
                   f"{r['duration_s']:.2f} s; up {r['n_upward']}, down {r['n_downward']})")
     return 0
