@@ -36,6 +36,7 @@ exclude_patterns = ["_build"]
 autodoc_member_order = "bysource"
 autodoc_default_options = {"members": True, "show-inheritance": True}
 autodoc_typehints = "none"  # types are in the numpydoc Parameters sections
+autodoc_preserve_defaults = True  # signatures show defaults as written (MARGIN_GRID_RAD_S, not its 1000 values)
 autosummary_generate = False
 
 # numpydoc: sections from the docstrings; no per-class member tables (autodoc lists the members)

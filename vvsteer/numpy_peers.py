@@ -1,8 +1,8 @@
 """Vectorised-numpy peers of the engine: all runs of a batch advance together, one time step at a time.
 
 The benchmark's strongest plain-numpy alternative to the compiled engine (``vvsteer bench``). The
-peers simulate a whole batch with the per-step equations of ``vvsteer.bench.plain_run`` (model.md
-§6.6, the engine's reference), but every quantity of the model is an array over the runs (shape
+peers simulate a whole batch with the per-step equations of ``vvsteer.bench.plain_run`` (docs/model.md,
+"One time step"; the engine's reference), but every quantity of the model is an array over the runs (shape
 ``(n_runs,)``, or ``(k, n_runs)`` for quantities stacked to share a numpy call) and a step is about
 fifty numpy operations on those arrays, written into preallocated buffers; no Python loop over runs
 inside the step loop:

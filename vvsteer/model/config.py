@@ -185,7 +185,7 @@ class SteeringConfig:
                          choices=DRIVER_NAMES, cli=("--driver", "--model"), lockstep=("intermittent", "continuous"),
                          section="driver")
     dt_s: float = _field(0.01, "time step Δt", unit=_S, lower=0.0, strict=True, section="driver")
-    # --- task (§2) ------------------------------------------------------------------------
+    # --- task (paper §2.1.1, §2.1.3) ------------------------------------------------------
     manoeuvre: str = _field("slalom", "desired path (docs/motion_cueing.md)", choices=MANOEUVRES, section="task")
     speed_m_s: float = _field(70.0 / 3.6, "forward speed v", unit="m/s", lower=0.0, strict=True, section="task")
     path_amplitude_m: float = _field(3.0, "slalom amplitude A", unit="m", lower=0.0, section="task")
@@ -211,7 +211,7 @@ class SteeringConfig:
     sigma_star_rad_s: float = _field(0.5 * DEG, "noise σ* of ω̂* (used only when omega_star_noise)", unit=_RATE,
                                      lower=0.0, cli=("--sigma-star-deg-s",), cli_unit="deg/s", cli_scale=DEG,
                                      section="task")
-    # --- vehicle (§3) ---------------------------------------------------------------------
+    # --- vehicle (paper §2.2) -------------------------------------------------------------
     vehicle_model: str = _field("fitted_2state", "vehicle model", choices=("fitted_2state", "single_track"),
                                 section="vehicle")
     sideslip: bool = _field(False, "position moves along the velocity (ψ + β) instead of the heading ψ",
@@ -220,7 +220,7 @@ class SteeringConfig:
                                       "analysis", choices=("exact", "small_angle"), section="vehicle")
     steering_ratio: float = _field(12.0, "steering ratio i_s (single_track only)", lower=0.0, strict=True,
                                    section="vehicle")
-    # --- perception (§5) ------------------------------------------------------------------
+    # --- perception (paper §2.1.4, Eqs. 2–3) ----------------------------------------------
     perception: str = _field("cue_integration", "yaw-rate perception: static cue integration (Eqs. 2–3) or a "
                                                 "Kalman filter", choices=("cue_integration", "kalman"),
                              lockstep=("cue_integration",), section="perception")
@@ -237,7 +237,7 @@ class SteeringConfig:
                                         section="perception")
     noise_mode: str = _field("per_sample", "how σ maps to the per-sample noise (docs/model.md)",
                              choices=("per_sample", "density", "evidence_step"), section="perception")
-    # --- control (§6, §7) -----------------------------------------------------------------
+    # --- control (paper §2.1.2–2.1.3, Eq. 1; continuous driver §2.2) ----------------------
     K_s: float = _field(2.04, "steering response gain K", unit=_S, lower=0.0, strict=True, per_run=3,
                         cli=("--K",), section="control")
     k: float = _field(300.0, "accumulator gain k (k_ψ under k_acts_on='yaw_rate_error')", lower=0.0, strict=True,
@@ -259,7 +259,7 @@ class SteeringConfig:
                                  section="control")
     tau_s: float = _field(0.0, "sensory delay", unit=_S, lower=0.0, steps=True, section="control")
     tau_m: float = _field(0.0, "motor delay", unit=_S, lower=0.0, steps=True, section="control")
-    # --- costs (§8) -----------------------------------------------------------------------
+    # --- costs (paper Eqs. 5–6) -----------------------------------------------------------
     k_path: float = _field(1.0, "path cost weight k_path", lower=0.0, section="costs")
     k_steer: float | None = _field(None, "steering cost weight k_steer (None: 10 intermittent, 0.1 continuous)",
                                    lower=0.0, none_ok=True, section="costs")
@@ -271,7 +271,7 @@ class SteeringConfig:
                                                  "average", choices=("samples", "time_average"), section="costs")
     max_lateral_error_m: float = _field(10.0, "divergence bound on |y − y*|", unit="m", lower=0.0, strict=True,
                                         section="costs")
-    # --- adaptation protocol (§9, §10) ----------------------------------------------------
+    # --- adaptation protocol (paper §2.1.5, §2.2) -----------------------------------------
     reliability_inputs: str = _field("perceived", "Eq. 4 reliabilities from the perceived cues or the literal "
                                                   "formula", choices=("perceived", "literal"), section="adaptation")
     reweight_during_report: bool = _field(True, "mechanism (A) goes on reweighting during the reported runs",

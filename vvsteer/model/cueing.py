@@ -3,7 +3,7 @@ discretised for the simulator).
 
 **Yaw channel (used by the engine).** The simulator's vestibular cue is
 ω_ves = α·ω_body + ν_ves with ω_body = F(r), where r is the true yaw rate and F the *unit-gain*
-filter returned by :func:`vestibular_channel`:
+filter returned by :func:`vestibular_channel`::
 
     F(s) = W(s)·S(s),   W(s) = (s/(s + ω_b))^n   (classical high-pass washout, order n = 1…3,
                                                  break frequency ω_b = 2π f_b; W = 1 for "scaling")
@@ -14,7 +14,7 @@ filter returned by :func:`vestibular_channel`:
 the washout gain G alike — is ``config.alpha`` (or the per-run ``alpha`` of ``simulate``). The
 filter in ``config.cueing`` only shapes the signal and always has unit high-frequency gain, so a
 washout with f_b → 0 is exactly linear scaling by α, and mechanism (B) (``vestibular_rescaling``)
-still divides by the platform gain α. ``config.cueing`` therefore never holds a gain:
+still divides by the platform gain α. ``config.cueing`` therefore never holds a gain::
 
     config.cueing = {"kind": "washout", "washout_break_hz": f_b, "washout_order": n}   # gain: config.alpha
     config.cueing = {"kind": "scaling"}                                                # today's behaviour
@@ -27,7 +27,7 @@ the study repeats exactly this recursion.
 Kalman estimator has its otolith measurement, ``kalman={"otolith": True}``, see
 ``vvsteer.model.sensors.otolith_model``). For the
 lateral specific force a_y (m/s²) the classical algorithm splits the demand into a high-pass
-translational part and a low-frequency part rendered by tilting the cab (tilt coordination):
+translational part and a low-frequency part rendered by tilting the cab (tilt coordination)::
 
     a_platform = G_a·W_a(s)·a_y           (high-pass washout of order n_a, break f_a)
     θ_cmd      = asin(G_a·L(s)·a_y / g)   (L: 2nd-order critically damped low-pass, break f_t)

@@ -1,8 +1,8 @@
 """The registry of drivers: one name → one implementation, the list every other module uses.
 
-* ``intermittent``: the paper's model [P §2.1.5]: evidence accumulation, intermittent motor
+* ``intermittent``: the paper's model (§2.1.2): evidence accumulation, intermittent motor
   primitives G and predictions H (the engine's kernels, ``I_DRIVER`` 0);
-* ``continuous``: the continuous proportional driver [P §2.1.5, Eq. 5] (the engine's kernels, ``I_DRIVER`` 1);
+* ``continuous``: the continuous proportional driver (paper §2.2, Eq. 6) (the engine's kernels, ``I_DRIVER`` 1);
 * ``lqg``: preview LQR with the Kalman (or static) yaw-rate estimator (``vvsteer.model.lqg``): a
   kernel of its own, on the same per-run noise streams.
 

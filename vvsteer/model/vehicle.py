@@ -19,7 +19,7 @@ A_FITTED = np.array([[-3.8986, -18.8082], [0.2965, -8.7535]])
 B_FITTED = np.array([2.5504, 5.0029])
 FITTED_SPEED_M_S = 70.0 / 3.6
 
-#: Single-track baseline (kalman_and_vehicle.md §3): C_r is solved to hold r/δ_sw = 0.510 1/s.
+#: Single-track baseline (docs/frequency_response.md): C_r is solved to hold r/δ_sw = 0.510 1/s (paper §2.2).
 SINGLE_TRACK_BASELINE = dict(mass_kg=1800.0, Iz_kg_m2=3500.0, a_m=1.48, b_m=1.48, Cf_N_rad=120e3)
 TARGET_YAW_GAIN_1_S = 0.510
 

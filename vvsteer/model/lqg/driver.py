@@ -1,7 +1,7 @@
 """Optimal-control driver: LQR with path preview plus the Kalman yaw-rate estimator (LQG).
 
 A third driver next to the intermittent and the continuous ones, built to ask the paper's open
-question [P §4.3]: does an optimal-control driver (Nash & Cole 2018 style) show the sub-unity
+question (paper §4.3): does an optimal-control driver (Nash & Cole 2018 style) show the sub-unity
 motion-scaling optimum? It minimises the *same* cost as the continuous driver,
 
     J_tot = J_path + k_steer J_steer,cont = (1/N) Σ_i [ (y_i − y*_i)² + (k_steer/Δt) δ̇_i² ]      (Eqs. 5–6)
