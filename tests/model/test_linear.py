@@ -250,7 +250,11 @@ def test_discrete_plant_and_loop_unchanged(name):
     F_ref, g_ref, q_ref, L_ref = DISCRETE_REF[name]
     loop = lin.driver_loop(cfg, **kw)
     F, g, q = lin.discrete_plant(loop, dt)
-    np.testing.assert_array_equal(F, F_ref)
+    if cfg.cueing:  # the washout sections come from ct.c2d: equal to the old hand-written ZOH at rounding level
+        np.testing.assert_allclose(F, F_ref, rtol=1e-13, atol=0)
+        np.testing.assert_array_equal(F[:4], np.asarray(F_ref)[:4])
+    else:
+        np.testing.assert_array_equal(F, F_ref)
     np.testing.assert_array_equal(g, g_ref)
     np.testing.assert_array_equal(q, q_ref)
     assert lin.discrete_loop_response(loop, dt, np.array([0.5, 2.0, 5.0])) == pytest.approx(L_ref, rel=1e-13)

@@ -463,8 +463,22 @@ def _close(fig):
     _plt().close(fig)
 
 
+def _bode_axes(axes_mag, axes_phase) -> np.ndarray:
+    """A (2, 1) array of existing axes for ``ct.bode_plot(ax=...)`` (magnitude over phase)."""
+    ax = np.empty((2, 1), dtype=object)
+    ax[0, 0], ax[1, 0] = axes_mag, axes_phase
+    return ax
+
+
+def _loop_name(alpha: float) -> str:
+    """A python-control system name for L at α ("." is not allowed in names)."""
+    return f"L at α={alpha:g}".replace(".", "·")
+
+
 def plot_vehicle_bode(vehicles: dict, omega_rad_s=None, fig=None):
-    """Bode plots of r/δ, a_y/δ and Y/δ for each vehicle model, with the slalom frequency marked."""
+    """Bode plots (``ct.bode_plot``) of r/δ, a_y/δ and Y/δ for each vehicle model, slalom frequency marked."""
+    import control as ct
+
     plt = _plt()
     w = np.logspace(-1, 2, 600) if omega_rad_s is None else np.asarray(omega_rad_s)
     fig = fig or plt.figure(figsize=(10, 9))
@@ -472,11 +486,8 @@ def plot_vehicle_bode(vehicles: dict, omega_rad_s=None, fig=None):
     labels = {"r": ("|r/δ| (1/s)", "r/δ"), "a_y": ("|a_y/δ| ((m/s²)/rad)", "a_y/δ"), "y": ("|Y/δ| (m/rad)", "Y/δ")}
     for name, va in vehicles.items():
         for row, key in enumerate(("r", "a_y", "y")):
-            mag, ph = lin.bode_data(va.tfs[key], w)
-            start = -180.0 if key == "y" else 0.0  # Y/δ starts as a double integrator
-            ph = ph - 360.0 * np.round((ph[0] - start) / 360.0)
-            axes[row, 0].loglog(w, mag, label=name)
-            axes[row, 1].semilogx(w, ph, label=name)
+            sys = ct.tf(va.tfs[key].num, va.tfs[key].den, name=f"{name}_{key}")
+            ct.bode_plot(sys, w, ax=_bode_axes(axes[row, 0], axes[row, 1]), label=name, title="")
         axes[0, 0].axvline(va.yaw_bandwidth_rad_s, ls=":", lw=0.8, color=axes[0, 0].lines[-1].get_color())
     for row, key in enumerate(("r", "a_y", "y")):
         axes[row, 0].set_ylabel(labels[key][0])
@@ -484,6 +495,12 @@ def plot_vehicle_bode(vehicles: dict, omega_rad_s=None, fig=None):
         for ax in axes[row]:
             ax.axvline(lin.SLALOM_OMEGA_RAD_S, color="0.5", lw=0.8, ls="--")
             ax.grid(True, which="both", alpha=0.3)
+            ax.set_xlabel("")
+        if axes[row, 1].get_legend():
+            axes[row, 1].get_legend().remove()
+    for ax in axes[1:, 0]:
+        if ax.get_legend():
+            ax.get_legend().remove()
     axes[0, 0].legend(title="dotted: −3 dB bandwidth; dashed: slalom 0.977 rad/s", fontsize=8, title_fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel("frequency ω (rad/s)")
@@ -493,46 +510,44 @@ def plot_vehicle_bode(vehicles: dict, omega_rad_s=None, fig=None):
 
 
 def plot_loop_bode(sweep: lin.LoopSweep, omega_rad_s=None, fig=None):
-    """|L(jω)| and ∠L(jω) (exact delay) for each α; Padé dashed for α = 1; crossovers marked."""
+    """``ct.bode_plot`` of L(jω) (exact delay, named FRDs) for each α with the margins displayed; the
+    Padé system of the last α dashed."""
+    import control as ct
+
     plt = _plt()
     w = np.logspace(-1, 1.5, 800) if omega_rad_s is None else np.asarray(omega_rad_s)
     fig = fig or plt.figure(figsize=(9, 7))
-    ax_m, ax_p = fig.subplots(2, 1, sharex=True)
+    ax = _bode_axes(*fig.subplots(2, 1, sharex=True))
     cmap = plt.get_cmap("viridis")
     loops = sweep.loops()
     for i, (p, loop) in enumerate(zip(sweep.points, loops)):
         col = cmap(i / max(1, len(loops) - 1))
-        L = loop.response(w)
-        ph = np.degrees(np.unwrap(np.angle(L)))
-        ph -= 360.0 * np.round((ph[0] + 270.0) / 360.0)  # start near −270° (three integrators)
-        lab = f"α={p.alpha:.1f} (c={p.c:.2f}): ω_c={p.margins['crossover_rad_s']:.2f}, PM={p.margins['phase_margin_deg']:.0f}°"
-        ax_m.loglog(w, np.abs(L), color=col, label=lab + ("" if p.stable else " UNSTABLE"))
-        ax_p.semilogx(w, ph, color=col)
-        wc = p.margins["crossover_rad_s"]
-        if math.isfinite(wc):
-            ax_m.plot([wc], [1.0], "o", color=col, ms=4)
-    p1 = lin.pade_loop(loops[-1], sweep.pade_order)
-    Lp = lin.frequency_response(p1, w)
-    php = np.degrees(np.unwrap(np.angle(Lp)))
-    php -= 360.0 * np.round((php[0] + 270.0) / 360.0)
-    ax_p.semilogx(w, php, "k--", lw=0.9, label=f"α={sweep.points[-1].alpha:.1f}, Padé order {sweep.pade_order}")
-    ax_m.axhline(1.0, color="0.4", lw=0.8)
-    ax_p.axhline(-180.0, color="0.4", lw=0.8)
-    ax_m.set_ylabel("|L(jω)| (rad/rad)")
-    ax_p.set_ylabel("∠L(jω) (deg)")
-    ax_p.set_xlabel("frequency ω (rad/s)")
-    ax_p.set_ylim(-400, 0)
-    ax_m.legend(fontsize=7)
-    ax_p.legend(fontsize=7)
-    for ax in (ax_m, ax_p):
-        ax.grid(True, which="both", alpha=0.3)
-    fig.suptitle(f"Continuous driver loop L(s), exact e^(−{loops[0].delay_s:g}s), W_vis={sweep.config.W_vis:g}")
+        frd = lin.loop_frd(loop, w, name=_loop_name(p.alpha))
+        lab = (f"α={p.alpha:.1f} (c={p.c:.2f}): ω_c={p.margins['crossover_rad_s']:.2f}, "
+               f"PM={p.margins['phase_margin_deg']:.0f}°" + ("" if p.stable else " UNSTABLE"))
+        ct.bode_plot(frd, ax=ax, color=col, label=lab, display_margins=True, title="", initial_phase=-270.0)
+    pade = lin.loop_system(loops[-1], sweep.pade_order)
+    ct.bode_plot(pade, w, ax=ax, color="k", linestyle="--", linewidth=0.9, initial_phase=-270.0, title="",
+                 label=f"α={sweep.points[-1].alpha:.1f}, Padé order {sweep.pade_order}")
+    ax[0, 0].set_ylabel("|L(jω)| (rad/rad)")
+    ax[1, 0].set_ylabel("∠L(jω) (deg)")
+    ax[1, 0].set_xlabel("frequency ω (rad/s)")
+    ax[1, 0].set_ylim(-400, 0)
+    ax[0, 0].legend(fontsize=7)
+    for a in ax[:, 0]:
+        a.grid(True, which="both", alpha=0.3)
+    fig.suptitle(f"Continuous driver loop L(s), exact e^(−{loops[0].delay_s:g}s), W_vis={sweep.config.W_vis:g}"
+                 " (margins: ct.bode_plot)")
     fig.tight_layout()
     return fig
 
 
 def plot_nyquist(sweep: lin.LoopSweep, fig=None):
-    """Nyquist curves L(jω), ω > 0 (exact delay), near the critical point −1, for each α."""
+    """``ct.nyquist_plot`` of L(jω), ω ∈ [0.3, 40] rad/s (exact delay, named FRDs), near −1, for each α."""
+    import warnings
+
+    import control as ct
+
     plt = _plt()
     w = np.logspace(-0.5, 1.6, 2000)
     fig = fig or plt.figure(figsize=(7, 6.5))
@@ -540,12 +555,13 @@ def plot_nyquist(sweep: lin.LoopSweep, fig=None):
     cmap = plt.get_cmap("viridis")
     loops = sweep.loops()
     for i, (p, loop) in enumerate(zip(sweep.points, loops)):
-        L = loop.response(w)
-        ax.plot(L.real, L.imag, color=cmap(i / max(1, len(loops) - 1)),
-                label=f"α={p.alpha:.1f}" + ("" if p.stable else " (unstable)"))
-    th = np.linspace(0, 2 * np.pi, 200)
-    ax.plot(np.cos(th), np.sin(th), color="0.6", lw=0.7, ls=":")
-    ax.plot([-1], [0], "r+", ms=12, mew=2)
+        frd = lin.loop_frd(loop, w, name=_loop_name(p.alpha))
+        with warnings.catch_warnings():  # a grid without ω = 0 is not a closed contour: no encirclement count
+            warnings.simplefilter("ignore", UserWarning)
+            ct.nyquist_plot(frd, ax=ax, color=cmap(i / max(1, len(loops) - 1)), mirror_style=False,
+                            max_curve_magnitude=1e6, arrows=2, title="",
+                            label=f"α={p.alpha:.1f}" + ("" if p.stable else " (unstable)"),
+                            unit_circle=(i == 0))
     ax.set_xlim(-3, 1)
     ax.set_ylim(-2.5, 1.5)
     ax.set_aspect("equal")

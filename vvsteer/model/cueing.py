@@ -19,9 +19,11 @@ still divides by the platform gain α. ``config.cueing`` therefore never holds a
     config.cueing = {"kind": "washout", "washout_break_hz": f_b, "washout_order": n}   # gain: config.alpha
     config.cueing = {"kind": "scaling"}                                                # today's behaviour
 
-Each first-order section s/(s + ω_b) is discretised by zero-order hold, (z − 1)/(z − a) with
-a = exp(−ω_b Δt), and the sections are put in series (``yaw_washout_discrete``); the OCP model of
-the study repeats exactly this recursion.
+Each first-order section s/(s + ω_b) is discretised by zero-order hold with ``ct.c2d``, giving
+(z − 1)/(z − a) with a = exp(−ω_b Δt), and the sections are put in series (``yaw_washout_discrete``);
+the OCP model of the study (``vvsteer.model.linear.ContinuousLoop.step``) writes the same recursion
+out for casadi symbols. A user-supplied python-control filter can replace W (``washout=`` of
+``vestibular_system``, ``prepare`` and ``simulate``; ``washout_system``).
 
 **Lateral channel** (library functions below; in the loop via :func:`lateral_channel` when the
 Kalman estimator has its otolith measurement, ``kalman={"otolith": True}``, see
@@ -54,7 +56,7 @@ __all__ = ["CUEING_KINDS", "CueingOptions", "DEFAULT_TILT_RATE_LIMIT_DEG_S", "G_
            "cued_yaw_rate", "cueing_options", "cueing_options_from_cli", "lateral_channel", "lateral_cue",
            "lateral_options", "lateral_washout_tf", "platform_yaw_rad", "rate_limit", "scc_discrete_system",
            "tilt_coordination", "tilt_lowpass_tf", "vestibular_channel", "vestibular_system",
-           "washout_section_pole", "yaw_envelope_rad", "yaw_washout_discrete", "yaw_washout_tf"]
+           "washout_section_pole", "washout_system", "yaw_envelope_rad", "yaw_washout_discrete", "yaw_washout_tf"]
 
 G_M_S2 = 9.81
 CUEING_KINDS = ("scaling", "washout")
@@ -241,15 +243,31 @@ def cueing_options_from_cli(kind: str, gain: float | None = None, break_hz: floa
 
 # ----------------------------------------------------------------------------- yaw channel
 def yaw_washout_tf(break_hz: float, order: int = 2) -> ct.TransferFunction:
-    """Classical yaw-rate washout W(s) = (s/(s + ω_b))^n, ω_b = 2π f_b (unit high-frequency gain)."""
+    """Classical yaw-rate washout W(s) = (s/(s + ω_b))^n, ω_b = 2π f_b (unit high-frequency gain).
+
+    Parameters
+    ----------
+    break_hz : float
+        Break frequency f_b (Hz), >= 0.
+    order : int
+        n ∈ {1, 2, 3}.
+
+    Returns
+    -------
+    control.TransferFunction
+        Named "yaw_washout", input "r" (vehicle yaw rate, rad/s), output "omega_body" (rad/s).
+    """
     _nonneg(break_hz, "washout_break_hz")
     order = _check_order(order)
-    w = 2.0 * math.pi * break_hz
-    sec = ct.tf([1.0, 0.0], [1.0, w])
     out = ct.tf([1.0], [1.0])
     for _ in range(int(order)):
-        out = out * sec
-    return out
+        out = out * _washout_section(break_hz)
+    return ct.tf(out.num, out.den, name="yaw_washout", inputs="r", outputs="omega_body")
+
+
+def _washout_section(break_hz: float) -> ct.TransferFunction:
+    """One first-order section s/(s + ω_b)."""
+    return ct.tf([1.0, 0.0], [1.0, 2.0 * math.pi * break_hz])
 
 
 def washout_section_pole(break_hz: float, dt_s: float) -> float:
@@ -258,20 +276,81 @@ def washout_section_pole(break_hz: float, dt_s: float) -> float:
 
 
 def yaw_washout_discrete(break_hz: float, order: int, dt_s: float) -> ct.StateSpace:
-    """Series of ``order`` ZOH-discretised sections s/(s + ω_b) (sample time Δt); the identity at f_b = 0."""
+    """Series of ``order`` sections s/(s + ω_b), each discretised by ``ct.c2d`` (ZOH, sample time Δt).
+
+    Each section becomes (z − 1)/(z − a), a = exp(−ω_b Δt) (``washout_section_pole``); the identity
+    at f_b = 0.
+
+    Parameters
+    ----------
+    break_hz : float
+        f_b (Hz), >= 0.
+    order : int
+        n ∈ {1, 2, 3}.
+    dt_s : float
+        Δt (s), > 0.
+
+    Returns
+    -------
+    control.StateSpace
+        Discrete, named "yaw_washout_discrete", input "r", output "omega_body".
+    """
     _nonneg(break_hz, "washout_break_hz")
     order = _check_order(order)
     if not dt_s > 0:
         raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
     if break_hz == 0.0:
-        return ct.ss([], [], [], [[1.0]], dt_s)
-    a = washout_section_pole(break_hz, dt_s)
-    # x⁺ = a x + (1 − a) u (low-pass state), y = u − x: (z − 1)/(z − a)
-    sec = ct.ss([[a]], [[1.0 - a]], [[-1.0]], [[1.0]], dt_s)
+        return _named(ct.ss([], [], [], [[1.0]], dt_s), "yaw_washout_discrete")
+    sec = ct.c2d(ct.ss(_washout_section(break_hz)), dt_s, method="zoh")
+    # state scaled to the section's low-pass part x = u − y (x⁺ = a x + (1 − a) u), the state of
+    # ``linear.ContinuousLoop.step``
+    sec = ct.similarity_transform(sec, [[-float(np.squeeze(sec.C))]])
     out = sec
     for _ in range(int(order) - 1):
         out = ct.series(out, sec)
-    return out
+    return _named(out, "yaw_washout_discrete")
+
+
+def _named(sys: ct.StateSpace, name: str, inputs="r", outputs="omega_body") -> ct.StateSpace:
+    """``sys`` with a name and the yaw channel's signal names (r → ω_body)."""
+    return ct.ss(sys.A, sys.B, sys.C, sys.D, sys.dt, name=name, inputs=inputs, outputs=outputs)
+
+
+def washout_system(sys, dt_s: float) -> ct.StateSpace:
+    """A user-supplied yaw-washout filter W as the engine's discrete system (r → ω_body, sample time Δt).
+
+    A continuous filter is discretised with ``ct.c2d`` (zero-order hold); a discrete one must have
+    sample time Δt. The gain convention of the module docstring holds: the motion gain stays
+    ``config.alpha``, so W should have unit high-frequency gain (it is not checked).
+
+    Parameters
+    ----------
+    sys : control.StateSpace or control.TransferFunction
+        SISO filter from the vehicle yaw rate r (rad/s) to ω_body (rad/s), proper.
+    dt_s : float
+        Δt (s).
+
+    Returns
+    -------
+    control.StateSpace
+        Discrete, named "user_washout", input "r", output "omega_body".
+    """
+    if not isinstance(sys, (ct.StateSpace, ct.TransferFunction)):
+        raise TypeError(f"the washout must be a python-control StateSpace or TransferFunction, "
+                        f"got {type(sys).__name__}")
+    if sys.ninputs != 1 or sys.noutputs != 1:
+        raise ValueError(f"the washout must be SISO (r → ω_body), got {sys.ninputs} inputs, {sys.noutputs} outputs")
+    if isinstance(sys, ct.TransferFunction):
+        num, den = (np.trim_zeros(np.atleast_1d(np.squeeze(np.asarray(x[0][0], float))), "f")
+                    for x in (sys.num, sys.den))
+        if num.size > den.size:
+            raise ValueError("the washout must be proper (numerator degree <= denominator degree)")
+    ss = ct.ss(sys)
+    if ss.isctime(strict=True):
+        ss = ct.c2d(ss, dt_s, method="zoh")
+    elif ss.dt is True or abs(float(ss.dt) - dt_s) > 1e-12 * max(1.0, dt_s):
+        raise ValueError(f"the discrete washout has sample time {ss.dt!r}, not the config's dt_s={dt_s}")
+    return _named(ss, "user_washout")
 
 
 def scc_discrete_system(config):
@@ -283,26 +362,46 @@ def scc_discrete_system(config):
     return ct.ss(A, B.reshape(-1, 1), C.reshape(1, -1), D.reshape(1, 1), config.dt_s)
 
 
-def vestibular_system(config) -> ct.StateSpace:
-    """The unit-gain discrete filter F(z) from true yaw rate r to ω_body (washout, then canals)."""
+def vestibular_system(config, washout=None) -> ct.StateSpace:
+    """The unit-gain discrete filter F(z) from true yaw rate r to ω_body (washout, then canals).
+
+    Parameters
+    ----------
+    config : SteeringConfig
+        ``config.cueing`` (yaw washout), ``config.kalman`` (canals) and Δt.
+    washout : control.StateSpace or control.TransferFunction, optional
+        A user-supplied yaw washout W (``washout_system``) instead of ``config.cueing``'s; the config
+        must then not have a yaw washout of its own.
+
+    Returns
+    -------
+    control.StateSpace
+        Discrete (sample time Δt), input "r", output "omega_body".
+    """
     opts = cueing_options(config.cueing)
-    if opts["kind"] == "washout":
+    if washout is not None:
+        if opts["kind"] == "washout" and opts["washout_break_hz"] > 0:
+            raise ValueError("a user-supplied washout and config.cueing's yaw washout were both given; "
+                             "use one (config.cueing={'kind': 'scaling'} with the user's filter)")
+        sys = washout_system(washout, config.dt_s)
+    elif opts["kind"] == "washout":
         sys = yaw_washout_discrete(opts["washout_break_hz"], opts["washout_order"], config.dt_s)
     else:
         sys = ct.ss([], [], [], [[1.0]], config.dt_s)
     scc = scc_discrete_system(config)
     if scc is not None:
         sys = ct.series(sys, scc)
-    return sys
+    return _named(sys, "vestibular_channel")
 
 
-def vestibular_channel(config):
+def vestibular_channel(config, washout=None):
     """Engine hook: discrete (A, B, C, D) of F(z), shapes (nv,nv), (nv,), (nv,), (1,).
 
     The engine applies it to r each step (y = C x + D r, then x⁺ = A x + B r) and forms
-    ω_ves = α·y + ν_ves: the gain is ``config.alpha`` (module docstring).
+    ω_ves = α·y + ν_ves: the gain is ``config.alpha`` (module docstring). ``washout``: a
+    user-supplied yaw washout (``vestibular_system``).
     """
-    sys = vestibular_system(config)
+    sys = vestibular_system(config, washout)
     A = np.ascontiguousarray(np.asarray(sys.A, float).reshape(sys.nstates, sys.nstates))
     B = np.ascontiguousarray(np.asarray(sys.B, float).reshape(sys.nstates))
     C = np.ascontiguousarray(np.asarray(sys.C, float).reshape(sys.nstates))

@@ -16,6 +16,13 @@ the rational part by e^{−jωτ} analytically; a Padé approximant is used only
 closed-loop poles. ``discrete_loop_response`` gives the loop the simulator actually implements
 (explicit Euler at Δt, delay buffer), for checking empirical estimates.
 
+python-control in and out (docs/frequency_response.md): ``vehicle_system``, ``loop_system`` (Padé),
+``loop_frd`` (exact delay, a named ``FrequencyResponseData``), ``closed_loop_system`` /
+``closed_loop_frd`` (target → Y, δ, r), ``ContinuousLoop.state_space`` (the discrete loop) and
+``time_response`` (a simulated run as ``ct.TimeResponseData``) return named python-control objects;
+``driver_loop``/``continuous_loop`` accept a user-supplied vehicle (``vehicle.vehicle_from_system``) and
+``driver_loop`` a user-supplied continuous yaw washout.
+
 Closed loop in discrete time (``ContinuousLoop``, built by ``continuous_loop``): the one model of the
 continuous driver and the vehicle that the frequency analysis (``discrete_plant``), the casadi expected
 cost (``vvsteer.ocp.expected_cost``) and the motion-cueing study (``vvsteer.comparisons.cueing_loop``)
@@ -42,7 +49,8 @@ import control as ct
 import numpy as np
 
 from .config import SteeringConfig
-from .vehicle import FITTED_SPEED_M_S, fitted_2state, single_track, vehicle_from_config
+from .vehicle import (FITTED_SPEED_M_S, fitted_2state, has_internal_state, single_track, vehicle_from_config,
+                      vehicle_from_system)
 
 __all__ = ["ALPHAS", "SLALOM_OMEGA_RAD_S", "OMEGA_GRID_RAD_S", "MARGIN_GRID_RAD_S", "LOOP_INPUTS", "LOOP_OUTPUTS",
            "vehicle_models", "lateral_position_tf", "vehicle_transfer_functions", "bode_data", "frequency_response",
@@ -50,7 +58,9 @@ __all__ = ["ALPHAS", "SLALOM_OMEGA_RAD_S", "OMEGA_GRID_RAD_S", "MARGIN_GRID_RAD_
            "loop_frequency_response", "pade_delay", "pade_loop", "closed_loop_poles", "poles_stable",
            "nyquist_stable", "loop_margins", "crossover_model_fit", "discrete_loop_response", "discrete_plant",
            "ContinuousLoop", "continuous_loop", "delta_error_noise_variance", "small_angle_positions",
-           "steer_cost_factor", "LoopPoint", "LoopSweep", "analyse_loop", "loop_sweep"]
+           "steer_cost_factor", "LoopPoint", "LoopSweep", "analyse_loop", "loop_sweep", "vehicle_system",
+           "loop_system", "loop_frd", "closed_loop_system", "closed_loop_frd", "time_response", "LOOP_INPUT",
+           "LOOP_OUTPUT", "CLOSED_LOOP_OUTPUTS"]
 
 #: α values of the motion-scaling sweep (paper §2.2).
 ALPHAS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
@@ -215,6 +225,8 @@ class DriverLoop:
     vehicle_kinematics: tuple = ()  # (A, b) of [v_y, r, ψ, Y], without the washout states
     config: SteeringConfig | None = None  # the configuration the loop was built from
     vestibular_rescaling: bool = False
+    vehicle: ct.StateSpace | None = None  # the continuous [v_y, r] vehicle (a user's, or the config's)
+    user_washout: bool = False  # the washout is a user-supplied system (no ContinuousLoop sections)
 
     def discrete(self, dt_s: float | None = None) -> "ContinuousLoop":
         """The simulator's discrete closed loop (``continuous_loop``) at this loop's α, W_vis, K, T_P.
@@ -228,8 +240,10 @@ class DriverLoop:
         -------
         ContinuousLoop
         """
+        if self.user_washout:
+            raise ValueError("ContinuousLoop has the built-in washout sections only, not a user-supplied washout")
         return continuous_loop(self.config or SteeringConfig(driver="continuous"), self.alpha, self.W_vis,
-                               self.vestibular_rescaling, self.K_s, self.T_P_s, dt_s)
+                               self.vestibular_rescaling, self.K_s, self.T_P_s, dt_s, vehicle=self.vehicle)
 
     def response(self, omega_rad_s) -> np.ndarray:
         """L(jω) with the exact delay."""
@@ -239,6 +253,182 @@ class DriverLoop:
         """L_r(jω) = (K/ΔT)·c·G_r(jω)·e^{−jωτ}/(jω), the yaw-rate loop alone."""
         omega = np.asarray(omega_rad_s, float)
         return frequency_response(self.yaw_only, omega) * np.exp(-1j * omega * self.delay_s)
+
+
+#: Signal names of the open loop L broken at the steering-wheel angle δ (rad): L maps δ to the δ
+#: the driver would command back (closed loop δ = −L δ, i.e. 1/(1 + L)).
+LOOP_INPUT, LOOP_OUTPUT = "delta_rad", "delta_fed_back_rad"
+#: Outputs of ``closed_loop_system``/``closed_loop_frd``: Y (m), δ (rad), r (rad/s); input y_target (m).
+CLOSED_LOOP_OUTPUTS = ("Y_m", "delta_rad", "yaw_rate_rad_s")
+
+
+def vehicle_system(config: SteeringConfig | None = None, vehicle=None) -> ct.StateSpace:
+    """The continuous vehicle of ``config`` (or a user's) as a named python-control ``StateSpace``.
+
+    Parameters
+    ----------
+    config : SteeringConfig, optional
+        ``vehicle_model``, ``speed_m_s`` and ``steering_ratio`` (default ``SteeringConfig()``).
+    vehicle : control.StateSpace or control.TransferFunction, optional
+        A user-supplied vehicle, returned in the engine's [v_y, r] form (``vehicle.vehicle_from_system``).
+
+    Returns
+    -------
+    control.StateSpace
+        Input "delta_rad" (δ, rad), outputs "v_y_m_s", "yaw_rate_rad_s", "a_y_m_s2", states [v_y, r].
+    """
+    return _vehicle_of(config or SteeringConfig(), vehicle)
+
+
+def loop_system(loop: DriverLoop, pade_order: int = 6) -> ct.StateSpace:
+    """L(s) with a Padé delay as a named python-control ``StateSpace`` (``pade_loop``).
+
+    Parameters
+    ----------
+    loop : DriverLoop
+        ``driver_loop(config)``.
+    pade_order : int
+        Order of the Padé approximant of e^{−τ s}.
+
+    Returns
+    -------
+    control.StateSpace
+        Named "L_pade", input ``LOOP_INPUT`` (δ, rad), output ``LOOP_OUTPUT`` (rad); ``ct.margin``,
+        ``ct.bode_plot``, ``ct.feedback(L, 1)`` apply directly.
+    """
+    P = pade_loop(loop, pade_order)
+    return ct.ss(P.A, P.B, P.C, P.D, name="L_pade", inputs=LOOP_INPUT, outputs=LOOP_OUTPUT)
+
+
+def loop_frd(loop: DriverLoop, omega_rad_s=MARGIN_GRID_RAD_S, name: str = "L_exact") -> ct.FrequencyResponseData:
+    """L(jω) with the exact delay e^{−jωτ} as a named ``FrequencyResponseData``.
+
+    python-control has no delay element; the rational part times e^{−jωτ} on ``omega_rad_s`` is the
+    exact loop. It is named (``ct.bode_plot`` of python-control 0.10 needs named FRDs).
+
+    Parameters
+    ----------
+    loop : DriverLoop
+    omega_rad_s : array_like
+        Frequencies ω (rad/s); ``ct.margin`` interpolates between them (default ``MARGIN_GRID_RAD_S``).
+    name : str
+        System name (python-control forbids "." in names).
+
+    Returns
+    -------
+    control.FrequencyResponseData
+        Named ``name``, input ``LOOP_INPUT``, output ``LOOP_OUTPUT``.
+    """
+    omega = np.asarray(omega_rad_s, float)
+    return ct.frd(loop_frequency_response(loop, omega), omega, name=name, inputs=LOOP_INPUT,
+                  outputs=LOOP_OUTPUT)
+
+
+def _closed_loop_plant(loop: DriverLoop) -> ct.StateSpace:
+    """The plant with kinematics (and washout) from δ to [q, Y, r]: q the driver's feedback row."""
+    A, B = np.asarray(loop.plant_state.A, float), np.asarray(loop.plant_state.B, float)
+    C = np.zeros((3, A.shape[0]))
+    C[0] = np.asarray(loop.plant_state.C, float)[0]
+    C[1, 3] = 1.0  # Y (states v_y, r, ψ, Y, [washout])
+    C[2, 1] = 1.0  # r
+    return ct.ss(A, B, C, np.zeros((3, 1)), name="plant", inputs="delta_rad",
+                 outputs=["q", "Y_m", "yaw_rate_rad_s"])
+
+
+def closed_loop_system(loop: DriverLoop, pade_order: int = 6) -> ct.StateSpace:
+    """The closed loop from the previewed target y*(X + vT_P) to Y, δ and r, with a Padé delay.
+
+    Built with ``ct.interconnect`` from named blocks: the driver Δδ = K[g y_t/(v T_P²) − q] (Eq. 1,
+    small angles), δ = (1/ΔT)·e^{−τ s}/s · Δδ (paper §2.2), and the plant δ → q, Y, r.
+
+    Parameters
+    ----------
+    loop : DriverLoop
+    pade_order : int
+        Order of the Padé approximant of e^{−τ s}.
+
+    Returns
+    -------
+    control.StateSpace
+        Named "closed_loop_pade", input "y_target_m", outputs ``CLOSED_LOOP_OUTPUTS``.
+    """
+    plant = _closed_loop_plant(loop)
+    ref = loop.K_s * loop.preview_gain / (loop.speed_m_s * loop.T_P_s**2)
+    error = ct.ss([], [], [], [[ref, -loop.K_s]], name="delta_error", inputs=["y_target_m", "q"],
+                  outputs="delta_error_rad")
+    integ = ct.series(ct.ss(pade_delay(loop.delay_s, pade_order)), ct.ss(ct.tf([loop.gain_1_s], [1.0, 0.0])))
+    driver = ct.ss(integ.A, integ.B, integ.C, integ.D, name="driver", inputs="delta_error_rad", outputs="delta_rad")
+    cl = ct.interconnect([error, driver, plant], inputs="y_target_m", outputs=["Y_m", "delta_rad", "yaw_rate_rad_s"],
+                         name="closed_loop_pade")
+    return ct.ss(cl.A, cl.B, cl.C, cl.D, name="closed_loop_pade", inputs="y_target_m",
+                 outputs=list(CLOSED_LOOP_OUTPUTS))
+
+
+def closed_loop_frd(loop: DriverLoop, omega_rad_s=OMEGA_GRID_RAD_S) -> ct.FrequencyResponseData:
+    """The closed loop y_t → [Y, δ, r] with the exact delay, as a named ``FrequencyResponseData``.
+
+    δ/y_t = ref·C(jω)/(1 + L(jω)) with C = (1/ΔT) e^{−jωτ}/(jω) and ref = K g/(v T_P²); Y/y_t and
+    r/y_t multiply it by the plant's G_Y and G_r.
+
+    Parameters
+    ----------
+    loop : DriverLoop
+    omega_rad_s : array_like
+        Frequencies ω (rad/s).
+
+    Returns
+    -------
+    control.FrequencyResponseData
+        Named "closed_loop_exact", input "y_target_m", outputs ``CLOSED_LOOP_OUTPUTS``.
+    """
+    w = np.asarray(omega_rad_s, float)
+    plant = _closed_loop_plant(loop)
+    ref = loop.K_s * loop.preview_gain / (loop.speed_m_s * loop.T_P_s**2)
+    C = loop.gain_1_s * np.exp(-1j * w * loop.delay_s) / (1j * w)
+    d = ref * C / (1.0 + loop_frequency_response(loop, w))
+    G = [frequency_response(plant[k, 0], w) for k in (1, 2)]
+    data = np.stack([G[0] * d, d, G[1] * d])[:, None, :]
+    return ct.frd(data, w, name="closed_loop_exact", inputs="y_target_m", outputs=list(CLOSED_LOOP_OUTPUTS))
+
+
+def time_response(result, run: int = 0, outputs=None, inputs=("y_target_m",)) -> ct.TimeResponseData:
+    """A recorded run of a ``SimulationResult`` as a python-control ``TimeResponseData``.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        Simulated with ``record`` covering ``run``.
+    run : int
+        Index among the recorded runs.
+    outputs : sequence of str, optional
+        Signals (``engine.slots.SIGNALS`` names) to return as outputs; default every recorded signal
+        except the time, the inputs and those that are identically zero.
+    inputs : sequence of str
+        Signals to return as inputs (default the target y*(X), m).
+
+    Returns
+    -------
+    control.TimeResponseData
+        Time t (s); outputs and inputs labelled with the signal names (units in the names), ``sysname``
+        the config's driver; ``.to_pandas()``, ``.plot()`` and ``ct.time_response_plot`` apply.
+    """
+    if not result.timeseries:
+        raise ValueError("the result has no time series: simulate with record=True (or record=n)")
+    if not 0 <= run < len(result.timeseries):
+        raise ValueError(f"run={run} is not a recorded run (0 … {len(result.timeseries) - 1})")
+    ts = result.timeseries[run]
+    inputs = [k for k in (inputs or ()) if k in ts]
+    if outputs is None:
+        outputs = [k for k in ts if k != "t_s" and k not in inputs and np.any(np.asarray(ts[k]) != 0)]
+    missing = [k for k in list(outputs) + inputs if k not in ts]
+    if missing:
+        raise ValueError(f"signal(s) {missing} not in the time series; recorded: {sorted(ts)}")
+    y = np.vstack([np.asarray(ts[k], float) for k in outputs])
+    u = np.vstack([np.asarray(ts[k], float) for k in inputs]) if inputs else None
+    return ct.TimeResponseData(np.asarray(ts["t_s"], float), y, inputs=u, output_labels=list(outputs),
+                               issiso=len(outputs) == 1 and len(inputs) == 1,
+                               input_labels=inputs or None, sysname=f"vvsteer_{result.config.driver}",
+                               title=f"vvsteer {result.config.driver} driver, run {run}")
 
 
 def _plant_with_kinematics(vehicle: ct.StateSpace, speed_m_s: float, sideslip: bool):
@@ -270,12 +460,27 @@ def _with_driver_integrator(A, b, q, k) -> ct.StateSpace:
 
 def driver_loop(config: SteeringConfig | None = None, alpha: float | None = None,
                 W_vis: float | None = None, vestibular_rescaling: bool | None = None,
-                K_s: float | None = None, T_P_s: float | None = None) -> DriverLoop:
+                K_s: float | None = None, T_P_s: float | None = None, vehicle=None, washout=None) -> DriverLoop:
     """The continuous driver's loop L(s) (paper §2.2; docs/frequency_response.md) for one configuration.
 
     α, W_vis, rescaling, K and T_P default to the config's values. Only the static cue-integration
     estimator (``perception = "cue_integration"``) is linearised; a yaw washout in ``config.cueing``
     is included (canal dynamics are not).
+
+    Parameters
+    ----------
+    config : SteeringConfig, optional
+        The model (default: the continuous driver's defaults).
+    alpha, W_vis, vestibular_rescaling, K_s, T_P_s : optional
+        Override α, W_vis, mechanism (B), K (s) and T_P (s).
+    vehicle : control.StateSpace or control.TransferFunction, optional
+        A user-supplied continuous vehicle (``vehicle.vehicle_from_system``) instead of the config's.
+    washout : control.StateSpace or control.TransferFunction, optional
+        A user-supplied continuous yaw washout W(s) (r → ω_body) instead of ``config.cueing``'s.
+
+    Returns
+    -------
+    DriverLoop
     """
     c0 = config or SteeringConfig(driver="continuous")
     if c0.perception != "cue_integration":
@@ -294,10 +499,11 @@ def driver_loop(config: SteeringConfig | None = None, alpha: float | None = None
     c = perceived_yaw_gain(alpha, W_vis, resc)
     W_eff = 1.0 if (resc and alpha == 0.0) else W_vis
     k_v = c - W_eff  # W_ves·α, or W_ves with rescaling (B), 0 at α = 0 under B
-    washout, washout_d = _washout_of(c0)
+    user_washout = washout is not None
+    washout, washout_d = _user_washout_of(c0, washout) if user_washout else _washout_of(c0)
     g = preview_gain(c0.omega_star_mode)
     v = c0.speed_m_s
-    veh = vehicle_from_config(c0)
+    veh = _vehicle_of(c0, vehicle)
     A4, b4 = _plant_with_kinematics(veh, v, c0.sideslip)
     q4 = np.array([0.0, W_eff, g / T_P, g / (v * T_P**2)])
     A, b, q = _with_vestibular_channel(A4, b4, q4, 1, k_v, washout)
@@ -309,7 +515,31 @@ def driver_loop(config: SteeringConfig | None = None, alpha: float | None = None
     yaw_only = _with_driver_integrator(Ay, by, qy, K * gain)
     delay = c0.delta_T_s / 2.0 + c0.tau_s + c0.tau_m
     return DriverLoop(rational, delay, alpha, W_vis, c, K, T_P, gain, g, v, plant, yaw_only, k_v, washout,
-                      washout_d, (A4, b4), c0, resc)
+                      washout_d, (A4, b4), c0, resc, veh, user_washout)
+
+
+def _vehicle_of(config, vehicle):
+    """The config's vehicle, or the user's in the [v_y, r] form (refusing sideslip without v_y)."""
+    if vehicle is None:
+        return vehicle_from_config(config)
+    veh = vehicle_from_system(vehicle, config.speed_m_s)
+    if has_internal_state(veh) and config.sideslip:
+        raise ValueError("sideslip=True needs the lateral velocity v_y: a SISO δ → r vehicle has none "
+                         "(pass a 2-state StateSpace with states named ['v_y', 'r'])")
+    return veh
+
+
+def _user_washout_of(config, washout):
+    """(continuous W(s), discrete engine filter) of a user-supplied continuous washout."""
+    from .cueing import vestibular_system
+
+    if not isinstance(washout, (ct.StateSpace, ct.TransferFunction)) or not washout.isctime(strict=True):
+        raise ValueError("driver_loop needs a continuous-time python-control washout W(s) (the loop is continuous)")
+    if config.kalman and config.kalman.get("scc"):
+        raise ValueError("kalman['scc']: canal dynamics in the vestibular channel are not in the linear loop")
+    w = ct.ss(washout)
+    return (ct.ss(w.A, w.B, w.C, w.D, name="user_washout", inputs="r", outputs="omega_body"),
+            vestibular_system(config, washout))
 
 
 def _washout_of(config):
@@ -485,7 +715,7 @@ def discrete_loop_response(loop: DriverLoop, dt_s: float, omega_rad_s) -> np.nda
     n = round(loop.delay_s / dt_s)
     if abs(n * dt_s - loop.delay_s) > 1e-9:
         raise ValueError(f"delay {loop.delay_s} s is not a whole number of dt_s={dt_s} steps")
-    n = loop.discrete(dt_s).delay_steps  # the simulator's: ΔT/2, τ_s and τ_m each in samples
+    n = _plant_loop(loop, dt_s).delay_steps  # the simulator's: ΔT/2, τ_s and τ_m each in samples
     F, g, q = discrete_plant(loop, dt_s)
     plant_d = ct.ss(F, g.reshape(-1, 1), q.reshape(1, -1), 0.0, dt_s)
     omega = np.asarray(omega_rad_s, float)
@@ -494,13 +724,23 @@ def discrete_loop_response(loop: DriverLoop, dt_s: float, omega_rad_s) -> np.nda
     return loop.K_s * Gq * z ** (-n) * (dt_s * loop.gain_1_s) / (z - 1.0)
 
 
+def _plant_loop(loop: DriverLoop, dt_s: float) -> "ContinuousLoop":
+    """``loop.discrete(dt_s)``, or for a user-supplied washout the same loop without washout states
+    (only its plant rows and delay are used)."""
+    if not loop.user_washout:
+        return loop.discrete(dt_s)
+    return continuous_loop(loop.config or SteeringConfig(driver="continuous"), loop.alpha, loop.W_vis,
+                           loop.vestibular_rescaling, loop.K_s, loop.T_P_s, dt_s, washout_order=0,
+                           vehicle=loop.vehicle)
+
+
 def discrete_plant(loop: DriverLoop, dt_s: float):
     """(F, g, q) of the simulator's plant: Euler vehicle and kinematics, the engine's discrete washout.
 
     x_i = F x_{i−1} + g δ_{i−1}; the feedback is q·x_i (states v_y, r, ψ, Y, washout). F and g are
     the plant rows of ``loop.discrete(dt_s)`` (``ContinuousLoop.plant_matrices``).
     """
-    F4, g4 = loop.discrete(dt_s).plant_matrices()
+    F4, g4 = _plant_loop(loop, dt_s).plant_matrices()
     q_rows = np.asarray(loop.plant_state.C, float)[0]
     q4 = q_rows[:4].copy()
     washout = loop.washout_discrete if loop.washout is not None else None
@@ -799,7 +1039,7 @@ def delta_error_noise_variance(K, W_vis, alpha, sigma_vis, sigma_ves, sigma_star
 def continuous_loop(config: SteeringConfig, alpha: float | None = None, W_vis: float | None = None,
                     vestibular_rescaling: bool | None = None, K_s: float | None = None,
                     T_P_s: float | None = None, dt_s: float | None = None, washout_order: int | None = None,
-                    washout_break_hz: float | None = None) -> ContinuousLoop:
+                    washout_break_hz: float | None = None, vehicle=None) -> ContinuousLoop:
     """The discrete closed loop of the continuous driver for one configuration.
 
     Parameters
@@ -812,6 +1052,8 @@ def continuous_loop(config: SteeringConfig, alpha: float | None = None, W_vis: f
     washout_order, washout_break_hz : optional
         Yaw-washout order n and break frequency f_b (Hz). Default: ``config.cueing``'s washout, if
         any. An order without a break frequency leaves the pole a to be given to ``step``.
+    vehicle : control.StateSpace or control.TransferFunction, optional
+        A user-supplied continuous vehicle (``vehicle.vehicle_from_system``) instead of the config's.
 
     Returns
     -------
@@ -845,7 +1087,7 @@ def continuous_loop(config: SteeringConfig, alpha: float | None = None, W_vis: f
         from .cueing import washout_section_pole
 
         pole = washout_section_pole(float(washout_break_hz), dt)
-    F, g = discretise(vehicle_from_config(c0), dt, "euler")
+    F, g = discretise(_vehicle_of(c0, vehicle), dt, "euler")
     # ΔT/2 (``SteeringConfig.n_delay_steps``), τ_s and τ_m in samples
     L = round(c0.delta_T_s / 2 / dt) + round(c0.tau_s / dt) + round(c0.tau_m / dt)
     return ContinuousLoop(

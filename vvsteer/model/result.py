@@ -46,6 +46,7 @@ class SimulationResult:
     sum_r2: np.ndarray
     adjustments: list = field(default_factory=list)  # per run: (t_s, amplitude_rad) arrays
     timeseries: list = field(default_factory=list)  # per recorded run: {signal: array}
+    systems: dict = field(default_factory=dict)  # user-supplied python-control systems used (their matrices)
 
     @property
     def n_runs(self) -> int:
@@ -73,6 +74,8 @@ class SimulationResult:
         out["params"] = {k: [float(x) for x in v] for k, v in self.params.items()}
         out["config"] = self.config.to_dict()
         out["seeds"] = self.seeds
+        if self.systems:
+            out["systems"] = self.systems
         return out
 
     def plot(self, kind: str = "both", run: int = 0, t_max_s: float | None = None, fig=None):

@@ -47,7 +47,7 @@ def run_seeds(seed: int | SeedSequence, n_runs: int, offset: int = 0) -> list[Se
 
 
 def simulate(config: SteeringConfig | None = None, n_runs: int | None = None, seed=0, seeds=None,
-             record: bool | int = False, path=None, **per_run) -> SimulationResult:
+             record: bool | int = False, path=None, vehicle=None, washout=None, **per_run) -> SimulationResult:
     """Simulate ``n_runs`` independent runs of the driver–vehicle model.
 
     Parameters
@@ -64,6 +64,10 @@ def simulate(config: SteeringConfig | None = None, n_runs: int | None = None, se
         Keep the time series of all runs (True) or of the first ``record`` runs.
     path : task.DesiredPath, optional
         Used instead of the config's manoeuvre (e.g. ``task.table_path``).
+    vehicle, washout : control.StateSpace or control.TransferFunction, optional
+        A user-supplied python-control vehicle (2-state [v_y, r] or SISO δ → r of order <= 2) and yaw
+        washout W (r → ω_body) instead of the config's (``engine.packing.prepare``); recorded in the
+        result's ``systems``.
     **per_run
         Any of ``PER_RUN`` as a scalar or an array of length ``n_runs``.
 
@@ -98,6 +102,12 @@ def simulate(config: SteeringConfig | None = None, n_runs: int | None = None, se
     values = per_run_values(config, n_runs, per_run)
     driver = get_driver(config.driver)
     if driver.kernel_code is None:  # a driver with a simulation of its own (e.g. lqg)
+        if vehicle is not None or washout is not None:
+            raise ValueError(f"a user-supplied vehicle or washout needs a driver of the engine's kernels, "
+                             f"not driver={config.driver!r}")
         return driver.simulation()(config, seeds, values, record, path)
-    prep = prepare(config, path)
-    return run_prepared(prep, seeds, values, record)
+    prep = prepare(config, path, vehicle=vehicle, washout=washout)
+    result = run_prepared(prep, seeds, values, record)
+    if prep.systems:
+        result.systems = prep.systems
+    return result

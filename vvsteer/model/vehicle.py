@@ -12,7 +12,7 @@ from numba import njit
 
 __all__ = ["A_FITTED", "B_FITTED", "FITTED_SPEED_M_S", "SINGLE_TRACK_BASELINE", "TARGET_YAW_GAIN_1_S", "discretise",
            "fitted_2state", "kinematics_step", "single_track", "solve_rear_stiffness", "steady_state_yaw_gain",
-           "vehicle_from_config", "vehicle_step"]
+           "has_internal_state", "system_record", "VEHICLE_STATES", "vehicle_from_config", "vehicle_from_system", "vehicle_step"]
 
 #: Fitted 2-state model (paper §2.2; steady-state yaw gain 0.5103 1/s).
 A_FITTED = np.array([[-3.8986, -18.8082], [0.2965, -8.7535]])
@@ -65,9 +65,121 @@ def single_track(speed_m_s=FITTED_SPEED_M_S, steering_ratio=12.0, Cr_N_rad=None,
 
 
 def vehicle_from_config(config) -> ct.StateSpace:
+    """The built-in vehicle named by ``config.vehicle_model`` (at ``config.speed_m_s``, ``steering_ratio``)."""
     if config.vehicle_model == "fitted_2state":
         return fitted_2state()
     return single_track(config.speed_m_s, config.steering_ratio)
+
+
+#: States of a physical [v_y, r] vehicle model, in order.
+VEHICLE_STATES = ("v_y", "r")
+_INTERNAL_STATES = ("x_internal", "r")
+
+
+def vehicle_from_system(sys, speed_m_s: float = FITTED_SPEED_M_S, name: str | None = None) -> ct.StateSpace:
+    """A user-supplied python-control vehicle in the engine's 2-state form (states [v_y, r], input δ).
+
+    Two kinds are accepted (continuous time only; the engine discretises with explicit Euler,
+    docs/model.md):
+
+    * a ``StateSpace`` with one input (δ, rad) and two states named ``v_y`` and ``r`` (as
+      ``fitted_2state()``): a physical [v_y, r] model, used as is (its A, B are the vehicle of
+      paper §2.2; outputs are rebuilt as v_y, r, a_y = v̇_y + u r);
+    * any SISO δ → r system (``TransferFunction`` or ``StateSpace``, 1/s) whose minimal realisation
+      is strictly proper of order 1 or 2. It is realised with r as the second state and an internal
+      first state (observer form: ẋ₁ = −a₀ r + b₀ δ, ṙ = x₁ − a₁ r + b₁ δ for
+      r/δ = (b₁ s + b₀)/(s² + a₁ s + a₀)); the first state is not a lateral velocity, so the model is
+      marked ``internal_state`` in its name and sideslip or a_y-based options must be refused by
+      the caller (``vvsteer.model.engine.packing.prepare`` does).
+
+    Higher orders do not fit the engine's two vehicle slots and raise ``ValueError`` (realise such
+    a vehicle as a linear filter of your own, or reduce it, e.g. with ``ct.balred``).
+
+    Parameters
+    ----------
+    sys : control.StateSpace or control.TransferFunction
+        The vehicle (δ in rad; r in rad/s).
+    speed_m_s : float
+        Forward speed u (m/s) for the a_y output row.
+    name : str, optional
+        Name of the returned system (default: the input's).
+
+    Returns
+    -------
+    control.StateSpace
+        States ["v_y", "r"] (or ["x_internal", "r"]), input "delta_rad", outputs
+        ["v_y_m_s", "yaw_rate_rad_s", "a_y_m_s2"].
+    """
+    if not isinstance(sys, (ct.StateSpace, ct.TransferFunction)):
+        raise TypeError(f"the vehicle must be a python-control StateSpace or TransferFunction, "
+                        f"got {type(sys).__name__}")
+    if not sys.isctime(strict=True):
+        raise ValueError("the vehicle must be a continuous-time system (dt = 0); the engine discretises it "
+                         "with explicit Euler at the config's dt_s")
+    if sys.ninputs != 1:
+        raise ValueError(f"the vehicle must have one input (steering-wheel angle δ), got {sys.ninputs}")
+    label = name or (sys.name if "$" not in sys.name else "user_vehicle")
+    if isinstance(sys, ct.StateSpace) and sys.nstates == 2 and tuple(sys.state_labels) in (VEHICLE_STATES,
+                                                                                           _INTERNAL_STATES):
+        out = _with_outputs(np.asarray(sys.A, float), np.asarray(sys.B, float)[:, 0], speed_m_s, label)
+        out.set_states(list(sys.state_labels))  # an engine form of this function is accepted as is
+        return out
+    if sys.noutputs != 1:
+        raise ValueError("a vehicle with several outputs must be a 2-state StateSpace with states named "
+                         f"{list(VEHICLE_STATES)}; otherwise pass the SISO δ → r system")
+    tf = ct.tf(ct.minreal(ct.ss(sys), verbose=False)) if isinstance(sys, ct.StateSpace) \
+        else ct.minreal(sys, verbose=False)
+    num = np.trim_zeros(np.atleast_1d(np.squeeze(np.asarray(tf.num[0][0], float))), "f")
+    den = np.trim_zeros(np.atleast_1d(np.squeeze(np.asarray(tf.den[0][0], float))), "f")
+    order = den.size - 1
+    if order > 2:
+        raise ValueError(f"a SISO δ → r vehicle of order {order} does not fit the engine's 2-state [v_y, r] "
+                         "vehicle; pass a model of order <= 2 (e.g. reduced with ct.balred) or a 2-state "
+                         "StateSpace with states named ['v_y', 'r']")
+    if order < 1 or num.size > order:
+        raise ValueError("a SISO δ → r vehicle must be strictly proper of order 1 or 2 (no direct feedthrough)")
+    num, den = num / den[0], den / den[0]
+    num = np.concatenate([np.zeros(order - num.size), num])
+    if order == 2:  # r/δ = (b1 s + b0)/(s² + a1 s + a0), observer form with r the second state
+        (a1, a0), (b1, b0) = den[1:], num
+        A = np.array([[0.0, -a0], [1.0, -a1]])
+        b = np.array([b0, b1])
+    else:  # r/δ = b0/(s + a0): an unexcited, unobserved first state with the same pole
+        a0, b0 = den[1], num[0]
+        A = np.array([[-a0, 0.0], [0.0, -a0]])
+        b = np.array([0.0, b0])
+    out = _with_outputs(A, b, speed_m_s, f"{label}_internal_state")
+    out.set_states(list(_INTERNAL_STATES))
+    return out
+
+
+def has_internal_state(vehicle: ct.StateSpace) -> bool:
+    """Whether the vehicle's first state is an internal state rather than the lateral velocity v_y."""
+    return tuple(vehicle.state_labels)[0] != VEHICLE_STATES[0]
+
+
+def system_record(sys) -> dict:
+    """JSON-ready description of a python-control system: kind, name, signals and matrices (A, B, C, D, dt).
+
+    Parameters
+    ----------
+    sys : control.StateSpace or control.TransferFunction
+
+    Returns
+    -------
+    dict
+        {"name", "kind", "dt", "inputs", "outputs", "states", "A", "B", "C", "D"} (a transfer function is
+        recorded as its state-space realisation together with "num"/"den").
+    """
+    ss = ct.ss(sys)
+    out = {"name": sys.name, "kind": type(sys).__name__, "dt": float(ss.dt) if ss.dt not in (None, True) else ss.dt,
+           "inputs": list(ss.input_labels), "outputs": list(ss.output_labels), "states": list(ss.state_labels)}
+    for key in ("A", "B", "C", "D"):
+        out[key] = np.asarray(getattr(ss, key), float).tolist()
+    if isinstance(sys, ct.TransferFunction):
+        out["num"] = [float(x) for x in np.squeeze(sys.num[0][0])] if sys.ninputs == sys.noutputs == 1 else None
+        out["den"] = [float(x) for x in np.squeeze(sys.den[0][0])] if sys.ninputs == sys.noutputs == 1 else None
+    return out
 
 
 def steady_state_yaw_gain(vehicle: ct.StateSpace) -> float:

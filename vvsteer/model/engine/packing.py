@@ -19,7 +19,8 @@ from ..manoeuvres import path_from_config
 from ..perception import per_sample_std
 from ..primitives import motor_primitive_rate, prediction_primitive
 from ..task import OMEGA_STAR_MODES
-from ..vehicle import discretise, steady_state_yaw_gain, vehicle_from_config
+from ..vehicle import (discretise, has_internal_state, steady_state_yaw_gain, system_record,
+                       vehicle_from_config, vehicle_from_system)
 from . import slots as S
 
 __all__ = ["PER_RUN", "PER_RUN_DERIVED", "Prepared", "SHARED", "batch_params", "estimator_for", "lockstep_eligible",
@@ -46,6 +47,8 @@ class Prepared:
     lat_prm: np.ndarray = None  # type: ignore[assignment]
     estimators: dict = field(default_factory=dict)  # perception matrices per alpha (Kalman)
     lockstep: bool = False  # runs may go through lockstep.run_lockstep (``lockstep_eligible``)
+    vehicle: object = None  # the continuous [v_y, r] vehicle (control.StateSpace) the rows were built from
+    systems: dict = field(default_factory=dict)  # user-supplied systems: {"vehicle"/"washout": system_record}
 
 
 def _driver_code(c: SteeringConfig) -> int:
@@ -139,7 +142,7 @@ def _config_value(config: SteeringConfig, source: str):
     return int(value) if isinstance(value, bool) else value
 
 
-def prepare(config: SteeringConfig, path=None) -> Prepared:
+def prepare(config: SteeringConfig, path=None, vehicle=None, washout=None) -> Prepared:
     """Build the kernel inputs shared by all runs of a batch.
 
     Parameters
@@ -148,15 +151,28 @@ def prepare(config: SteeringConfig, path=None) -> Prepared:
         The model.
     path : task.DesiredPath, optional
         Replaces the config's manoeuvre (e.g. ``task.table_path``).
+    vehicle : control.StateSpace or control.TransferFunction, optional
+        A user-supplied continuous vehicle instead of ``config.vehicle_model``: a 2-state [v_y, r]
+        StateSpace or a SISO δ → r system of order <= 2 (``vehicle.vehicle_from_system``).
+    washout : control.StateSpace or control.TransferFunction, optional
+        A user-supplied yaw washout W (r → ω_body) instead of ``config.cueing``'s
+        (``cueing.washout_system``; continuous filters are discretised with ``ct.c2d``).
 
     Returns
     -------
     Prepared
-        Shared parameter rows (per-run columns left 0), primitives, filters and the path.
+        Shared parameter rows (per-run columns left 0), primitives, filters and the path; ``systems``
+        records the user-supplied systems' matrices.
     """
     c = config
     path = path_from_config(c) if path is None else path
-    veh = vehicle_from_config(c)
+    systems = {}
+    if vehicle is None:
+        veh = vehicle_from_config(c)
+    else:
+        veh = _user_vehicle(c, vehicle)
+        systems["vehicle"] = system_record(vehicle)
+        systems["vehicle"]["engine_form"] = system_record(veh)
     A = np.asarray(veh.A)
     b = np.asarray(veh.B)[:, 0]
     F, g = discretise(veh, c.dt_s, "euler")
@@ -179,10 +195,13 @@ def prepare(config: SteeringConfig, path=None) -> Prepared:
     _pack(S.INT_SLOTS, iprm, shared)
     Gdot = motor_primitive_rate(c.delta_T_s, c.dt_s)
     Hn = prediction_primitive(F, g, c.delta_T_s, c.dt_s, c.H_duration_s)
-    if c.cueing or c.kalman.get("scc"):
-        from ..cueing import vestibular_channel  # motion cueing (washout) and canal dynamics
+    if c.cueing or c.kalman.get("scc") or washout is not None:
+        from ..cueing import vestibular_channel, washout_system  # motion cueing (washout) and canal dynamics
 
-        ves = vestibular_channel(c)
+        ves = vestibular_channel(c, washout)
+        if washout is not None:
+            systems["washout"] = system_record(washout)
+            systems["washout"]["engine_form"] = system_record(washout_system(washout, c.dt_s))
     else:
         ves = (np.zeros((0, 0)), np.zeros(0), np.zeros(0), np.ones(1))
     if c.perception == "kalman":
@@ -193,7 +212,28 @@ def prepare(config: SteeringConfig, path=None) -> Prepared:
         lateral, lat_prm = NO_LATERAL
     lockstep = lockstep_eligible(c) and ves[0].shape[0] == 0 and lat_prm[S.L_ON] == 0
     return Prepared(c, prm, iprm, Gdot, Hn, steady_state_yaw_gain(veh), path_args[4], ves, n_nominal, path, F, g,
-                    lateral, lat_prm, lockstep=lockstep)
+                    lateral, lat_prm, lockstep=lockstep, vehicle=veh, systems=systems)
+
+
+def _user_vehicle(c: SteeringConfig, vehicle):
+    """The user's vehicle in the engine's [v_y, r] form, refusing the options it cannot serve."""
+    veh = vehicle_from_system(vehicle, c.speed_m_s)
+    if has_internal_state(veh):
+        if c.sideslip:
+            raise ValueError("sideslip=True needs the lateral velocity v_y: a SISO δ → r vehicle has none "
+                             "(pass a 2-state StateSpace with states named ['v_y', 'r'])")
+        if c.perception == "kalman" and c.kalman.get("otolith"):
+            raise ValueError("the otolith channel needs a_y = v̇_y + u r: a SISO δ → r vehicle has no v_y "
+                             "(pass a 2-state StateSpace with states named ['v_y', 'r'])")
+    if c.perception == "kalman":
+        from ..kalman import kalman_options
+
+        opts = kalman_options(c)
+        if opts["internal_model"] != "plant" or opts["otolith"]:
+            raise ValueError("a user-supplied vehicle with perception='kalman' needs kalman internal_model='plant' "
+                             "and no otolith measurement (the other internal models are built from "
+                             "config.vehicle_model)")
+    return veh
 
 
 def lockstep_eligible(config: SteeringConfig) -> bool:
