@@ -111,6 +111,10 @@ class FitResult:
         (:mod:`vvsteer.identification.likelihood`).
     ci : dict, optional
         Reported name -> (lower, upper) interval of each free (and derived) parameter.
+    rate_prediction : tuple, optional
+        (sample indices i, measured forward-difference rate δ̇_i [rad/s], the model's predicted rate [rad/s],
+        times t_i [s]): the
+        common ground on which :func:`vvsteer.identification.batch.compare_fits` compares models.
     """
 
     model: str
@@ -128,6 +132,7 @@ class FitResult:
     notes: list = field(default_factory=list)
     likelihood: object = field(repr=False, default=None)
     ci: dict = field(default_factory=dict)
+    rate_prediction: tuple = field(repr=False, default=None)
 
     @property
     def loglik(self) -> float:
@@ -681,7 +686,7 @@ def fit_continuous(log: LabLog, free=("K", "T_P", "c"), config=None, initial: di
     res = rate[use] - pr
     s2 = float(res @ res) / max(n_use - len(free), 1)
     notes = list(lik.notes)
-    if not stats.get("success", False):
+    if not stats.get("success", False) and not any(n.startswith("optimizer:") for n in notes):
         notes.append(f"optimizer: {stats.get('return_status')}")
     values, stderr, cis = {}, {}, {}
     for k, name in PARAMETERS.items():
@@ -708,4 +713,5 @@ def fit_continuous(log: LabLog, free=("K", "T_P", "c"), config=None, initial: di
     cfg = config.to_dict() if hasattr(config, "to_dict") else dict(config)
     return FitResult(model="continuous", values=values, stderr=stderr, free=free, vaf=quality["vaf_rate"],
                      n_samples=int(use.size), config=cfg, t_s=t[use], measured=rate[use], predicted=pr,
-                     derived=derived, quality=quality, notes=notes, likelihood=lik, ci=cis)
+                     derived=derived, quality=quality, notes=notes, likelihood=lik, ci=cis,
+                     rate_prediction=(use.copy(), rate[use].copy(), pr.copy(), t[use].copy()))

@@ -441,6 +441,15 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
     res = FitResult(model="intermittent", values=values, stderr=stderr, free=tuple(free) + ("k",),
                     vaf=quality["vaf_amplitudes"], n_samples=int(n), config=cfg, t_s=t[idx], measured=target,
                     predicted=pred, derived=derived, quality=quality, notes=notes, likelihood=lik, ci=cis)
+    # the steering rate this fit predicts, for comparisons with other models on the same samples: the model's
+    # amplitudes −K(c·r_j − ω*_j) − P_p,j at the decomposed onsets (observed ones where the preview point is
+    # outside the logged path), each a primitive g_j Ġ(t − t_j) (paper §2.1.2)
+    g_model = np.array(amps, float)
+    g_model[use] = pred - Pp[idx]
+    spikes = np.zeros(n - 1)
+    spikes[onsets] = g_model
+    rate_pred = np.convolve(spikes, Gdot)[:n - 1]
+    res.rate_prediction = (np.arange(n - 1), rate[:-1].copy(), rate_pred, t[:-1].copy())
     res.onsets_s = t[onsets]
     res.amplitudes_rad = amps
     return res

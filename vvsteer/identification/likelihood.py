@@ -445,8 +445,11 @@ def analyse(model: GaussianBlocks, ci: str = "profile", level: float = 0.95, n_b
     elif ci == "bootstrap":
         ci_arr, _ = bootstrap_intervals(model, n_boot, seed, level)
     sigma = {b: math.sqrt(float(e @ e) / e.size) for b, e in zip(model.block_names, model.residuals(model.theta))}
-    if at_bound:
-        notes.append(f"at a bound: {', '.join(at_bound)} (standard errors not meaningful)")
+    for i, n in enumerate(model.names):
+        if at[i]:
+            notes.append(f"{n} at its bound [{model.lower[i]:g}, {model.upper[i]:g}]: standard error not meaningful")
+    if not converged and not any(n.startswith("optimizer:") for n in notes):
+        notes.append("optimizer: the maximum-likelihood search did not report convergence")
     return LikelihoodSummary(names=tuple(model.names), theta=np.array(model.theta, float), stderr=se, ci=ci_arr,
                              ci_method=ci, loglik=ll_hat, n_params=model.n_params, n_obs=model.n_obs, sigma=sigma,
                              at_bound=at_bound, converged=converged,
