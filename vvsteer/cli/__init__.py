@@ -125,9 +125,14 @@ def main(argv=None) -> int:
     """
     from . import common
 
-    parser = build_parser()
+    program = argv is None  # the ``vvsteer`` program itself (not a call from Python)
     argv = list(sys.argv[1:] if argv is None else argv)
-    args, extra = parser.parse_known_args(argv)
+    command = next((a for a in argv if a in _command_names()), None)
+    try:
+        parser = build_parser()
+        args, extra = parser.parse_known_args(argv)
+    except KeyboardInterrupt as exc:  # Ctrl-C while the modules load
+        return _interrupted(common.handle_error(exc, command), program)
     if extra:  # unknown flags: the sub-command's usage, not the top-level one
         (_sub_parser(parser, args.command) or parser).error(f"unrecognized arguments: {' '.join(extra)}")
     quiet, verbose = bool(getattr(args, "quiet", False)), int(getattr(args, "verbose", 0) or 0)
@@ -137,9 +142,31 @@ def main(argv=None) -> int:
         common.check_values(args)
         return int(args.func(args) or 0)
     except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - the one handler: a line, an exit code
-        return common.handle_error(exc, args.command)
+        return _interrupted(common.handle_error(exc, args.command), program)
     finally:
         sys.stdout.flush()
+
+
+def _interrupted(code: int, program: bool) -> int:
+    """After Ctrl-C the program ends at once (its workers are already stopped and any partial output
+    set removed): freeing a large batch at interpreter exit can take seconds."""
+    if program and code == 130:
+        import logging
+        import os
+
+        logging.shutdown()
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code)
+    return code
+
+
+def _command_names() -> set:
+    """Sub-command names as typed (``kalman`` is ``kalman-vs-cue``, ``cueing`` is ``motion-cueing``)."""
+    return set(COMMANDS) | {"kalman-vs-cue", "motion-cueing"}
 
 
 if __name__ == "__main__":

@@ -68,13 +68,18 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
 
 def check_values(args) -> None:
     """Check the common values of any sub-command before any work: ``--seed`` a whole number >= 0,
-    ``--jobs`` >= 1 or -1. A bad value is a ValueError naming the flag (exit code 2)."""
+    ``--jobs`` >= 1 or -1 (then capped at the usable CPUs, -1 becoming their number). A bad value is a
+    ValueError naming the flag (exit code 2)."""
     seed = getattr(args, "seed", None)
     if seed is not None and not isinstance(seed, bool) and isinstance(seed, int) and seed < 0:
         raise ValueError(f"--seed must be a whole number >= 0, got {seed}")
     jobs = getattr(args, "jobs", None)
-    if jobs is not None and isinstance(jobs, int) and (jobs == 0 or jobs < -1):
-        raise ValueError(f"--jobs must be >= 1 or -1 (all cores), got {jobs}")
+    if jobs is not None and isinstance(jobs, int) and not isinstance(jobs, bool):
+        if jobs == 0 or jobs < -1:
+            raise ValueError(f"--jobs must be >= 1 or -1 (all cores), got {jobs}")
+        from ..model.sweep import resolve_jobs
+
+        args.jobs = resolve_jobs(jobs, "--jobs")  # capped at the usable CPUs, with one warning
 
 
 # --------------------------------------------------------------------------------------------- logging

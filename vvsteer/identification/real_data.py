@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 import os
 from pathlib import Path
 
 import numpy as np
+
+log = logging.getLogger(__name__)
 
 __all__ = ["SEQUENCES", "SETTINGS", "find_data", "main", "onset_fits", "reversal_rates"]
 
@@ -138,16 +141,17 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="docs/figures")
     p.add_argument("--per-participant", action="store_true")
     args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
     data = find_data(args.data)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     res = {"reversal_rates": reversal_rates(data)}
     for r in res["reversal_rates"]:
-        print(f"{r['name']}  gap {r['gap_deg']:g} deg, {r['cutoff_hz']:g} Hz: {r['n_reversals']} reversals "
-              f"({r['n_upward']} up + {r['n_downward']} down), {r['reversal_rate_per_min']:.1f} /min")
+        log.info(f"{r['name']}  gap {r['gap_deg']:g} deg, {r['cutoff_hz']:g} Hz: {r['n_reversals']} reversals "
+                 f"({r['n_upward']} up + {r['n_downward']} down), {r['reversal_rate_per_min']:.1f} /min")
     res["onsets"] = onset_fits(data, out, args.per_participant)
     for name, f in res["onsets"]["accumulator_pooled"].items():
-        print(name, f["neg_log_likelihood"], {k: v["value"] for k, v in f["parameters"].items()})
+        log.info("%s %s %s", name, f["neg_log_likelihood"], {k: v["value"] for k, v in f["parameters"].items()})
     from ..io import atomic_write_json
 
     def clean(x):
@@ -160,7 +164,7 @@ def main(argv=None) -> int:
         return x
 
     atomic_write_json(out / "real_data_results.json", clean(res))
-    print(json.dumps(res["onsets"]["wald_pooled"], indent=1))
+    log.info(json.dumps(res["onsets"]["wald_pooled"], indent=1))
     return 0
 
 

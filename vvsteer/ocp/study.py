@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import time
 
 import numpy as np
@@ -17,6 +18,8 @@ from .expected_cost import ExpectedCost
 from .optimal_steering import optimal_steering
 from .optimise import GRID_K, GRID_W, GRID_k, grid_search, optimise_continuous
 from .surrogate import surrogate_optimise
+
+log = logging.getLogger(__name__)
 
 __all__ = ["ALPHAS", "EXACT", "GRID_K_FINE", "GRID_W_FINE", "MECHS", "continuous_comparison", "continuous_rate_cost",
            "expected_vs_montecarlo", "intermittent_comparison", "intermittent_mechanisms",
@@ -449,9 +452,10 @@ def main(argv=None) -> int:
     ap.add_argument("--resume", action="store_true", help="keep the parts of an existing JSON")
     ap.add_argument("--no-figures", action="store_true")
     args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
     s = run_study(args.out, args.quick, only=args.only.split(",") if args.only else None, resume=args.resume,
                   figures=not args.no_figures)
-    print(f"study written to {args.out}/optimisation_study.json in {s['wall_s']:.0f} s")
+    log.info("study written to %s/optimisation_study.json in %.0f s", args.out, s["wall_s"])
     return 0
 
 
