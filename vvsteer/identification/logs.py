@@ -6,8 +6,10 @@ A log is a table of samples with units in the column names. Inside vvsteer every
     optional : y_target_m, speed_m_s, alpha,
                omega_vis_rad_s, omega_ves_rad_s, omega_hat_rad_s, omega_star_rad_s
 
-Readers accept CSV, MATLAB ``.mat`` (``scipy.io.loadmat``; vectors of equal length) and parquet. Nothing is
-executed from a file (no pickle, no eval). A column map ``target=source`` renames a source column and converts
+Readers accept CSV, MATLAB ``.mat`` (v4–v7.2 through ``scipy.io.loadmat``, v7.3/HDF5 through ``mat73``;
+vectors of equal length, struct fields as ``struct.field``) and parquet. Nothing is executed from a file (no
+pickle, no eval). A column map can also come from a file (TOML or JSON, :func:`load_column_map`) or a
+built-in preset (``preset:NAME``, :data:`COLUMN_MAP_PRESETS`). A column map ``target=source`` renames a source column and converts
 its unit, taken from the suffix of the source name (``steering_wheel_angle_rad=SWA_deg`` multiplies by π/180);
 ``target=source:unit`` states the unit of a source column whose name carries none.
 
@@ -29,8 +31,8 @@ import numpy as np
 
 from ..io import atomic_write_bytes
 
-__all__ = ["CANONICAL_COLUMNS", "CUE_COLUMNS", "OPTIONAL_COLUMNS", "REQUIRED_COLUMNS", "UNITS", "LabLog",
-           "conversion_factor", "log_from_columns", "parse_column_map", "read_log", "read_mat_vectors", "unit_of",
+__all__ = ["CANONICAL_COLUMNS", "COLUMN_MAP_PRESETS", "CUE_COLUMNS", "OPTIONAL_COLUMNS", "REQUIRED_COLUMNS", "UNITS",
+           "LabLog", "conversion_factor", "load_column_map", "log_from_columns", "parse_column_map", "read_log", "read_mat_vectors", "unit_of",
            "validate", "write_log"]
 
 #: Columns every log must have (SI units and radians).
@@ -129,6 +131,101 @@ def conversion_factor(source_unit: str | None, target: str) -> float:
         raise ValueError(f"column {target!r} needs a {dim_t} ({target_unit}) but the source unit "
                          f"{source_unit!r} is a {dim_s}")
     return f_s / f_t
+
+
+#: Built-in column maps (``--columns preset:NAME``): templates of common export conventions; the TOML file
+#: format of :func:`load_column_map` holds the same entries (``docs/lab_logs.md``).
+COLUMN_MAP_PRESETS: dict[str, dict] = {
+    # canonical names, as vvsteer simulate writes them
+    "vvsteer": {"description": "vvsteer's own timeseries.csv (canonical names, SI units)", "columns": {}},
+    # a generic export in degrees, km/h and milliseconds with short signal names
+    "generic_deg": {
+        "description": "generic simulator export: time in ms, angles in deg, rates in deg/s, speed in km/h",
+        "columns": {"t_s": "time:ms", "x_m": "pos_x:m", "y_m": "pos_y:m", "psi_rad": "heading:deg",
+                    "yaw_rate_rad_s": "yaw_rate:deg_s", "steering_wheel_angle_rad": "steering_angle:deg",
+                    "speed_m_s": "speed:km_h"}},
+    # vehicle-dynamics style names (ISO 8855 axes), SI except angles in degrees
+    "iso8855_deg": {
+        "description": "ISO 8855-style names: X, Y [m], Yaw angle [deg], Yaw rate [deg/s], SWA [deg], vx [m/s]",
+        "columns": {"t_s": "Time:s", "x_m": "X:m", "y_m": "Y:m", "psi_rad": "YawAngle:deg",
+                    "yaw_rate_rad_s": "YawRate:deg_s", "steering_wheel_angle_rad": "SteeringWheelAngle:deg",
+                    "speed_m_s": "vx:m_s"}},
+}
+
+
+def load_column_map(path: str | os.PathLike) -> dict:
+    """Read a column-map file (TOML or JSON), or a built-in preset ``preset:NAME``.
+
+    The file holds a ``columns`` table of ``target = "source"`` or ``target = "source:unit"`` entries (as
+    in ``--columns``) and optionally ``description`` and ``rate_hz`` (sample rate for logs without time)::
+
+        description = "lab A's simulator export"
+        rate_hz = 60
+        [columns]
+        t_s = "time:ms"
+        steering_wheel_angle_rad = "SWA:deg"
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``.toml`` or ``.json`` file, or ``preset:NAME`` (see :data:`COLUMN_MAP_PRESETS`).
+
+    Returns
+    -------
+    dict
+        ``columns`` (validated by :func:`parse_column_map`), ``description``, ``rate_hz`` (or None).
+
+    Raises
+    ------
+    ValueError
+        For a missing or unparsable file, an unknown preset, or bad entries.
+    """
+    spec = str(path)
+    if spec.startswith("preset:"):
+        name = spec.split(":", 1)[1]
+        if name not in COLUMN_MAP_PRESETS:
+            raise ValueError(f"column map preset {name!r} is not known; expected one of {sorted(COLUMN_MAP_PRESETS)}")
+        raw = COLUMN_MAP_PRESETS[name]
+    else:
+        p = Path(path)
+        if not p.is_file():
+            raise ValueError(f"column-map file {spec!r} does not exist")
+        text = p.read_bytes()
+        try:
+            if p.suffix.lower() == ".toml":
+                try:
+                    import tomllib
+                except ModuleNotFoundError:  # Python 3.10
+                    import tomli as tomllib
+                raw = tomllib.loads(text.decode("utf-8"))
+            elif p.suffix.lower() == ".json":
+                import json
+
+                raw = json.loads(text.decode("utf-8"))
+            else:
+                raise ValueError(f"column-map file {spec!r}: expected a .toml or .json file")
+        except ValueError as exc:
+            raise ValueError(f"column-map file {spec!r} cannot be parsed: {exc}") from None
+    if not isinstance(raw, Mapping) or not isinstance(raw.get("columns", None), Mapping):
+        raise ValueError(f"column map {spec!r}: expected a 'columns' table of target = \"source[:unit]\" entries")
+    unknown = set(raw) - {"columns", "description", "rate_hz", "name"}
+    if unknown:
+        raise ValueError(f"column map {spec!r}: unknown keys {sorted(unknown)}; expected columns, description, rate_hz")
+    for target, source in raw["columns"].items():
+        if not isinstance(source, str):
+            raise ValueError(f"column map {spec!r}: entry {target!r} must be a string \"source[:unit]\"")
+    rate = raw.get("rate_hz")
+    if rate is not None and not (isinstance(rate, (int, float)) and rate > 0):
+        raise ValueError(f"column map {spec!r}: rate_hz must be a positive number, got {rate!r}")
+    return {"columns": parse_column_map(dict(raw["columns"])), "description": str(raw.get("description", "")),
+            "rate_hz": None if rate is None else float(rate)}
+
+
+def _is_map_file(spec) -> bool:
+    if not isinstance(spec, (str, os.PathLike)):
+        return False
+    s = str(spec)
+    return s.startswith("preset:") or (s.lower().endswith((".toml", ".json")) and "=" not in s)
 
 
 def parse_column_map(spec: str | Mapping[str, str] | None) -> dict[str, str]:
@@ -267,14 +364,15 @@ def _read_table(path: Path) -> dict[str, np.ndarray]:
 
 
 def read_mat_vectors(path: str | os.PathLike) -> dict[str, np.ndarray]:
-    """Numeric variables of a MATLAB v4–v7.2 file: vectors become 1-D arrays, scalars 0-d arrays.
+    """Numeric variables of a MATLAB file: vectors become 1-D arrays, scalars 0-d arrays.
 
-    Non-numeric variables (structs, cells, strings) are not read.
+    Non-numeric variables (cells, strings; v5 structs) are not read; fields of a v7.3 struct are
+    named ``struct.field``.
 
     Parameters
     ----------
     path : str or os.PathLike
-        A ``.mat`` file (not v7.3/HDF5).
+        A ``.mat`` file (v4–v7.2 through scipy, v7.3/HDF5 through ``mat73``).
 
     Returns
     -------
@@ -284,17 +382,21 @@ def read_mat_vectors(path: str | os.PathLike) -> dict[str, np.ndarray]:
     Raises
     ------
     ValueError
-        For a v7.3 file or a numeric matrix that is not a vector.
+        For an unreadable file or a numeric matrix that is not a vector.
     """
     import scipy.io
 
     try:
         raw = scipy.io.loadmat(str(path), squeeze_me=False, struct_as_record=True)
-    except NotImplementedError as exc:  # v7.3 (HDF5) files
-        raise ValueError(f"{str(path)!r}: MATLAB v7.3 files are not supported; save with -v7") from exc
+    except NotImplementedError:  # v7.3 (HDF5) files
+        raw = _read_mat73(path)
+    except ValueError as exc:
+        raise ValueError(f"{str(path)!r} is not a readable MATLAB file: {exc}") from None
     out = {}
     for name, value in raw.items():
         if name.startswith("__"):
+            continue
+        if isinstance(value, (list, tuple, str, bytes)):  # cells and strings of a v7.3 file
             continue
         arr = np.asarray(value)
         if arr.dtype.kind not in "biuf":
@@ -305,6 +407,30 @@ def read_mat_vectors(path: str | os.PathLike) -> dict[str, np.ndarray]:
             out[name] = arr.reshape(-1)
         else:
             raise ValueError(f"{str(path)!r}: variable {name!r} has shape {arr.shape}; expected a vector")
+    return out
+
+
+def _read_mat73(path) -> dict:
+    """Variables of a MATLAB v7.3 (HDF5) file through ``mat73``; struct fields flattened to ``struct.field``."""
+    try:
+        import mat73
+    except ModuleNotFoundError:  # pragma: no cover - a dependency
+        raise ValueError(f"{str(path)!r} is a MATLAB v7.3 file; install mat73 to read it") from None
+    try:
+        data = mat73.loadmat(str(path), verbose=False)
+    except Exception as exc:  # noqa: BLE001 - h5py/mat73 raise many kinds
+        raise ValueError(f"{str(path)!r}: cannot read the MATLAB v7.3 file ({type(exc).__name__}: {exc})") from None
+    out = {}
+
+    def walk(prefix, obj):
+        for k, v in obj.items():
+            name = f"{prefix}{k}"
+            if isinstance(v, dict):
+                walk(name + ".", v)
+            else:
+                out[name] = v
+
+    walk("", data)
     return out
 
 
@@ -331,7 +457,8 @@ def read_log(path: str | os.PathLike, columns: str | Mapping[str, str] | None = 
     path : str or os.PathLike
         A ``.csv``/``.txt``, ``.parquet``/``.pq`` or ``.mat`` file.
     columns : str or Mapping, optional
-        Column map (see :func:`parse_column_map`); columns already named canonically, or in another
+        Column map (see :func:`parse_column_map`), or a column-map file ``.toml``/``.json`` or
+        ``preset:NAME`` (see :func:`load_column_map`); columns already named canonically, or in another
         unit of the same quantity (``steering_wheel_angle_deg``), are found without one.
     resample : bool, optional
         Interpolate irregular samples linearly onto a uniform grid at the median interval.
@@ -363,7 +490,17 @@ def read_log(path: str | os.PathLike, columns: str | Mapping[str, str] | None = 
     path = Path(path)
     if not path.exists():
         raise ValueError(f"log file {str(path)!r} does not exist")
-    raw = _read_table(path)
+    if _is_map_file(columns):
+        cmap = load_column_map(columns)
+        columns = cmap["columns"]
+        if rate_hz is None:
+            rate_hz = cmap["rate_hz"]
+        raw = _read_table(path)
+        # a map file names the optional columns of its format too; a log without one is fine
+        columns = {t: src for t, src in columns.items()
+                   if t in REQUIRED_COLUMNS or src in raw or src.rsplit(":", 1)[0] in raw}
+    else:
+        raw = _read_table(path)
     return log_from_columns(raw, columns, source=str(path), resample=resample, rate_hz=rate_hz,
                             min_samples=min_samples, min_duration_s=min_duration_s,
                             irregular_tolerance=irregular_tolerance)
