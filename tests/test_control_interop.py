@@ -205,3 +205,27 @@ def test_time_response_data():
         lin.time_response(res, run=1)
     with pytest.raises(ValueError, match="no time series"):
         lin.time_response(simulate(SteeringConfig(), 1))
+
+
+def test_freq_figures_are_drawn_by_python_control():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from vvsteer.comparisons import frequency as fr
+
+    sweep = lin.loop_sweep(CONT, alphas=(0.6, 1.0), check_simulator=False)
+    fig = fr.plot_loop_bode(sweep)
+    titles = " ".join([a.get_title() for a in fig.axes] + [t.get_text() for t in fig.texts])
+    assert "Gm = " in titles and "Pm = " in titles and "L at α=0·6" in titles  # ct.bode_plot's margins
+    # the exact-delay curve drawn is the FRD's magnitude
+    line = fig.axes[0].get_lines()[0]
+    w, mag = line.get_data()
+    loop = lin.driver_loop(CONT, alpha=0.6)
+    assert np.allclose(mag, np.abs(loop.response(w)), rtol=1e-12)
+    fig2 = fr.plot_nyquist(sweep)
+    re_im = [ln.get_data() for ln in fig2.axes[0].get_lines() if len(ln.get_xdata()) == 2000]
+    assert re_im and np.allclose(re_im[0][0] + 1j * re_im[0][1], loop.response(np.logspace(-0.5, 1.6, 2000)),
+                                 rtol=1e-9, atol=1e-12)
+    plt.close("all")
