@@ -247,3 +247,102 @@ def test_unit_parsing():
 def test_synthetic_helper_is_consistent():
     c = synthetic_columns()
     assert np.allclose(np.gradient(c["psi_rad"], c["t_s"]), c["yaw_rate_rad_s"], atol=1e-3)
+
+
+# ------------------------------------------------------------------ v7.3 .mat files and column-map files
+
+def _write_mat73(path, variables, struct=None):
+    """A MATLAB v7.3 file (HDF5 with MATLAB's 512-byte header) as MATLAB writes it: row vectors of doubles."""
+    import h5py
+
+    header = b"MATLAB 7.3 MAT-file, Platform: GLNXA64, Created on: Thu Jan  1 00:00:00 2026 HDF5 schema 1.00 ."
+    header = header.ljust(116, b" ") + b"\x00" * 8 + b"\x00\x02" + b"IM"
+    with h5py.File(path, "w", userblock_size=512) as h:
+        grp = h if struct is None else h.create_group(struct)
+        if struct is not None:
+            grp.attrs["MATLAB_class"] = np.bytes_("struct")
+        for k, v in variables.items():
+            ds = grp.create_dataset(k, data=np.asarray(v, float).reshape(1, -1))
+            ds.attrs["MATLAB_class"] = np.bytes_("double")
+    with open(path, "r+b") as f:
+        f.write(header.ljust(512, b"\x00"))
+
+
+def _export_deg(columns):
+    """The synthetic log as a simulator export in ms, degrees and deg/s with short names."""
+    return {"time": columns["t_s"] * 1e3, "pos_x": columns["x_m"], "pos_y": columns["y_m"],
+            "heading": np.degrees(columns["psi_rad"]), "yaw_rate": np.degrees(columns["yaw_rate_rad_s"]),
+            "steering_angle": np.degrees(columns["steering_wheel_angle_rad"])}
+
+
+def test_mat73_file_is_read(tmp_path, columns):
+    p = tmp_path / "drive73.mat"
+    _write_mat73(p, _export_deg(columns))
+    with pytest.raises(NotImplementedError):  # scipy refuses it: this really is a v7.3 file
+        scipy.io.loadmat(p)
+    log = L.read_log(p, "preset:generic_deg")
+    for c in ("t_s", "psi_rad", "steering_wheel_angle_rad", "yaw_rate_rad_s"):
+        np.testing.assert_allclose(log[c], columns[c], rtol=1e-12, atol=1e-15)
+    assert "x 0.001" in log.sources["t_s"]
+
+
+def test_mat73_struct_fields(tmp_path, columns):
+    p = tmp_path / "struct73.mat"
+    _write_mat73(p, {k: v for k, v in columns.items()}, struct="run")
+    cmap = {c: f"run.{c}" for c in columns}
+    log = L.read_log(p, cmap)
+    np.testing.assert_array_equal(log["x_m"], columns["x_m"])
+
+
+def test_corrupt_mat_file_is_a_clear_error(tmp_path):
+    p = tmp_path / "bad.mat"
+    p.write_bytes(b"MATLAB 7.3 MAT-file".ljust(128, b" ") + b"not hdf5")
+    with pytest.raises(ValueError, match="bad.mat"):
+        L.read_log(p)
+
+
+def test_column_map_file_toml_and_json(tmp_path, columns):
+    import json
+
+    raw = _export_deg(columns)
+    raw.pop("time")
+    csv = tmp_path / "export.csv"
+    pd.DataFrame(raw).to_csv(csv, index=False)
+    toml = tmp_path / "lab.toml"
+    toml.write_text('description = "lab A"\nrate_hz = 100\n[columns]\nx_m = "pos_x:m"\ny_m = "pos_y"\n'
+                    'psi_rad = "heading:deg"\nyaw_rate_rad_s = "yaw_rate:deg_s"\n'
+                    'steering_wheel_angle_rad = "steering_angle:deg"\nspeed_m_s = "speed:km_h"\n')
+    log = L.read_log(csv, str(toml))  # speed is optional: absent from this export, so not required
+    np.testing.assert_allclose(log["psi_rad"], columns["psi_rad"], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(log["t_s"], np.arange(log.n_samples) / 100)
+    js = tmp_path / "lab.json"
+    js.write_text(json.dumps({"columns": {"t_s": "pos_x:m"}}))
+    with pytest.raises(ValueError, match="t_s"):  # a length as a time
+        L.read_log(csv, str(js))
+
+
+@pytest.mark.parametrize("text, match", [
+    ("[columns]\nbogus = 'x'\n", "not a lab-log column"),
+    ("colums = 1\n", "'columns' table"),
+    ("rate_hz = -1\n[columns]\n", "rate_hz"),
+    ("[columns\n", "cannot be parsed"),
+    ("extra = 1\n[columns]\n", "unknown keys"),
+])
+def test_bad_column_map_file(tmp_path, text, match):
+    f = tmp_path / "m.toml"
+    f.write_text(text)
+    with pytest.raises(ValueError, match=match):
+        L.load_column_map(f)
+
+
+def test_column_map_preset_unknown_and_wrong_units(tmp_path, columns):
+    with pytest.raises(ValueError, match="preset 'nope'"):
+        L.load_column_map("preset:nope")
+    csv = tmp_path / "export.csv"
+    pd.DataFrame(_export_deg(columns)).to_csv(csv, index=False)
+    assert L.read_log(csv, "preset:generic_deg").n_samples == columns["t_s"].size
+    wrong = tmp_path / "wrong.toml"  # the yaw rate is in deg/s but the map says radians: caught
+    wrong.write_text('[columns]\nt_s = "time:ms"\nx_m = "pos_x"\ny_m = "pos_y"\npsi_rad = "heading:deg"\n'
+                     'yaw_rate_rad_s = "yaw_rate:rad_s"\nsteering_wheel_angle_rad = "steering_angle:deg"\n')
+    with pytest.raises(ValueError, match="yaw_rate_rad_s.*deg/s passed as rad/s"):
+        L.read_log(csv, str(wrong))
