@@ -61,9 +61,20 @@ def fit(log, model: str = "continuous", free=None, config=None, **options):
 
     Examples
     --------
-    >>> from vvsteer import fit
-    >>> result = fit("drive.csv", model="continuous", free="K,T_P,c")  # doctest: +SKIP
-    >>> result.values["K_s"], result.stderr["K_s"], result.vaf  # doctest: +SKIP
+    The steering gain K of a simulated drive of the continuous driver (K = 2.04 s), from its log file:
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from vvsteer import SteeringConfig, fit, simulate
+    >>> from vvsteer.io import TIMESERIES_COLUMNS, atomic_write_csv
+    >>> cfg = SteeringConfig(driver="continuous", alpha=0.6, n_cones=4)
+    >>> ts = simulate(cfg, n_runs=1, seed=3, record=True).timeseries[0]
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> path = atomic_write_csv(Path(tmp.name) / "drive.csv", {c: ts[c] for c in TIMESERIES_COLUMNS})
+    >>> result = fit(path, model="continuous", free="K", config=cfg)
+    >>> result.free, round(result.values["K_s"], 1)
+    (('K',), 2.0)
+    >>> tmp.cleanup()
     """
     if model not in FIT_MODELS:
         raise ValueError(f"model={model!r}; expected one of {sorted(FIT_MODELS)}")

@@ -483,9 +483,23 @@ def read_log(path: str | os.PathLike, columns: str | Mapping[str, str] | None = 
 
     Examples
     --------
+    A simulated drive written as a CSV file whose steering column is in degrees, under a name of its own:
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> from vvsteer import SteeringConfig, simulate
+    >>> from vvsteer.io import TIMESERIES_COLUMNS, atomic_write_csv
     >>> from vvsteer.identification.logs import read_log
-    >>> log = read_log("drive.csv", "steering_wheel_angle_rad=SWA_deg", resample=True)  # doctest: +SKIP
-    >>> log.n_samples, log.dt_s, log["yaw_rate_rad_s"][:3]  # doctest: +SKIP
+    >>> ts = simulate(SteeringConfig(n_cones=2), n_runs=1, seed=1, record=True).timeseries[0]
+    >>> cols = {c: ts[c] for c in TIMESERIES_COLUMNS if c != "steering_wheel_angle_rad"}
+    >>> cols["SWA_deg"] = np.degrees(ts["steering_wheel_angle_rad"])
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> path = atomic_write_csv(Path(tmp.name) / "drive.csv", cols)
+    >>> log = read_log(path, "steering_wheel_angle_rad=SWA_deg")
+    >>> log.n_samples, round(log.dt_s, 3), np.allclose(log["steering_wheel_angle_rad"], ts["steering_wheel_angle_rad"])
+    (646, 0.01, True)
+    >>> tmp.cleanup()
     """
     path = Path(path)
     if not path.exists():

@@ -69,8 +69,9 @@ def optimise_mechanism(config: SteeringConfig, mechanism: str, alpha: float, *, 
     --------
     >>> from vvsteer import SteeringConfig
     >>> from vvsteer.ocp import optimise_mechanism
-    >>> optimise_mechanism(SteeringConfig(driver="continuous"), "C", alpha=0.4)  # doctest: +SKIP
-    {'K_s': ...}
+    >>> best = optimise_mechanism(SteeringConfig(driver="continuous", n_cones=4), "C", alpha=0.4)
+    >>> {name: round(value, 2) for name, value in best.items()}
+    {'K_s': 2.07}
     """
     table = MECHANISM_PARAMS.get(config.driver)
     if table is None:

@@ -140,8 +140,9 @@ def optimal_steering(config: SteeringConfig | None = None, n_samples: int | None
     --------
     >>> from vvsteer import SteeringConfig
     >>> from vvsteer.ocp import optimal_steering
-    >>> floor = optimal_steering(SteeringConfig(driver="continuous"))  # doctest: +SKIP
-    >>> floor.J_tot, floor.n_samples  # doctest: +SKIP
+    >>> floor = optimal_steering(SteeringConfig(driver="continuous", n_cones=2))
+    >>> floor.n_samples, round(floor.J_tot, 3)
+    (643, 0.281)
     """
     c = config or SteeringConfig()
     if c.manoeuvre != "slalom":

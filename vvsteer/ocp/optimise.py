@@ -390,9 +390,11 @@ def optimise_continuous(config: SteeringConfig, params=("K_s",), alpha: float | 
     --------
     >>> from vvsteer import SteeringConfig
     >>> from vvsteer.ocp import optimise_continuous
-    >>> cfg = SteeringConfig(driver="continuous", kinematics="small_angle", omega_star_mode="arc_small_angle")
-    >>> res = optimise_continuous(cfg, ("K_s", "W_vis"), alpha=0.4)  # doctest: +SKIP
-    >>> res.optimum, res.J_tot, res.n_cost_evaluations  # doctest: +SKIP
+    >>> cfg = SteeringConfig(driver="continuous", kinematics="small_angle", omega_star_mode="arc_small_angle",
+    ...                      n_cones=4)
+    >>> res = optimise_continuous(cfg, ("K_s", "W_vis"), alpha=0.4)
+    >>> {name: round(value, 2) for name, value in res.optimum.items()}
+    {'K_s': 1.68, 'W_vis': 0.87}
     """
     params = _check_params(params)
     if config.driver != "continuous":

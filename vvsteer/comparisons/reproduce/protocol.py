@@ -219,8 +219,13 @@ def reproduce(config: SteeringConfig | None = None, settings: ReproduceSettings 
 
     Examples
     --------
+    The quick protocol takes a few minutes on two workers (not run here):
+
     >>> from vvsteer.comparisons.reproduce import ReproduceSettings, reproduce
-    >>> rep = reproduce(settings=ReproduceSettings.quick(), n_jobs=2)  # doctest: +SKIP
+    >>> quick = ReproduceSettings.quick()
+    >>> quick.n_runs, quick.alphas, quick.mechanisms
+    (16, (0.0, 0.2, 0.4, 0.6, 0.8, 1.0), ('none', 'A', 'B', 'C', 'D', 'E', 'F'))
+    >>> rep = reproduce(settings=quick, n_jobs=2)  # doctest: +SKIP
     >>> rep.counts()  # doctest: +SKIP
     {'holds': 8, 'fails': 7, 'undecided': 1}
     >>> paths = rep.save("out/quick")  # doctest: +SKIP
