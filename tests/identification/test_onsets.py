@@ -108,3 +108,153 @@ def test_time_varying_accumulator_recovers_parameters():
     assert abs(fit.values["k_per_rad_s"] / k - 1) < 0.15
     assert abs(fit.values["sigma_per_sqrt_s"] / sigma - 1) < 0.15
     assert abs(fit.values["t0_s"] - t0) < 0.02
+
+
+# ------------------------------------------------------------------ the model family (onset_models, vvsteer onsets)
+
+def _t_in():
+    return np.arange(240) / 60.0
+
+
+def _ego_like():
+    """Inputs shaped like TrackSimEgoVisAngle: heading offset plus a lateral-drift growth, rad."""
+    t = _t_in()
+    return {h: np.radians(h) * (1.0 + 0.8 * t) for h in (1.0, 2.0)}
+
+
+def test_pyddm_first_passage_agrees_with_wald_and_the_discrete_reference():
+    """Constant drift, no leak: PyDDM's Fokker–Planck solution, the exact Wald CDF and the project's discrete
+    first-passage solver describe the same process. PyDDM has a second threshold at −1 (an onset in the other
+    direction), whose mass 1/(1 + exp(2v/σ²)) is the whole of its gap to the one-threshold Wald; the discrete
+    solver monitors at Δt and converges to both like √Δt."""
+    from scipy import stats
+
+    from vvsteer.identification.onset_models import _pyddm_G
+    from vvsteer.identification.onsets import first_passage_cdf
+
+    k, s, h = 120.0, 0.9, 1.0
+    v = k * math.radians(h)
+    G = _pyddm_G("plain", _t_in(), {h: np.full(240, math.radians(h))}, (h,))
+    tau, Gp = G({"k_per_rad_s": k, "sigma_per_sqrt_s": s}, h)
+    wald = stats.invgauss(mu=s**2 / v, scale=1 / s**2).cdf(tau)
+    p_lower = 1 / (1 + math.exp(2 * v / s**2))
+    assert np.max(np.abs(Gp - wald)) < p_lower + 0.002
+    errs = []
+    for dt in (0.01, 0.0025, 0.001):
+        c = first_passage_cdf(np.full(int(2 / dt), v), s, dt)
+        errs.append(np.max(np.abs(np.interp(tau, np.arange(c.size) * dt, c) - Gp)))
+    assert errs[2] < errs[1] < errs[0] < 0.04
+    assert errs[2] < 0.015
+
+
+def test_model_family_builds_and_rejects_unknown_names(tmp_path):
+    from vvsteer.identification.onset_models import MODEL_NAMES, build_models
+
+    with pytest.raises(ValueError, match="unknown onset model"):
+        build_models(["nope"])
+    with pytest.raises(ValueError, match="TrackSimEgoVisAngle"):
+        build_models(["collapsing"], tmp_path)
+    assert set(build_models(["wald", "discrete_constant"])) == {"wald", "discrete_constant"}
+    assert len(MODEL_NAMES) == len(set(MODEL_NAMES))
+
+
+def _with_inputs(tmp_path):
+    arr = np.column_stack([np.degrees(np.radians(h) * (1.0 + 0.8 * _t_in())) for h in (0.5, 1.0, 1.5, 2.0)])
+    np.savetxt(tmp_path / "TrackSimEgoVisAngle.csv", arr, delimiter=",")
+    np.savetxt(tmp_path / "TrackSimVisAngleCorrected.csv", arr - arr[0], delimiter=",")
+    return tmp_path
+
+
+def _covers(fit, truth):
+    return {p: fit.ci[p] is not None and fit.ci[p][0] <= truth[p] <= fit.ci[p][1] for p in truth}
+
+
+@pytest.mark.parametrize("ci", ["wald", pytest.param("profile", marks=pytest.mark.slow)])
+def test_wald_recovery_with_truncation_and_intervals(ci):
+    from vvsteer.identification import onset_models as M
+
+    m = M.build_models(["wald"])["wald"]
+    truth = {"k_per_rad_s": 120.0, "sigma_per_sqrt_s": 0.9, "t0_s": 0.08}  # early t0: some onsets <= 0.150 s
+    d = M.simulate_onsets(m, truth, 1500, seed=3)
+    assert d.n_excluded_early > 0 and d.onset_s.min() > 0.15
+    fit = M.fit_model(m, d, ci=ci)
+    assert fit.ci_method == ci
+    assert fit.n_params == 3 and fit.bic > fit.aic and fit.converged and not any(fit.at_bound.values())
+    for p in truth:
+        lo, hi = fit.ci[p]
+        assert lo < fit.values[p] < hi
+        # profile and Wald intervals agree when the likelihood is nearly quadratic (about a minute under load)
+        assert (hi - lo) == pytest.approx(2 * 1.96 * fit.stderr[p], rel=0.25)
+        # the truth within the interval widened by half (t0 and σ of the shifted Wald are biased low by about
+        # one standard error at 3,000 trials; test_wald_interval_coverage measures what that does to coverage)
+        half = (hi - lo) / 2
+        assert lo - half / 2 <= truth[p] <= hi + half / 2, (p, fit.values, fit.ci)
+
+
+@pytest.mark.slow  # about a minute per model: PyDDM solves ~300 likelihoods per fit
+@pytest.mark.parametrize("name,truth", [
+    ("collapsing", {"k_per_rad_s": 90.0, "sigma_per_sqrt_s": 1.0, "bound_tau_s": 1.0, "t0_s": 0.13}),
+    ("t0_spread", {"k_per_rad_s": 110.0, "sigma_per_sqrt_s": 1.0, "t0_s": 0.13, "st0_s": 0.06}),
+    ("leaky", {"k_per_rad_s": 110.0, "sigma_per_sqrt_s": 1.0, "leak_per_s": 2.0, "t0_s": 0.13}),
+    ("gated", {"k_per_rad_s": 110.0, "sigma_per_sqrt_s": 1.0, "gate_rad": 0.005, "t0_s": 0.13}),
+    ("ddm_egocentric", {"k_per_rad_s": 110.0, "sigma_per_sqrt_s": 1.0, "t0_s": 0.13}),
+    ("collapsing_t0_spread", {"k_per_rad_s": 90.0, "sigma_per_sqrt_s": 1.0, "bound_tau_s": 1.0, "t0_s": 0.15,
+                              "st0_s": 0.06}),
+])
+def test_new_models_recover_parameters(tmp_path, name, truth):
+    from vvsteer.identification import onset_models as M
+
+    m = M.build_models([name], _with_inputs(tmp_path))[name]
+    d = M.simulate_onsets(m, truth, 3000, seed=5)
+    fit = M.fit_model(m, d, start={p: v * 1.1 for p, v in truth.items()})
+    for p, v in truth.items():
+        assert abs(fit.values[p] - v) <= max(4 * (fit.stderr[p] if np.isfinite(fit.stderr[p]) else 0),
+                                             0.15 * abs(v)), (p, fit.values, fit.stderr)
+
+
+@pytest.mark.slow  # about 3 minutes: 100 simulated data sets, each fitted
+def test_wald_interval_coverage():
+    """95 % Wald intervals of the onset model cover the truth at about their nominal rate (100 fits)."""
+    from vvsteer.identification import onset_models as M
+
+    m = M.build_models(["wald"])["wald"]
+    truth = {"k_per_rad_s": 120.0, "sigma_per_sqrt_s": 0.9, "t0_s": 0.12}
+    hits = {p: 0 for p in truth}
+    n = 100
+    for seed in range(n):
+        fit = M.fit_model(m, M.simulate_onsets(m, truth, 300, seed=100 + seed), start=truth)
+        for p, ok in _covers(fit, truth).items():
+            hits[p] += ok
+    rates = {p: h / n for p, h in hits.items()}
+    print("coverage", rates)
+    assert all(0.88 <= r <= 0.99 for r in rates.values()), rates
+
+
+def test_onsets_observed_equals_independent_computation(real_data, tmp_path):
+    """The command's `observed` block is the plain per-heading statistics of the CSV after dropping the rows flagged
+    EarlyResponses (all of them, and only them, are the onsets <= 0.150 s)."""
+    import pandas as pd
+
+    from vvsteer.cli.onsets import run_onsets
+
+    csv = real_data / "steering_onsets" / "magnitudedata.csv"
+    res = run_onsets(csv, models=("wald",), per_participant="none", jobs=1, out=tmp_path)
+    frame = pd.read_csv(csv)
+    early = frame["EarlyResponses"].astype(str).str.upper() == "TRUE"
+    assert (frame.loc[early, "FirstSteeringTime"] <= 0.150 + 1e-9).all()
+    assert (frame.loc[~early, "FirstSteeringTime"] > 0.150 + 1e-9).all()
+    kept = frame.loc[~early]
+    assert res["n_excluded_early"] == int(early.sum()) and res["n_trials"] == len(kept)
+    for h, g in kept.groupby(kept["heading"].abs()):
+        t = g["FirstSteeringTime"].to_numpy()
+        o = res["observed"][f"{h:g}"]
+        assert o["n"] == t.size
+        assert o["mean"] == pytest.approx(t.mean(), abs=1e-12)
+        for q, key in ((0.1, "q10"), (0.5, "q50"), (0.9, "q90")):
+            assert o[key] == pytest.approx(float(np.quantile(t, q)), abs=1e-12)
+    assert res["best"] == "wald" and res["models"][0]["name"] == "wald"
+    entry = res["models"][0]
+    assert {"name", "n_params", "loglik", "aic", "bic", "parameters", "predicted"} <= set(entry)
+    assert set(entry["predicted"]) == set(res["observed"])
+    for f in ("onsets.json", "comparison.json", "comparison.md", "onset_comparison.png", "onset_models_best3.png"):
+        assert (tmp_path / f).is_file(), f

@@ -1,0 +1,221 @@
+"""``vvsteer onsets FILE``: fit a family of accumulator models to first-steering times and compare them.
+
+Reads a ``magnitudedata.csv``-style file (heading [deg], FirstSteeringTime [s], pNum, EarlyResponses), excludes the
+early responses, fits each model of :mod:`vvsteer.identification.onset_models` by maximum likelihood (pooled), picks
+the lowest BIC, fits that model per participant, and writes ``onsets.json``, ``comparison.json``/``.md``/``.png`` and
+``onset_models_best3.png`` into ``--out``. The perceptual inputs ``TrackSim*.csv`` are read from the file's folder.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["DEFAULT_MODELS", "register", "run", "run_onsets"]
+
+#: Models fitted by default (``discrete_constant`` and ``discrete_corrected`` on request: see docs/real_data.md).
+DEFAULT_MODELS = ("wald", "discrete_egocentric", "ddm_egocentric", "leaky", "gated", "collapsing", "t0_spread",
+                  "collapsing_t0_spread")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("onsets", help="fit accumulator models to steering-onset times",
+                              description=__doc__)
+    p.add_argument("file", help="onset CSV (heading, FirstSteeringTime, pNum, EarlyResponses)")
+    p.add_argument("--models", default=",".join(DEFAULT_MODELS),
+                   help=f"comma-separated models (default {','.join(DEFAULT_MODELS)})")
+    p.add_argument("--ci", choices=("wald", "profile", "none"), default="wald", help="95%% interval method")
+    p.add_argument("--per-participant", choices=("best", "none", "all"), default="best",
+                   help="per-participant fits of the best model (default), none, or every model")
+    p.add_argument("--jobs", type=int, default=2, help="parallel fits (default 2)")
+    p.add_argument("--out", default=None, help="folder for onsets.json, the comparison table and figures")
+    p.add_argument("--json", action="store_true", help="print the result JSON")
+    p.set_defaults(func=run)
+
+
+def _fit_one(path, name, data_dir, ci, group_pid=None, start=None, maxiter=300):
+    from vvsteer.identification import onset_models as M
+    from vvsteer.identification.onsets import OnsetData, load_onsets
+
+    d = load_onsets(path)
+    if group_pid is not None:
+        m = d.participant == group_pid
+        d = OnsetData(heading_rad=d.heading_rad[m], onset_s=d.onset_s[m], participant=d.participant[m],
+                      n_excluded_early=d.n_excluded_early, source=d.source)
+    headings = sorted(set(np.round(np.degrees(d.heading_rad), 6).tolist()))
+    model = M.build_models([name], data_dir, headings)[name]
+    group = "pooled" if group_pid is None else f"participant {int(group_pid)}"
+    fit = M.fit_model(model, d, ci=ci, start=start, group=group, maxiter=maxiter)
+    out = fit.to_dict()
+    out["description"] = model.description
+    out["engine"] = model.engine
+    if group_pid is not None:
+        out["observed"] = M.observed_summary(d)
+        out["meets_goal"] = M.meets_goal(fit.predicted, out["observed"])
+    return out
+
+
+def run_onsets(path, models=DEFAULT_MODELS, ci="wald", per_participant="best", jobs=2, out=None) -> dict:
+    """Fit the models (pooled, then per participant) and write the tables and figures.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The onset CSV.
+    models : sequence of str, optional
+        Model names (:data:`vvsteer.identification.onset_models.MODEL_NAMES`).
+    ci : {"wald", "profile", "none"}, optional
+        Interval method.
+    per_participant : {"best", "none", "all"}, optional
+        Which models to fit per participant.
+    jobs : int, optional
+        Parallel fits (joblib).
+    out : str or pathlib.Path, optional
+        Output folder.
+
+    Returns
+    -------
+    dict
+        ``models``, ``observed``, ``best``, ``comparison``, ``per_participant``, ``goal``, ``config``.
+    """
+    from joblib import Parallel, delayed
+
+    from vvsteer.identification import onset_models as M
+    from vvsteer.identification.onsets import load_onsets
+
+    path = Path(path)
+    data = load_onsets(path)
+    M.build_models(models, path.parent)  # validates names and inputs before any work
+    t_start = time.perf_counter()
+    fits = Parallel(n_jobs=jobs)(delayed(_fit_one)(str(path), n, str(path.parent), ci) for n in models)
+    observed = M.observed_summary(data)
+    for f in fits:
+        f["meets_goal"] = M.meets_goal(f["predicted"], observed)
+    best = min(fits, key=lambda f: f["bic"])["name"]
+    table = _comparison(fits)
+    pids = [int(p) for p in np.unique(data.participant)]
+    chosen = {"best": [best], "none": [], "all": list(models)}[per_participant]
+    per = {}
+    tasks = []
+    for name in chosen:
+        start = {p: v["value"] for p, v in next(f for f in fits if f["name"] == name)["parameters"].items()}
+        for pid in pids:
+            st = dict(start)
+            tmin = float(data.onset_s[data.participant == pid].min())
+            st["t0_s"] = min(st["t0_s"], tmin - 0.03)
+            tasks.append((name, pid, st))
+    if tasks:
+        rows = Parallel(n_jobs=jobs)(delayed(_fit_one)(str(path), n, str(path.parent), "wald", pid, st, 200)
+                                     for n, pid, st in tasks)
+        for (n, pid, _), r in zip(tasks, rows):
+            per.setdefault(n, []).append(r)
+    result = {
+        "source": str(path), "n_trials": int(data.onset_s.size), "n_excluded_early": data.n_excluded_early,
+        "exclusion": list(data.notes) + [f"likelihood conditioned on T > {M.truncation_s(data):.4f} s "
+                                         "(the excluded early responses are the onsets <= 0.150 s)"],
+        "observed": observed, "models": fits, "best": best, "comparison": table,
+        "goal": {"median_tol_s": 0.030, "tail_tol_s": 0.060,
+                 "pooled_best_meets": next(f for f in fits if f["name"] == best)["meets_goal"],
+                 "per_participant": {n: {"n_meet": int(sum(r["meets_goal"] for r in rows_)),
+                                         "n_participants": len(rows_)} for n, rows_ in per.items()}},
+        "per_participant": per,
+        "config": {"models": list(models), "ci": ci, "per_participant": per_participant, "jobs": jobs,
+                   "frame_s": M.FRAME_S, "solver_window_s": M.T_DUR_S, "seed": None,
+                   "note": "deterministic (no random numbers); Nelder–Mead from fixed starts",
+                   "wall_time_s": None, "cpu_count": os.cpu_count()},
+    }
+    result["config"]["wall_time_s"] = time.perf_counter() - t_start
+    if out is not None:
+        _write(result, data, Path(out), path.parent)
+    return result
+
+
+def _comparison(fits):
+    amin = min(f["aic"] for f in fits)
+    bmin = min(f["bic"] for f in fits)
+    w = np.array([math.exp(-0.5 * (f["aic"] - amin)) for f in fits])
+    w = w / w.sum()
+    rows = [{"name": f["name"], "n_params": f["n_params"], "loglik": f["loglik"], "aic": f["aic"], "bic": f["bic"],
+             "delta_aic": f["aic"] - amin, "delta_bic": f["bic"] - bmin, "akaike_weight": float(wi),
+             "meets_goal": f["meets_goal"]} for f, wi in zip(fits, w)]
+    return sorted(rows, key=lambda r: r["bic"])
+
+
+def comparison_markdown(table, observed, fits) -> str:
+    """The comparison table and predicted quantiles as Markdown."""
+    lines = ["| model | k | log L | ΔAIC | ΔBIC | Akaike weight | meets goal |", "|---|---|---|---|---|---|---|"]
+    for r in table:
+        lines.append(f"| {r['name']} | {r['n_params']} | {r['loglik']:.1f} | {r['delta_aic']:.1f} | "
+                     f"{r['delta_bic']:.1f} | {r['akaike_weight']:.3g} | {'yes' if r['meets_goal'] else 'no'} |")
+    hs = list(observed)
+    lines += ["", "| model | " + " | ".join(f"{h}°: 10 / 50 / 90 % (s)" for h in hs) + " |",
+              "|---|" + "---|" * len(hs)]
+    lines.append("| observed | " + " | ".join(f"{observed[h]['q10']:.3f} / {observed[h]['q50']:.3f} / "
+                                             f"{observed[h]['q90']:.3f}" for h in hs) + " |")
+    by = {f["name"]: f for f in fits}
+    for r in table:
+        p = by[r["name"]]["predicted"]
+        lines.append(f"| {r['name']} | " + " | ".join(f"{p[h]['q10']:.3f} / {p[h]['q50']:.3f} / {p[h]['q90']:.3f}"
+                                                       for h in hs) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _write(result, data, out: Path, data_dir: Path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from vvsteer.identification import onset_models as M
+    from vvsteer.identification.onsets import plot_cdf_comparison
+    from vvsteer.io import atomic_savefig, atomic_write_json
+
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out / "onsets.json", result)
+    atomic_write_json(out / "comparison.json", result["comparison"])
+    (out / "comparison.md").write_text(comparison_markdown(result["comparison"], result["observed"],
+                                                           result["models"]))
+    table = result["comparison"]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 0.45 * len(table) + 1.5))
+    names = [r["name"] for r in table][::-1]
+    axes[0].barh(names, [r["delta_bic"] for r in table][::-1], color="C0")
+    axes[0].set_xlabel("ΔBIC (to the best)")
+    axes[1].barh(names, [r["akaike_weight"] for r in table][::-1], color="C1")
+    axes[1].set_xlabel("Akaike weight")
+    axes[1].set_yticklabels([])
+    fig.suptitle("Onset models: comparison on the pooled data")
+    fig.tight_layout()
+    atomic_savefig(fig, out / "onset_comparison.png", dpi=110)
+    plt.close(fig)
+    headings = [float(h) for h in result["observed"]]
+    models = M.build_models([r["name"] for r in table[:3]], data_dir, headings)
+    by = {f["name"]: f for f in result["models"]}
+    curves = {}
+    for r in table[:3]:
+        vals = {p: v["value"] for p, v in by[r["name"]]["parameters"].items()}
+        curves[f"{r['name']} (ΔBIC {r['delta_bic']:.0f})"] = (
+            lambda m_, v_: lambda h, t: m_.onset_cdf(v_, float(h))(t))(models[r["name"]], vals)
+    plot_cdf_comparison(data, curves, out / "onset_models_best3.png",
+                        "Best three onset models (lowest BIC), pooled fits, against the observed onsets")
+
+
+def run(args: argparse.Namespace) -> int:
+    models = tuple(m.strip() for m in args.models.split(",") if m.strip())
+    if not models:
+        raise ValueError("--models is empty")
+    if args.jobs < 1:
+        raise ValueError(f"--jobs must be at least 1, got {args.jobs}")
+    res = run_onsets(args.file, models, args.ci, args.per_participant, args.jobs, args.out)
+    if args.json:
+        print(json.dumps(res, indent=1))
+    else:
+        print(comparison_markdown(res["comparison"], res["observed"], res["models"]))
+        print(f"best (lowest BIC): {res['best']}; meets the goal pooled: {res['goal']['pooled_best_meets']}")
+        for n, g in res["goal"]["per_participant"].items():
+            print(f"{n}: {g['n_meet']} of {g['n_participants']} participants meet the goal")
+    return 0

@@ -1,0 +1,648 @@
+"""A family of accumulator models of steering-onset times, fitted by maximum likelihood and compared.
+
+Every model is "onset T = non-decision time + first passage of an evidence accumulator to a threshold" and differs
+only in how the first-passage (decision-time) distribution G(τ) is produced:
+
+- ``wald``: constant drift k·h, one threshold at 1, noise σ (continuous; the shifted-Wald of :mod:`.onsets`).
+- ``discrete_<input>``: the model's own discrete accumulator (paper §2.1.2; docs/model.md)
+  A_i = A_{i−1} + k θ_i Δt + σ√Δt n_i, threshold 1, Δt = 0.01 s, fed θ(t) = the heading offset (``constant``), the
+  egocentric visual angle or the corrected visual angle of ``TrackSim*.csv``; the project's exact discrete
+  first-passage solver (:func:`.onsets.first_passage_cdf`) gives G. This is the reference.
+- ``ddm_egocentric`` (PyDDM, Fokker–Planck on a grid): dA = k θ_ego(t) dt + σ dW between the two thresholds ±1 of
+  the model (a first steering in either direction is an onset), the continuous counterpart of
+  ``discrete_egocentric``;
+- ``leaky``: dA = (k θ_ego(t) − λ A) dt + σ dW (leak λ ≥ 0);
+- ``gated``: dA = k max(θ_ego(t) − ε₀, 0) dt + σ dW (gate ε₀ ≥ 0, rad);
+- ``collapsing``: thresholds ±exp(−t/τ_b) (a collapsing bound, time constant τ_b);
+- ``t0_spread``: ``ddm_egocentric`` with a between-trial uniform spread of the non-decision time, width s_t0;
+- ``collapsing_t0_spread``: both.
+
+**Observation model** (all models). Non-decision time: T = t0 + τ (or t0 + u + τ, u ~ U(−s_t0/2, s_t0/2)), applied
+here to G by interpolation (so the likelihood is smooth in t0). Onsets are quantised to the 60 Hz frames, so a trial
+at frame time t_j contributes P(t_j − b/2 < T ≤ t_j + b/2), b = 1/60 s. Early (anticipatory) responses are excluded
+from the data (``EarlyResponses`` = TRUE, exactly the onsets ≤ 0.150 s), so the likelihood is conditioned on
+T > c, c = 0.150 s + b/2, and on a passage within the solver's 2-s decision window (a "no onset" outcome no trial
+has; the latest onset in the data is 1.75 s): log L = Σ_j log[(F(t_j + b/2) − F(t_j − b/2)) / (F(∞) − F(c))]. The predicted quantiles and means are
+those of the same truncated distribution, so they compare with the observed statistics after the exclusion.
+
+Estimates maximise log L (L-BFGS-B then Nelder–Mead, in log coordinates for the positive scale parameters);
+standard errors are those of the observed information (``numdifftools`` Hessian of −log L at the estimate, delta
+method back to the natural units); 95 % intervals are Wald intervals in the fitted coordinates (asymmetric in natural
+units for log-coordinates) or, with ``ci="profile"``, profile-likelihood intervals (−2 Δlog L = 3.84). Parameters
+within 10⁻³ (fitted coordinates) of a bound are flagged and get no standard error.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy import optimize, stats
+
+from .onsets import OnsetData, first_passage_cdf, load_tracksim
+
+__all__ = ["FRAME_S", "MODEL_NAMES", "ModelFit", "OnsetModel", "Param", "build_models", "comparison_table",
+           "fit_model", "meets_goal", "observed_summary", "predicted_summary", "simulate_onsets"]
+
+#: Frame period of the onset data [s] (60 Hz).
+FRAME_S = 1.0 / 60.0
+#: Decision-time window of the numerical solvers [s].
+T_DUR_S = 2.0
+#: The models :func:`build_models` can make, in the order they are reported.
+MODEL_NAMES = ("wald", "discrete_constant", "discrete_egocentric", "discrete_corrected", "ddm_egocentric", "leaky",
+               "gated", "collapsing", "t0_spread", "collapsing_t0_spread")
+_INPUT_FILES = {"egocentric": "TrackSimEgoVisAngle.csv", "corrected": "TrackSimVisAngleCorrected.csv"}
+
+
+@dataclass(frozen=True)
+class Param:
+    """A free parameter: name (with unit suffix), bounds in natural units, start, and whether it is fitted in log."""
+
+    name: str
+    lower: float
+    upper: float
+    start: float
+    log: bool = False
+
+    def to_x(self, v):
+        return math.log(v) if self.log else float(v)
+
+    def from_x(self, x):
+        return math.exp(x) if self.log else float(x)
+
+    @property
+    def x_bounds(self):
+        return (self.to_x(self.lower), self.to_x(self.upper))
+
+
+@dataclass
+class OnsetModel:
+    """One accumulator model: its parameters and its decision-time CDF G(τ) per heading.
+
+    Parameters
+    ----------
+    name : str
+        Model name (:data:`MODEL_NAMES`).
+    description : str
+        The process and the solver, in words.
+    params : tuple of Param
+        Free parameters; ``t0_s`` (and ``st0_s`` for a t0 spread) are the non-decision parameters.
+    decision_cdf : callable
+        ``(values: dict, heading_deg: float) -> (tau_s, G)``: the first-passage CDF on a grid τ (s) from 0.
+    engine : str
+        What computes G (``scipy.stats.invgauss``, ``first_passage_cdf``, ``pyddm``).
+    """
+
+    name: str
+    description: str
+    params: tuple
+    decision_cdf: object
+    engine: str
+
+    @property
+    def names(self):
+        return tuple(p.name for p in self.params)
+
+    def onset_cdf(self, values: dict, heading_deg: float):
+        """The onset CDF F(t) = P(T ≤ t) as a callable of t [s] (non-decision time applied to G)."""
+        tau, G = self.decision_cdf(values, heading_deg)
+        t0 = values["t0_s"]
+        st0 = values.get("st0_s", 0.0)
+        if st0 <= 1e-9:
+            return lambda t: np.interp(np.asarray(t, float) - t0, tau, G, left=0.0, right=G[-1])
+        # uniform spread of t0 on [t0 − s/2, t0 + s/2]: F(t) = (H(t − t0 + s/2) − H(t − t0 − s/2)) / s, H = ∫G
+        dtau = np.diff(tau)
+        H = np.concatenate(([0.0], np.cumsum(0.5 * (G[1:] + G[:-1]) * dtau)))
+
+        def Hx(u):
+            u = np.asarray(u, float)
+            inside = np.interp(u, tau, H, left=0.0)
+            return np.where(u > tau[-1], H[-1] + G[-1] * (u - tau[-1]), inside)
+        return lambda t: (Hx(np.asarray(t, float) - t0 + st0 / 2) - Hx(np.asarray(t, float) - t0 - st0 / 2)) / st0
+
+
+@dataclass
+class ModelFit:
+    """Maximum-likelihood fit of one :class:`OnsetModel`.
+
+    Parameters
+    ----------
+    name : str
+        The model.
+    values, stderr : dict
+        Parameter -> estimate, standard error (NaN at a bound or with a non-positive-definite Hessian).
+    ci : dict
+        Parameter -> [lower, upper] 95 % interval (None where not available).
+    at_bound : dict
+        Parameter -> whether the estimate is at a bound.
+    loglik : float
+        log L at the estimate (the truncated, frame-binned likelihood of the module docstring).
+    n_params, n_trials : int
+        Free parameters and trials.
+    converged : bool
+        Whether an optimiser reported success.
+    ci_method : str
+        ``"wald"`` or ``"profile"``.
+    group : str
+        ``"pooled"`` or ``"participant N"``.
+    """
+
+    name: str
+    values: dict
+    stderr: dict
+    ci: dict
+    at_bound: dict
+    loglik: float
+    n_params: int
+    n_trials: int
+    converged: bool
+    ci_method: str
+    group: str = "pooled"
+    predicted: dict = field(default_factory=dict)
+
+    @property
+    def aic(self):
+        return 2 * self.n_params - 2 * self.loglik
+
+    @property
+    def bic(self):
+        return self.n_params * math.log(self.n_trials) - 2 * self.loglik
+
+    def to_dict(self) -> dict:
+        """JSON-ready: name, n_params, loglik, aic, bic, parameters {p: value, stderr, ci, at_bound}, predicted."""
+        def num(x):
+            return None if x is None or not math.isfinite(x) else float(x)
+        return {"name": self.name, "group": self.group, "n_params": self.n_params, "n_trials": self.n_trials,
+                "loglik": self.loglik, "aic": self.aic, "bic": self.bic, "converged": self.converged,
+                "ci_method": self.ci_method,
+                "parameters": {p: {"value": self.values[p], "stderr": num(self.stderr[p]),
+                                   "ci": None if self.ci[p] is None else [num(c) for c in self.ci[p]],
+                                   "at_bound": self.at_bound[p]} for p in self.values},
+                "predicted": self.predicted}
+
+
+# ------------------------------------------------------------------------------------------------ the models
+
+def _wald_G(values, h_deg):
+    tau = np.linspace(0.0, T_DUR_S, 2001)
+    k, s = values["k_per_rad_s"], values["sigma_per_sqrt_s"]
+    v = k * math.radians(h_deg)
+    return tau, stats.invgauss(mu=s**2 / v, scale=1.0 / s**2).cdf(tau)
+
+
+def _discrete_G(inputs, dt_s=0.01):
+    n = int(round(T_DUR_S / dt_s))
+    tg = np.arange(n) * dt_s
+    res = {h: (np.interp(tg, inputs[0], inputs[1][h]) if inputs[1] is not None else np.full(n, math.radians(h)))
+           for h in (inputs[2])}
+
+    def G(values, h_deg):
+        cdf = first_passage_cdf(values["k_per_rad_s"] * res[h_deg], values["sigma_per_sqrt_s"], dt_s)
+        return np.arange(cdf.size) * dt_s, cdf
+    return G
+
+
+def _pyddm_G(kind, t_in, theta, headings, dx=0.01, dt=0.002):
+    """G from PyDDM (Crank–Nicolson / implicit Fokker–Planck), two thresholds ±B(t), start 0; an onset is a passage
+    of either threshold (so G is the sum of both first-passage densities). With dt = 5 ms the log-likelihood of the
+    6,000 onsets is rough at the 1-unit level between nearby σ; 2 ms makes it smooth."""
+    import pyddm
+
+    inputs = {h: theta[h] for h in headings}
+
+    def ego(h, t):
+        return float(np.interp(t, t_in, inputs[h]))
+    drift = {"plain": lambda k, h, t: k * ego(h, t),
+             "leaky": lambda k, lam, h, t, x: k * ego(h, t) - lam * x,
+             "gated": lambda k, eps0, h, t: k * max(ego(h, t) - eps0, 0.0),
+             "collapsing": lambda k, h, t: k * ego(h, t)}[kind]
+    params = {"k": (1.0, 5000.0), "s": (0.05, 20.0)}
+    if kind == "leaky":
+        params["lam"] = (0.0, 50.0)
+    if kind == "gated":
+        params["eps0"] = (0.0, 0.05)
+    bound = 1.0
+    if kind == "collapsing":
+        params["taub"] = (0.01, 100.0)
+        bound = lambda taub, t: math.exp(-t / taub)  # noqa: E731
+    model = pyddm.gddm(drift=drift, noise="s", bound=bound, nondecision=0, mixture_coef=0, parameters=params,
+                       conditions=["h"], dx=dx, dt=dt, T_dur=T_DUR_S)
+    order = model.get_model_parameter_names()
+    key = {"k": "k_per_rad_s", "noise": "sigma_per_sqrt_s", "s": "sigma_per_sqrt_s", "lam": "leak_per_s",
+           "eps0": "gate_rad", "taub": "bound_tau_s"}
+    tau = model.t_domain()
+
+    def G(values, h_deg):
+        model.set_model_parameters([values[key[n]] for n in order])
+        sol = model.solve({"h": h_deg})
+        pdf = sol.pdf("correct") + sol.pdf("error")
+        return tau, np.clip(np.cumsum(pdf) * dt, 0.0, 1.0)
+    return G
+
+
+def build_models(names=None, data_dir: str | Path | None = None, headings_deg=(1.0, 2.0)) -> dict:
+    """Make the requested models (default all of :data:`MODEL_NAMES` whose inputs are available).
+
+    Parameters
+    ----------
+    names : sequence of str, optional
+        Models to build.
+    data_dir : str or pathlib.Path, optional
+        Folder with ``TrackSimEgoVisAngle.csv`` and ``TrackSimVisAngleCorrected.csv`` (the perceptual inputs θ(t),
+        degrees at 60 Hz); without it only ``wald`` and ``discrete_constant`` can be built.
+    headings_deg : sequence of float, optional
+        Heading offsets of the data [deg].
+
+    Returns
+    -------
+    dict of str to OnsetModel
+        In :data:`MODEL_NAMES` order.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name, or a model whose input file is missing.
+    """
+    want = list(MODEL_NAMES) if names is None else list(names)
+    unknown = [n for n in want if n not in MODEL_NAMES]
+    if unknown:
+        raise ValueError(f"unknown onset model(s) {unknown}; choose from {list(MODEL_NAMES)}")
+    headings = tuple(float(h) for h in headings_deg)
+    inputs = {}
+    for key, fname in _INPUT_FILES.items():
+        if data_dir is not None and (Path(data_dir) / fname).is_file():
+            inputs[key] = load_tracksim(Path(data_dir) / fname)
+    t0 = Param("t0_s", 0.0, 0.158, 0.10)
+    k = Param("k_per_rad_s", 1.0, 5000.0, 120.0, log=True)
+    s = Param("sigma_per_sqrt_s", 0.05, 20.0, 0.9, log=True)
+    st0 = Param("st0_s", 0.0, 0.3, 0.08)
+    out = {}
+    for n in MODEL_NAMES:
+        if n not in want:
+            continue
+        needs = "corrected" if n == "discrete_corrected" else (
+            None if n in ("wald", "discrete_constant") else "egocentric")
+        if needs and needs not in inputs:
+            raise ValueError(f"model {n!r} needs {_INPUT_FILES[needs]} beside the onset file")
+        if n == "wald":
+            out[n] = OnsetModel(n, "dA = k·h dt + σ dW, one threshold 1 (shifted Wald)", (k, s, t0), _wald_G,
+                                "scipy.stats.invgauss")
+        elif n.startswith("discrete_"):
+            src = n.split("_", 1)[1]
+            inp = (None, None, headings) if src == "constant" else (*inputs[src], headings)
+            label = {"constant": "θ = h", "egocentric": "θ = egocentric visual angle",
+                     "corrected": "θ = corrected visual angle"}[src]
+            kk = Param("k_per_rad_s", 1.0, 5000.0, 500.0 if src == "corrected" else 120.0, log=True)
+            out[n] = OnsetModel(n, f"discrete accumulator A_i = A_(i−1) + kθ_iΔt + σ√Δt n_i, Δt = 0.01 s, {label}",
+                                (kk, s, t0), _discrete_G(inp), "vvsteer first_passage_cdf")
+        else:
+            t_in, theta = inputs["egocentric"]
+            kind = {"ddm_egocentric": "plain", "leaky": "leaky", "gated": "gated", "collapsing": "collapsing",
+                    "t0_spread": "plain", "collapsing_t0_spread": "collapsing"}[n]
+            extra = {"plain": (), "leaky": (Param("leak_per_s", 0.0, 50.0, 1.0),),
+                     "gated": (Param("gate_rad", 0.0, 0.05, 0.002),),
+                     "collapsing": (Param("bound_tau_s", 0.01, 100.0, 1.0, log=True),)}[kind]
+            ps = (k, s, *extra, t0) + ((st0,) if n.endswith("t0_spread") else ())
+            desc = {"plain": "dA = kθ_ego(t) dt + σ dW, thresholds ±1",
+                    "leaky": "dA = (kθ_ego(t) − λA) dt + σ dW, thresholds ±1",
+                    "gated": "dA = k·max(θ_ego(t) − ε₀, 0) dt + σ dW, thresholds ±1",
+                    "collapsing": "dA = kθ_ego(t) dt + σ dW, thresholds ±exp(−t/τ_b)"}[kind]
+            if n.endswith("t0_spread"):
+                desc += ", t0 ~ U(t0 − s_t0/2, t0 + s_t0/2)"
+            out[n] = OnsetModel(n, desc, ps, _pyddm_G(kind, t_in, theta, headings), "pyddm")
+    return out
+
+
+# --------------------------------------------------------------------------------------------- likelihood
+
+def _cells(data: OnsetData):
+    """(heading_deg, frame index j, count) cells of the binned data."""
+    h = np.round(np.degrees(data.heading_rad), 6)
+    j = np.round(np.asarray(data.onset_s) / FRAME_S).astype(int)
+    out = {}
+    for hl in sorted(set(h.tolist())):
+        jj, cnt = np.unique(j[h == hl], return_counts=True)
+        out[hl] = (jj, cnt)
+    return out
+
+
+def truncation_s(data: OnsetData) -> float:
+    """Left truncation point c of the likelihood [s]: half a frame above the latest excluded early response
+    (0.150 s in the published data), 0 when nothing was excluded."""
+    if data.n_excluded_early == 0:
+        return 0.0
+    return 0.150 + FRAME_S / 2
+
+
+def loglik(model: OnsetModel, values: dict, cells: dict, c_s: float) -> float:
+    """log L of binned onsets under ``model`` (module docstring), conditioned on T > c_s."""
+    total = 0.0
+    for hl, (jj, cnt) in cells.items():
+        F = model.onset_cdf(values, hl)
+        lo, hi = F((jj - 0.5) * FRAME_S), F((jj + 0.5) * FRAME_S)
+        p = hi - lo
+        # conditioned on c_s < T and on a passage within the solver window (the data have no "no onset" trials)
+        norm = float(F(T_DUR_S + 10.0)) - (float(F(c_s)) if c_s > 0 else 0.0)
+        total += float(np.sum(cnt * np.log(np.maximum(p, 1e-300)))) - float(cnt.sum()) * math.log(max(norm, 1e-300))
+    return total
+
+
+# ------------------------------------------------------------------------------------------------ fitting
+
+def _x_of(model, values):
+    return np.array([p.to_x(values[p.name]) for p in model.params])
+
+
+def _values_of(model, x):
+    return {p.name: p.from_x(xi) for p, xi in zip(model.params, x)}
+
+
+def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict | None = None,
+              group: str = "pooled", maxiter: int = 400) -> ModelFit:
+    """Maximum-likelihood fit of ``model`` to the onsets, with standard errors and 95 % intervals.
+
+    Parameters
+    ----------
+    model : OnsetModel
+        From :func:`build_models`.
+    data : OnsetData
+        Trials (from :func:`.onsets.load_onsets`; the exclusion it records sets the truncation).
+    ci : {"wald", "profile", "none"}, optional
+        Interval method (module docstring).
+    start : dict, optional
+        Starting values (natural units); default each parameter's start.
+    group : str, optional
+        Label.
+    maxiter : int, optional
+        Nelder–Mead iteration cap of the polishing step.
+
+    Returns
+    -------
+    ModelFit
+        With ``predicted`` filled by :func:`predicted_summary`.
+    """
+    if ci not in ("wald", "profile", "none"):
+        raise ValueError(f"ci must be 'wald', 'profile' or 'none', got {ci!r}")
+    cells = _cells(data)
+    c_s = truncation_s(data)
+    t_min = float(np.min(data.onset_s)) - FRAME_S / 2
+    params = list(model.params)
+    # t0 (+ half its spread) below the earliest onset bin
+    xb = [p.x_bounds for p in params]
+    it0 = model.names.index("t0_s")
+    xb[it0] = (0.0, min(xb[it0][1], t_min - 1e-3))
+    lo, hi = np.array([b[0] for b in xb]), np.array([b[1] for b in xb])
+    vals0 = {p.name: p.start for p in params}
+    vals0.update(start or {})
+    x0 = np.clip(_x_of(model, vals0), lo + 1e-6, hi - 1e-6)
+
+    def nll(x):
+        x = np.clip(x, lo, hi)
+        v = _values_of(model, x)
+        if "st0_s" in v and v["t0_s"] - v["st0_s"] / 2 < 0:
+            return 1e10 + 1e6 * (v["st0_s"] / 2 - v["t0_s"])
+        return -loglik(model, v, cells, c_s)
+
+    # Nelder–Mead: the numerical first-passage likelihoods are smooth only to ~0.1 in log L at fine scales, which
+    # stalls finite-difference gradients; the simplex starts with steps of ~10 % (0.01 s for times)
+    simplex = [x0]
+    for i, p in enumerate(params):
+        e = x0.copy()
+        step = 0.1 if p.log else (0.01 if p.name.endswith("_s") else 0.1 * (p.upper - p.lower))
+        e[i] = x0[i] + step if x0[i] + step <= hi[i] else x0[i] - step
+        simplex.append(e)
+    best = optimize.minimize(nll, x0, method="Nelder-Mead",
+                             options={"xatol": 1e-4, "fatol": 1e-2, "maxiter": maxiter, "maxfev": 2 * maxiter,
+                                      "initial_simplex": np.array(simplex)})
+    r1 = r2 = best
+    xhat = np.clip(best.x, lo, hi)
+    f_hat = nll(xhat)
+    width = hi - lo
+    at = (xhat - lo < 1e-3 * np.maximum(1, 0 * width)) | (hi - xhat < 1e-3)
+    # the t0 upper limit is the data's earliest onset, a natural edge; it is a bound like the others
+    free = np.flatnonzero(~at)
+    names = model.names
+    values = _values_of(model, xhat)
+    stderr = {n: float("nan") for n in names}
+    cis = {n: None for n in names}
+    cov = None
+    if free.size:
+        import numdifftools as nd
+
+        def sub(z):
+            x = xhat.copy()
+            x[free] = z
+            return nll(x)
+        # steps large against the solvers' fine-scale roughness, small against the curvature (s.e. ~1 %)
+        step = np.array([1e-2 if params[i].log else (2e-3 if params[i].name.endswith("_s") else 1e-2 * (
+            params[i].upper - params[i].lower)) for i in free])
+        try:
+            Hm = nd.Hessian(sub, step=step, method="central")(xhat[free])
+            cov = np.linalg.inv(Hm)
+            if not (np.all(np.isfinite(cov)) and np.all(np.diag(cov) > 0)):
+                cov = None
+        except (np.linalg.LinAlgError, ValueError):
+            cov = None
+    if cov is not None:
+        for a, i in enumerate(free):
+            sx = math.sqrt(cov[a, a])
+            p = params[i]
+            stderr[p.name] = values[p.name] * sx if p.log else sx
+            if ci == "wald":
+                cis[p.name] = [p.from_x(xhat[i] - 1.959964 * sx), p.from_x(xhat[i] + 1.959964 * sx)]
+    if ci == "profile":
+        for a, i in enumerate(free):
+            sx = math.sqrt(cov[a, a]) if cov is not None else 0.05 * max(abs(xhat[i]), 0.1)
+            cis[params[i].name] = _profile_ci(nll, xhat, f_hat, i, sx, lo, hi, params[i])
+    fit = ModelFit(name=model.name, values=values, stderr=stderr, ci=cis,
+                   at_bound={n: bool(at[i]) for i, n in enumerate(names)}, loglik=-f_hat, n_params=len(params),
+                   n_trials=int(data.onset_s.size), converged=bool(r1.success or r2.success), ci_method=ci,
+                   group=group)
+    fit.predicted = predicted_summary(model, values, sorted(cells), c_s)
+    return fit
+
+
+def _profile_ci(nll, xhat, f_hat, i, sx, lo, hi, p):
+    """Profile-likelihood 95 % interval of coordinate i: where min over the others of −log L rises by 1.92."""
+    others = [j for j in range(xhat.size) if j != i]
+
+    def prof(xi):
+        def g(z):
+            x = xhat.copy()
+            x[i] = xi
+            x[others] = z
+            return nll(x)
+        r = optimize.minimize(g, xhat[others], method="Nelder-Mead",
+                              options={"xatol": 1e-4, "fatol": 1e-3, "maxiter": 150})
+        return r.fun - f_hat - 1.920729
+
+    out = []
+    for sgn in (-1, 1):
+        edge = hi[i] if sgn > 0 else lo[i]
+        a = xhat[i]
+        b = xhat[i] + sgn * 2.5 * sx
+        b = min(b, edge) if sgn > 0 else max(b, edge)
+        try:
+            if prof(b) < 0:
+                out.append(p.from_x(edge) if abs(b - edge) < 1e-12 else None)
+                continue
+            out.append(p.from_x(optimize.brentq(prof, min(a, b), max(a, b), xtol=1e-4 * max(sx, 1e-6))))
+        except ValueError:
+            out.append(None)
+    return out
+
+
+# ------------------------------------------------------------------------------------------- summaries
+
+def observed_summary(data: OnsetData) -> dict:
+    """Observed mean and 10/50/90 % points of the onsets per heading (numpy's linear quantiles), in s.
+
+    Parameters
+    ----------
+    data : OnsetData
+        Trials after the exclusion.
+
+    Returns
+    -------
+    dict
+        ``{heading_deg: {"n", "mean", "q10", "q50", "q90"}}`` with keys as strings like ``"1"``.
+    """
+    h = np.round(np.degrees(data.heading_rad), 6)
+    out = {}
+    for hl in sorted(set(h.tolist())):
+        t = np.asarray(data.onset_s)[h == hl]
+        q = np.quantile(t, [0.1, 0.5, 0.9])
+        out[f"{hl:g}"] = {"n": int(t.size), "mean": float(t.mean()), "q10": float(q[0]), "q50": float(q[1]),
+                          "q90": float(q[2])}
+    return out
+
+
+def predicted_summary(model: OnsetModel, values: dict, headings_deg, c_s: float) -> dict:
+    """Model mean and 10/50/90 % points of T given T > c_s (as the observed after the exclusion), in s.
+
+    The model's continuous quantiles are compared with the observed frame-quantised ones (a 1/120 s rounding
+    difference at most). Probability beyond the solver window counts as "no onset" and is left out.
+
+    Parameters
+    ----------
+    model : OnsetModel
+        The model.
+    values : dict
+        Its parameters.
+    headings_deg : iterable of float
+        Headings [deg].
+    c_s : float
+        Truncation [s].
+
+    Returns
+    -------
+    dict
+        ``{heading_deg: {"mean", "q10", "q50", "q90", "p_no_onset"}}``.
+    """
+    out = {}
+    t = np.arange(0.0, T_DUR_S + 0.5, 0.0005)
+    for hl in headings_deg:
+        F = np.maximum.accumulate(np.asarray(model.onset_cdf(values, hl)(t), float))
+        Fc = float(np.interp(c_s, t, F))
+        top = F[-1]
+        G = np.clip((F - Fc) / max(top - Fc, 1e-300), 0.0, 1.0)
+        G[t < c_s] = 0.0
+        q = [float(np.interp(p, G, t)) for p in (0.1, 0.5, 0.9)]
+        mean = float(c_s + np.trapezoid(1.0 - G[t >= c_s], t[t >= c_s]))
+        out[f"{hl:g}"] = {"mean": mean, "q10": q[0], "q50": q[1], "q90": q[2], "p_no_onset": float(1 - top)}
+    return out
+
+
+def meets_goal(predicted: dict, observed: dict, median_tol_s: float = 0.030, tail_tol_s: float = 0.060) -> bool:
+    """Whether predictions are within ``median_tol_s`` of the observed median and ``tail_tol_s`` of the 10 % and 90 %
+    points at every heading.
+
+    Parameters
+    ----------
+    predicted, observed : dict
+        ``{heading: {"q10", "q50", "q90"}}`` (:func:`predicted_summary`, :func:`observed_summary`).
+    median_tol_s, tail_tol_s : float, optional
+        Tolerances [s] (default 0.030 and 0.060).
+
+    Returns
+    -------
+    bool
+        True if every heading meets all three.
+    """
+    for h, o in observed.items():
+        p = predicted[h]
+        if abs(p["q50"] - o["q50"]) > median_tol_s:
+            return False
+        if abs(p["q10"] - o["q10"]) > tail_tol_s or abs(p["q90"] - o["q90"]) > tail_tol_s:
+            return False
+    return True
+
+
+def comparison_table(fits) -> list[dict]:
+    """ΔAIC, ΔBIC (to the best) and Akaike weights of fitted models, sorted by BIC.
+
+    Parameters
+    ----------
+    fits : iterable of ModelFit
+        Fits to the same data.
+
+    Returns
+    -------
+    list of dict
+        ``name, n_params, loglik, aic, bic, delta_aic, delta_bic, akaike_weight``.
+    """
+    fits = list(fits)
+    amin = min(f.aic for f in fits)
+    bmin = min(f.bic for f in fits)
+    w = np.array([math.exp(-0.5 * (f.aic - amin)) for f in fits])
+    w = w / w.sum()
+    rows = [{"name": f.name, "n_params": f.n_params, "loglik": f.loglik, "aic": f.aic, "bic": f.bic,
+             "delta_aic": f.aic - amin, "delta_bic": f.bic - bmin, "akaike_weight": float(wi)}
+            for f, wi in zip(fits, w)]
+    return sorted(rows, key=lambda r: r["bic"])
+
+
+def simulate_onsets(model: OnsetModel, values: dict, n_per_heading: int, headings_deg=(1.0, 2.0), seed: int = 0,
+                    early_cut_s: float | None = 0.150) -> OnsetData:
+    """Draw frame-quantised onsets from a model's CDF (inverse-CDF sampling), with the early-response exclusion.
+
+    Parameters
+    ----------
+    model : OnsetModel
+        The model.
+    values : dict
+        True parameters.
+    n_per_heading : int
+        Trials per heading before the exclusion.
+    headings_deg : sequence of float, optional
+        Headings [deg].
+    seed : int, optional
+        Random seed.
+    early_cut_s : float or None, optional
+        Drop (and count) onsets at or below this [s], like ``EarlyResponses``; None keeps all.
+
+    Returns
+    -------
+    OnsetData
+        The synthetic trials (no-onset draws are dropped).
+    """
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, T_DUR_S + 0.5, 0.0005)
+    hs, ts = [], []
+    for hl in headings_deg:
+        F = np.maximum.accumulate(np.asarray(model.onset_cdf(values, hl)(t), float))
+        u = rng.random(n_per_heading)
+        u = u[u < F[-1]]
+        x = np.interp(u, F, t)
+        x = np.maximum(np.round(x / FRAME_S), 1) * FRAME_S
+        hs.append(np.full(x.size, math.radians(hl)))
+        ts.append(x)
+    h, x = np.concatenate(hs), np.concatenate(ts)
+    n_early = 0
+    if early_cut_s is not None:
+        keep = x > early_cut_s + 1e-9
+        n_early = int((~keep).sum())
+        h, x = h[keep], x[keep]
+    return OnsetData(heading_rad=h, onset_s=x, participant=np.zeros(x.size), n_excluded_early=n_early,
+                     source="simulated")
