@@ -256,7 +256,7 @@ def _split_per_run(summary: dict) -> tuple:
     """(summary without per-run lists, {column: per-run array}) of ``SimulationResult.summary()``."""
     summary = dict(summary)
     columns = {"run": np.arange(summary["n_runs"])}
-    for key in [k for k in summary if k.endswith("_runs")]:
+    for key in [k for k, v in summary.items() if k.endswith("_runs") and isinstance(v, list)]:
         columns[key[:-len("_runs")]] = np.asarray(summary.pop(key))
     for name, values in summary.pop("params", {}).items():
         columns[f"param_{name}"] = np.asarray(values, dtype=float)

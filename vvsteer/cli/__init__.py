@@ -145,6 +145,9 @@ def main(argv=None) -> int:
         return _interrupted(common.handle_error(exc, args.command), program)
     finally:
         sys.stdout.flush()
+        if not program:  # called from Python: leave the caller's logging as it was
+            common.restore_logging()
+            common._STATE.update(command=None, quiet=False, json=False, argv=None, verbose=0)
 
 
 def _interrupted(code: int, program: bool) -> int:

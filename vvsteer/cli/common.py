@@ -27,7 +27,7 @@ from pathlib import Path
 __all__ = ["EXIT_BAD_INPUT", "EXIT_FAILURE", "EXIT_INTERRUPTED", "EXIT_NOT_CONVERGED", "QualityError",
            "add_common_arguments", "available_memory_bytes", "check_input_file", "check_memory", "check_out_dir",
            "check_out_file", "check_values", "emit_json", "estimate_memory_bytes", "fit_problems", "handle_error",
-           "json_enabled", "output_set", "progress_enabled", "say", "setup_logging"]
+           "json_enabled", "output_set", "progress_enabled", "restore_logging", "say", "setup_logging"]
 
 EXIT_FAILURE = 1
 EXIT_BAD_INPUT = 2
@@ -93,6 +93,21 @@ class _Formatter(logging.Formatter):
         return text
 
 
+class _StderrHandler(logging.StreamHandler):
+    """A handler writing to whatever ``sys.stderr`` is when a record is emitted."""
+
+    def __init__(self):
+        super().__init__(sys.stderr)
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value):
+        pass
+
+
 _HANDLER: logging.Handler | None = None
 
 
@@ -102,24 +117,41 @@ def _verbosity() -> int:
 
 def setup_logging(quiet: bool = False, verbose: int = 0) -> None:
     """Route the ``vvsteer`` loggers to stderr: warnings by default, errors only with ``quiet``, info
-    with ``-v``, debug with ``-vv``."""
-    global _HANDLER
+    with ``-v``, debug with ``-vv``; Python warnings too. :func:`restore_logging` undoes it."""
+    global _HANDLER, _SAVED
+    restore_logging()
     _STATE["verbose"] = verbose
     root = logging.getLogger("vvsteer")
-    if _HANDLER is not None:
-        root.removeHandler(_HANDLER)
-    _HANDLER = logging.StreamHandler(sys.stderr)
+    pyw = logging.getLogger("py.warnings")
+    _SAVED = (root.level, pyw.level, pyw.propagate)
+    _HANDLER = _StderrHandler()
     _HANDLER.setFormatter(_Formatter())
     root.addHandler(_HANDLER)
     root.setLevel(logging.ERROR if quiet else (logging.DEBUG if verbose >= 2 else
                                                logging.INFO if verbose == 1 else logging.WARNING))
-    root.propagate = False
     logging.captureWarnings(True)
-    pyw = logging.getLogger("py.warnings")
-    if _HANDLER not in pyw.handlers:
-        pyw.addHandler(_HANDLER)
+    pyw.addHandler(_HANDLER)
     pyw.setLevel(logging.ERROR if quiet else logging.WARNING)
     pyw.propagate = False
+
+
+_SAVED = None
+
+
+def restore_logging() -> None:
+    """Remove the handler :func:`setup_logging` added and restore the levels it changed."""
+    global _HANDLER, _SAVED
+    if _HANDLER is None:
+        return
+    root, pyw = logging.getLogger("vvsteer"), logging.getLogger("py.warnings")
+    root.removeHandler(_HANDLER)
+    pyw.removeHandler(_HANDLER)
+    if _SAVED is not None:
+        root.setLevel(_SAVED[0])
+        pyw.setLevel(_SAVED[1])
+        pyw.propagate = _SAVED[2]
+    logging.captureWarnings(False)
+    _HANDLER, _SAVED = None, None
 
 
 def say(*parts, sep: str = " ", file=None) -> None:
