@@ -79,3 +79,65 @@ def test_simulate_bad_seed(seed):
 def test_simulate_bad_n_runs(n_runs):
     with pytest.raises(ValueError, match="n_runs"):
         simulate(SteeringConfig(), n_runs=n_runs)
+
+
+# ---------------------------------------------------------------- SteeringConfig: types, shapes, magnitudes
+@pytest.mark.parametrize("changes, field_type", [
+    ({"alpha": np.float32(0.5)}, float), ({"alpha": np.float64(0.5)}, float), ({"n_cones": np.int64(5)}, int),
+    ({"K_s": np.int32(2)}, int), ({"sideslip": np.bool_(True)}, bool), ({"manoeuvre": np.str_("curve")}, str),
+    ({"dt_s": np.asarray(0.01)}, float)])
+def test_config_accepts_numpy_scalars(changes, field_type):
+    (name, value), = changes.items()
+    c = SteeringConfig(**changes)
+    assert type(getattr(c, name)) is field_type and getattr(c, name) == value
+    assert SteeringConfig.from_json(c.to_json()) == c and hash(c) == hash(SteeringConfig.from_json(c.to_json()))
+
+
+@pytest.mark.parametrize("changes, words", [
+    ({"alpha": 1 + 2j}, ["alpha must be a real number", "complex"]),
+    ({"alpha": np.complex128(1)}, ["alpha must be a real number", "complex"]),
+    ({"alpha": True}, ["alpha must be a number, not a bool"]),
+    ({"K_s": np.bool_(False)}, ["K_s must be a number, not a bool"]),
+    ({"alpha": float("nan")}, ["alpha must be finite"]),
+    ({"k": -np.inf}, ["k must be finite"]),
+    ({"alpha": np.ones((2, 2))}, ["alpha has shape (2, 2); expected a scalar"]),
+    ({"alpha": [0.5, 0.6]}, ["alpha has shape (2,); expected a scalar"]),
+    ({"alpha": 1e100}, ["alpha=1e+100 is implausibly large", "at most 100"]),
+    ({"K_s": 1e308}, ["K_s=1e+308 is implausibly large", "at most 1000 s"]),
+    ({"speed_m_s": 1e6}, ["speed_m_s", "at most 200 m/s"]),
+    ({"sideslip": np.int64(1)}, ["sideslip must be True or False"]),
+    ({"driver": np.float64(1)}, ["driver=1.0 is not a known option"]),
+    ({"alpha": None}, ["alpha must be a number", "None"]),
+    ({"alpha": "0.5"}, ["alpha must be a number", "'0.5'"]),
+])
+def test_config_refuses_by_name(changes, words):
+    with pytest.raises(ValueError) as err:
+        SteeringConfig(**changes)
+    for w in words:
+        assert w in str(err.value)
+
+
+def test_per_run_length_one_broadcasts():
+    a = simulate(SteeringConfig(), n_runs=3, seed=2, alpha=np.array([0.5]))
+    b = simulate(SteeringConfig(), n_runs=3, seed=2, alpha=0.5)
+    np.testing.assert_array_equal(a.J_tot, b.J_tot)
+    np.testing.assert_array_equal(a.params["alpha"], [0.5] * 3)
+
+
+@pytest.mark.parametrize("per_run, words", [
+    ({"alpha": np.ones((2, 2))}, "alpha has shape (2, 2); expected a scalar, shape (1,) or (n_runs,)=(5,)"),
+    ({"alpha": np.ones(3)}, "alpha has shape (3,); expected a scalar, shape (1,) or (n_runs,)=(5,)"),
+    ({"alpha": np.full(5, 0.5 + 1j)}, "alpha must be real, got complex values"),
+    ({"alpha": 0.5 + 0j}, "alpha must be real, got complex values"),
+    ({"K_s": np.ones(5, bool)}, "K_s must be numbers, not booleans"),
+    ({"W_vis": ["a"] * 5}, "W_vis must be numbers"),
+    ({"k": [1.0, [2.0]]}, "k must be a scalar or an array of shape (n_runs,)=(5,)"),
+    ({"alpha": [0.5, 0.5, np.nan, 0.5, 0.5]}, "alpha must be finite; run 2"),
+    ({"alpha": 1e100}, "alpha is implausibly large in run 0"),
+    ({"vestibular_rescaling": np.ones(5)}, "vestibular_rescaling must be True or False"),
+    ({"nope": 1.0}, "unknown per-run parameter"),
+])
+def test_per_run_refused_by_name(per_run, words):
+    with pytest.raises(ValueError) as err:
+        simulate(SteeringConfig(), n_runs=5, **per_run)
+    assert words in str(err.value)

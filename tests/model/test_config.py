@@ -34,7 +34,7 @@ def test_per_run_order_and_bounds():
             C.per_run_values(SteeringConfig(), 2, {name: bad})
     with pytest.raises(ValueError, match="unknown per-run parameter"):
         C.per_run_values(SteeringConfig(), 2, {"dt_s": 0.1})
-    with pytest.raises(ValueError, match="expected 1 or n_runs=2"):
+    with pytest.raises(ValueError, match=re_escape("alpha has shape (3,); expected a scalar, shape (1,) or (n_runs,)=(2,)")):
         C.per_run_values(SteeringConfig(), 2, {"alpha": [1.0, 1.0, 1.0]})
 
 

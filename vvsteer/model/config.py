@@ -51,6 +51,9 @@ class Option:
         Bounds of a numeric field; ``strict`` makes ``lower`` exclusive (``upper`` is inclusive).
     strict : bool
         The lower bound is exclusive.
+    plausible : float or None
+        Largest physically sensible magnitude of a field without an ``upper`` bound: larger values
+        (which overflow later, e.g. α = 1e100) are refused with the range in the message.
     choices : tuple or None
         The allowed values of a string field.
     none_ok : bool
@@ -81,6 +84,7 @@ class Option:
     lower: float | None = None
     upper: float | None = None
     strict: bool = False
+    plausible: float | None = None
     choices: tuple | None = None
     none_ok: bool = False
     whole: bool = False
@@ -184,23 +188,23 @@ class SteeringConfig:
     driver: str = _field("intermittent", "driver model (vvsteer.model.drivers): intermittent, continuous or lqg",
                          choices=DRIVER_NAMES, cli=("--driver", "--model"), lockstep=("intermittent", "continuous"),
                          section="driver")
-    dt_s: float = _field(0.01, "time step Δt", unit=_S, lower=0.0, strict=True, section="driver")
+    dt_s: float = _field(0.01, "time step Δt", unit=_S, lower=0.0, strict=True, plausible=1.0, section="driver")
     # --- task (paper §2.1.1, §2.1.3) ------------------------------------------------------
     manoeuvre: str = _field("slalom", "desired path (docs/motion_cueing.md)", choices=MANOEUVRES, section="task")
-    speed_m_s: float = _field(70.0 / 3.6, "forward speed v", unit="m/s", lower=0.0, strict=True, section="task")
-    path_amplitude_m: float = _field(3.0, "slalom amplitude A", unit="m", lower=0.0, section="task")
-    cone_spacing_m: float = _field(62.5, "slalom cone spacing D (half wavelength)", unit="m", lower=0.0,
+    speed_m_s: float = _field(70.0 / 3.6, "forward speed v", unit="m/s", lower=0.0, strict=True, plausible=200.0, section="task")
+    path_amplitude_m: float = _field(3.0, "slalom amplitude A", unit="m", lower=0.0, plausible=1e3, section="task")
+    cone_spacing_m: float = _field(62.5, "slalom cone spacing D (half wavelength)", unit="m", lower=0.0, plausible=1e4,
                                    strict=True, section="task")
-    n_cones: int = _field(10, "number of cones (half wavelengths) of the slalom", lower=1, whole=True, section="task")
+    n_cones: int = _field(10, "number of cones (half wavelengths) of the slalom", lower=1, whole=True, plausible=1e4, section="task")
     path_start: str = _field("inflection_aligned", "slalom start: at an inflection, or after a straight lead-in",
                              choices=("inflection_aligned", "lead_in"), section="task")
     lead_in_m: float = _field(50.0, "straight lead-in before the first cone phase (path_start='lead_in')", unit="m",
-                              lower=0.0, section="task")
+                              lower=0.0, plausible=1e5, section="task")
     # (X0, Y0, ψ0): "tangent" (0, y*(0), atan y*'(0)); "straight" (0, y*(0), 0); "apex" (D/2, A, 0), the
     # slalom's first apex (the run still ends at X = n_cones·D, so it is D/2 shorter); v_y0 = r0 = δ0 = 0
     start_state: str = _field("tangent", "start (X0, Y0, ψ0): on the path along its tangent, on it heading 0, "
                                          "or at the slalom's first apex", choices=START_STATES, section="task")
-    T_P_s: float = _field(1.8, "preview time T_P", unit=_S, lower=0.0, strict=True, per_run=5, section="task")
+    T_P_s: float = _field(1.8, "preview time T_P", unit=_S, lower=0.0, strict=True, plausible=60.0, per_run=5, section="task")
     omega_star_mode: str = _field("arc", "desired yaw rate ω̂* rule (§2.1.1)", choices=tuple(OMEGA_STAR_MODES),
                                   section="task")
     # ψ in ω̂*: "heading", or "course" χ = ψ + atan2(v_y, v), the direction of the velocity (v_y of the
@@ -209,7 +213,7 @@ class SteeringConfig:
                                        choices=("heading", "course"), section="task")
     omega_star_noise: bool = _field(False, "noise on the desired yaw rate ω̂*", section="task")
     sigma_star_rad_s: float = _field(0.5 * DEG, "noise σ* of ω̂* (used only when omega_star_noise)", unit=_RATE,
-                                     lower=0.0, cli=("--sigma-star-deg-s",), cli_unit="deg/s", cli_scale=DEG,
+                                     lower=0.0, plausible=10.0, cli=("--sigma-star-deg-s",), cli_unit="deg/s", cli_scale=DEG,
                                      section="task")
     # --- vehicle (paper §2.2) -------------------------------------------------------------
     vehicle_model: str = _field("fitted_2state", "vehicle model", choices=("fitted_2state", "single_track"),
@@ -218,17 +222,17 @@ class SteeringConfig:
                             section="vehicle")
     kinematics: str = _field("exact", "position kinematics; small_angle: Ẋ = v, Ẏ = vψ (+ v_y), for linear "
                                       "analysis", choices=("exact", "small_angle"), section="vehicle")
-    steering_ratio: float = _field(12.0, "steering ratio i_s (single_track only)", lower=0.0, strict=True,
+    steering_ratio: float = _field(12.0, "steering ratio i_s (single_track only)", lower=0.0, strict=True, plausible=1e3,
                                    section="vehicle")
     # --- perception (paper §2.1.4, Eqs. 2–3) ----------------------------------------------
     perception: str = _field("cue_integration", "yaw-rate perception: static cue integration (Eqs. 2–3) or a "
                                                 "Kalman filter", choices=("cue_integration", "kalman"),
                              lockstep=("cue_integration",), section="perception")
-    alpha: float = _field(1.0, "motion scaling α (the cueing gain)", lower=0.0, per_run=1, section="perception")
-    sigma_vis_rad_s: float = _field(0.5 * DEG, "visual noise σ_vis", unit=_RATE, lower=0.0, per_run=6,
+    alpha: float = _field(1.0, "motion scaling α (the cueing gain)", lower=0.0, plausible=100.0, per_run=1, section="perception")
+    sigma_vis_rad_s: float = _field(0.5 * DEG, "visual noise σ_vis", unit=_RATE, lower=0.0, plausible=10.0, per_run=6,
                                     cli=("--sigma-vis-deg-s",), cli_unit="deg/s", cli_scale=DEG,
                                     section="perception")
-    sigma_ves_rad_s: float = _field(0.5 * DEG, "vestibular noise σ_ves", unit=_RATE, lower=0.0, per_run=7,
+    sigma_ves_rad_s: float = _field(0.5 * DEG, "vestibular noise σ_ves", unit=_RATE, lower=0.0, plausible=10.0, per_run=7,
                                     cli=("--sigma-ves-deg-s",), cli_unit="deg/s", cli_scale=DEG,
                                     section="perception")
     W_vis: float = _field(0.5, "visual cue weight W_vis (W_ves = 1 − W_vis)", lower=0.0, upper=1.0, per_run=2,
@@ -238,31 +242,33 @@ class SteeringConfig:
     noise_mode: str = _field("per_sample", "how σ maps to the per-sample noise (docs/model.md)",
                              choices=("per_sample", "density", "evidence_step"), section="perception")
     # --- control (paper §2.1.2–2.1.3, Eq. 1; continuous driver §2.2) ----------------------
-    K_s: float = _field(2.04, "steering response gain K", unit=_S, lower=0.0, strict=True, per_run=3,
+    K_s: float = _field(2.04, "steering response gain K", unit=_S, lower=0.0, strict=True, plausible=1e3, per_run=3,
                         cli=("--K",), section="control")
     k: float = _field(300.0, "accumulator gain k (k_ψ under k_acts_on='yaw_rate_error')", lower=0.0, strict=True,
+                      plausible=1e7,
                       per_run=4, cli=("--k",), section="control")
-    delta_T_s: float = _field(0.4, "motor primitive duration ΔT", unit=_S, lower=0.0, strict=True, steps=True,
+    delta_T_s: float = _field(0.4, "motor primitive duration ΔT", unit=_S, lower=0.0, strict=True, plausible=60.0, steps=True,
                               section="control")
-    threshold: float = _field(1.0, "accumulator threshold", lower=0.0, strict=True, section="control")
+    threshold: float = _field(1.0, "accumulator threshold", lower=0.0, strict=True, plausible=1e7, section="control")
     k_acts_on: str = _field("delta_error", "what the accumulator gain multiplies",
                             choices=("delta_error", "yaw_rate_error"), section="control")
     H_scaling: str = _field("normalised", "prediction primitive H; scaled_K_Gss_persist: H(t > T_H) = 1 − K·G_ss",
                             choices=("normalised", "scaled_K_Gss", "scaled_K_Gss_persist"), section="control")
     H_duration_s: float = _field(2.0, "duration T_H of the prediction primitive H", unit=_S, lower=0.0, strict=True,
+                                 plausible=600.0,
                                  steps=True, section="control")
-    sigma_m: float = _field(0.1, "signal-dependent motor noise σ_m", lower=0.0, section="control")
-    sigma_n: float = _field(0.0, "accumulator noise σ_n (Wiener increment σ_n √Δt)", lower=0.0, section="control")
-    leak: float = _field(0.0, "accumulator leak λ", unit="1/s", lower=0.0, section="control")
-    gating: float = _field(0.0, "accumulator gating ε₀", lower=0.0, section="control")
-    refractory_s: float = _field(0.0, "refractory period Δ_min between adjustments", unit=_S, lower=0.0, steps=True,
+    sigma_m: float = _field(0.1, "signal-dependent motor noise σ_m", lower=0.0, plausible=100.0, section="control")
+    sigma_n: float = _field(0.0, "accumulator noise σ_n (Wiener increment σ_n √Δt)", lower=0.0, plausible=1e7, section="control")
+    leak: float = _field(0.0, "accumulator leak λ", unit="1/s", lower=0.0, plausible=1e4, section="control")
+    gating: float = _field(0.0, "accumulator gating ε₀", lower=0.0, plausible=1e7, section="control")
+    refractory_s: float = _field(0.0, "refractory period Δ_min between adjustments", unit=_S, lower=0.0, plausible=60.0, steps=True,
                                  section="control")
-    tau_s: float = _field(0.0, "sensory delay", unit=_S, lower=0.0, steps=True, section="control")
-    tau_m: float = _field(0.0, "motor delay", unit=_S, lower=0.0, steps=True, section="control")
+    tau_s: float = _field(0.0, "sensory delay", unit=_S, lower=0.0, plausible=60.0, steps=True, section="control")
+    tau_m: float = _field(0.0, "motor delay", unit=_S, lower=0.0, plausible=60.0, steps=True, section="control")
     # --- costs (paper Eqs. 5–6) -----------------------------------------------------------
-    k_path: float = _field(1.0, "path cost weight k_path", lower=0.0, section="costs")
+    k_path: float = _field(1.0, "path cost weight k_path", lower=0.0, plausible=1e12, section="costs")
     k_steer: float | None = _field(None, "steering cost weight k_steer (None: 10 intermittent, 0.1 continuous)",
-                                   lower=0.0, none_ok=True, section="costs")
+                                   lower=0.0, plausible=1e12, none_ok=True, section="costs")
     steer_cost_amplitude: str = _field("executed", "steering cost of the executed or the planned adjustments",
                                        choices=("executed", "planned"), section="costs")
     steer_cost_units: str = _field("rad", "angle unit of the steering cost", choices=("rad", "deg"),
@@ -270,6 +276,7 @@ class SteeringConfig:
     steer_cost_cont_sum: str = _field("samples", "continuous driver's steering cost: sum over samples or time "
                                                  "average", choices=("samples", "time_average"), section="costs")
     max_lateral_error_m: float = _field(10.0, "divergence bound on |y − y*|", unit="m", lower=0.0, strict=True,
+                                        plausible=1e4,
                                         section="costs")
     # --- adaptation protocol (paper §2.1.5, §2.2) -----------------------------------------
     reliability_inputs: str = _field("perceived", "Eq. 4 reliabilities from the perceived cues or the literal "
@@ -277,7 +284,7 @@ class SteeringConfig:
     reweight_during_report: bool = _field(True, "mechanism (A) goes on reweighting during the reported runs",
                                           section="adaptation")
     n_convergence_runs: int = _field(2, "runs before the reported ones in mechanisms (A), (B), (E)", lower=0,
-                                     whole=True, section="adaptation")
+                                     whole=True, plausible=1e4, section="adaptation")
     mechanism_labels: str = _field("corrected", "labels of the mechanisms", choices=("corrected", "literal"),
                                    section="adaptation")
     B_alpha0: str = _field("vis_only", "mechanism (B) at α = 0: vision only, or skip",
@@ -302,7 +309,10 @@ class SteeringConfig:
             cls = {"kalman": KalmanOptions, "cueing": CueingOptions, "lqg": LQGOptions}[name]
             object.__setattr__(self, name, cls.coerce(getattr(self, name)))
         for o in OPTIONS.values():
-            _check_value(o, getattr(self, o.name))
+            value = getattr(self, o.name)
+            checked = _check_value(o, value)
+            if checked is not value:  # numpy scalars and 0-d arrays stored as Python numbers, bools, strings
+                object.__setattr__(self, o.name, checked)
         for o in OPTIONS.values():
             if o.steps:
                 steps = getattr(self, o.name) / self.dt_s
@@ -412,29 +422,97 @@ OPTIONS: dict[str, Option] = _build_options()
 PER_RUN: tuple = tuple(sorted((o.name for o in OPTIONS.values() if o.per_run), key=lambda n: OPTIONS[n].per_run))
 
 
-def _check_value(o: Option, value) -> None:
-    """ValueError naming the field, what was expected and what was given."""
+def _scalar(o: Option, value):
+    """``value`` without numpy wrapping: a 0-d array's item, a numpy scalar as the Python one.
+
+    ValueError naming the field for an array or sequence of another shape (its shape given).
+    """
+    if isinstance(value, np.ndarray):
+        if value.ndim:
+            raise ValueError(f"{o.name} has shape {value.shape}; expected a scalar")
+        value = value[()]
+    elif isinstance(value, (list, tuple)) and o.kind != "sub":
+        raise ValueError(f"{o.name} has shape {np.shape(value)}; expected a scalar")
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    if isinstance(value, np.str_):
+        return str(value)
+    return value
+
+
+def _check_value(o: Option, value):
+    """``value`` checked against the option (ValueError naming the field, what was expected and what
+    was given); numpy scalars and 0-d arrays come back as the Python number, bool or string."""
     if o.kind == "sub":
-        return
+        return value
+    value = _scalar(o, value)
     if o.kind == "choice":
-        if value not in o.choices:
+        if not isinstance(value, str) or value not in o.choices:
             raise ValueError(f"{o.name}={value!r} is not a known option; expected one of {o.choices}")
-        return
-    if o.kind == "bool":
+    elif o.kind == "bool":
         if not isinstance(value, bool):
-            raise ValueError(f"{o.name} must be True or False, got {value!r}")
-        return
-    if value is None and o.none_ok:
-        return
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{o.name} must be a number, got {value!r}")
+            raise ValueError(f"{o.name} must be True or False, got {value!r} ({_kind_of(value)})")
+    elif value is None and o.none_ok:
+        pass
+    else:
+        _check_number(o, value)
+    return value
+
+
+def _kind_of(value) -> str:
+    return type(value).__name__
+
+
+def _check_number(o: Option, value) -> None:
+    """ValueError naming the field unless ``value`` is a finite real number within the option's bounds."""
+    if isinstance(value, bool):
+        raise ValueError(f"{o.name} must be a number, not a bool ({value!r})")
+    if isinstance(value, complex):
+        raise ValueError(f"{o.name} must be a real number, got complex {value!r}")
+    if not isinstance(value, (int, float)):
+        raise ValueError(f"{o.name} must be a number, got {value!r} ({_kind_of(value)})")
     if not math.isfinite(value):
         raise ValueError(f"{o.name} must be finite, got {value!r}")
     bad_low = o.lower is not None and ((o.strict and value <= o.lower) or (not o.strict and value < o.lower))
     if bad_low or (o.upper is not None and value > o.upper):
         raise ValueError(f"{o.name} must be {o.bound_text()}, got {value!r}")
+    if o.plausible is not None and abs(value) > o.plausible:
+        raise ValueError(f"{o.name}={value!r} is implausibly large; expected {o.bound_text()} and at most "
+                         f"{_num(o.plausible)}{' ' + o.unit if o.unit else ''}")
     if o.whole and not float(value).is_integer():
         raise ValueError(f"{o.name} must be a whole number, got {value!r}")
+
+
+def _per_run_array(o: Option, value, n_runs: int) -> np.ndarray:
+    """One per-run parameter as an array (n_runs,): a scalar or a length-1 array broadcast, else n_runs values.
+
+    ValueError naming the parameter for another shape (given as a shape), complex, bool (for a number),
+    text or other non-numeric values.
+    """
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):  # ragged sequences
+        raise ValueError(f"{o.name} must be a scalar or an array of shape (n_runs,)=({n_runs},), "
+                         f"got {_kind_of(value)}") from None
+    kind = raw.dtype.kind
+    if o.kind == "bool":
+        if kind != "b":
+            raise ValueError(f"{o.name} must be True or False per run, got {raw.dtype} values")
+    elif kind == "c":
+        raise ValueError(f"{o.name} must be real, got complex values")
+    elif kind == "b":
+        raise ValueError(f"{o.name} must be numbers, not booleans")
+    elif kind not in "iuf":
+        raise ValueError(f"{o.name} must be numbers, got {raw.dtype} values")
+    if raw.ndim == 0 or raw.shape == (1,):
+        return np.broadcast_to(raw.reshape(()).astype(bool if o.kind == "bool" else float), (n_runs,))
+    if raw.shape != (n_runs,):
+        raise ValueError(f"{o.name} has shape {raw.shape}; expected a scalar, shape (1,) or (n_runs,)=({n_runs},)")
+    return raw
 
 
 def per_run_values(config: SteeringConfig, n_runs: int, overrides: dict) -> dict:
@@ -447,7 +525,7 @@ def per_run_values(config: SteeringConfig, n_runs: int, overrides: dict) -> dict
     n_runs : int
         Runs in the batch.
     overrides : dict
-        Any of ``PER_RUN`` as a scalar or an array of length ``n_runs``.
+        Any of ``PER_RUN`` as a scalar, a length-1 array (both broadcast) or an array of length ``n_runs``.
 
     Returns
     -------
@@ -461,11 +539,7 @@ def per_run_values(config: SteeringConfig, n_runs: int, overrides: dict) -> dict
     values = {}
     for name in PER_RUN:
         o = OPTIONS[name]
-        v = overrides.get(name, getattr(config, name))
-        arr = np.broadcast_to(np.asarray(v, dtype=bool if o.kind == "bool" else float), (n_runs,)) \
-            if np.ndim(v) == 0 else np.asarray(v)
-        if arr.shape != (n_runs,):
-            raise ValueError(f"{name} has {arr.shape[0] if arr.ndim else 1} values; expected 1 or n_runs={n_runs}")
+        arr = _per_run_array(o, overrides.get(name, getattr(config, name)), n_runs)
         if o.kind != "bool":
             arr = arr.astype(float)
             if not np.all(np.isfinite(arr)):
@@ -479,6 +553,10 @@ def per_run_values(config: SteeringConfig, n_runs: int, overrides: dict) -> dict
             if np.any(bad):
                 i = int(np.flatnonzero(bad)[0])
                 raise ValueError(f"{name} must be {o.bound_text()}; run {i} has {arr[i]!r}")
+            if o.plausible is not None and np.any(np.abs(arr) > o.plausible):
+                i = int(np.flatnonzero(np.abs(arr) > o.plausible)[0])
+                raise ValueError(f"{name} is implausibly large in run {i} ({float(arr[i])!r}); expected at most "
+                                 f"{_num(o.plausible)}{' ' + o.unit if o.unit else ''}")
         values[name] = arr
     return values
 
@@ -549,6 +627,8 @@ def options_table() -> str:
             allowed += ", whole steps of dt_s"
         if o.none_ok:
             allowed += ", or None"
+        if o.plausible is not None:
+            allowed += f", at most {_num(o.plausible)} (plausible)"
         lines.append(f"| `{o.name}` | {shown} | {allowed} | {o.unit} | {'yes' if o.per_run else ''} | {flags} | "
                      f"{ls} | {o.help} |")
     for title, cls in (("kalman: KalmanOptions", KalmanOptions), ("cueing: CueingOptions", CueingOptions)):
@@ -594,3 +674,4 @@ def _parameters_doc(indent: str = "    ") -> str:
 if SteeringConfig.__doc__:  # the Parameters section comes from OPTIONS (absent under python -OO)
     _head, _examples, _tail = SteeringConfig.__doc__.partition("\n    Examples\n")
     SteeringConfig.__doc__ = f"{_head.rstrip()}\n\n{_parameters_doc()}\n{_examples}{_tail}"
+    del _head, _examples, _tail
