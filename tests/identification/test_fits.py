@@ -56,7 +56,7 @@ def test_continuous_recovers_K_TP_c(continuous_log):
     _, _, path = continuous_log
     log = read_log(path)
     start = SteeringConfig(driver="continuous", alpha=ALPHA)  # fixed values: paper defaults, true alpha
-    fit = fit_continuous(log, "K,T_P,c", config=start, initial={"K": 1.5, "T_P": 2.2, "c": 1.0})
+    fit = fit_continuous(log, "K,T_P,c", config=start, initial={"K": 1.5, "T_P": 2.2, "c": 1.0}, ci="wald")
     truth = {"K_s": CONT["K_s"], "T_P_s": CONT["T_P_s"], "c": 0.5 + 0.5 * ALPHA}
     for name, value in truth.items():
         assert abs(fit.values[name] / value - 1) < 0.10, (name, fit.values[name])
@@ -106,7 +106,7 @@ def test_intermittent_recovers_K_and_k(intermittent_log):
     _, res, path = intermittent_log
     log = read_log(path)
     start = SteeringConfig(driver="intermittent", alpha=ALPHA)
-    fit = fit_intermittent(log, "K,c", config=start)
+    fit = fit_intermittent(log, "K,c", config=start, ci="none")
     assert abs(fit.values["K_s"] / INTER["K_s"] - 1) < 0.15
     assert abs(fit.values["k"] / INTER["k"] - 1) < 0.25
     assert abs(fit.values["c"] / (0.5 + 0.5 * ALPHA) - 1) < 0.1
@@ -128,7 +128,7 @@ def test_fit_cli_writes_json_and_png(continuous_log, tmp_path, capsys):
     cfg.write_text(json.dumps({"alpha": ALPHA}))
     out = tmp_path / "out"
     assert _run_cli([str(path), "--model", "continuous", "--free", "K,T_P,c", "--config", str(cfg),
-                     "--out", str(out), "--json"]) == 0
+                     "--out", str(out), "--json", "--ci", "wald"]) == 0
     doc = json.loads((out / "fit.json").read_text())
     assert json.loads(capsys.readouterr().out) == doc
     assert {"parameters", "vaf", "n_samples", "config"} <= set(doc)
@@ -147,7 +147,7 @@ def test_fit_cli_column_map_and_errors(continuous_log, tmp_path):
     frame.to_csv(p, index=False)
     with pytest.raises(ValueError, match="steering_wheel_angle_rad"):
         _run_cli([str(p), "--out", str(tmp_path / "o1")])
-    assert _run_cli([str(p), "--columns", "steering_wheel_angle_rad=SWA_deg", "--free", "K",
+    assert _run_cli([str(p), "--columns", "steering_wheel_angle_rad=SWA_deg", "--free", "K", "--ci", "none",
                      "--out", str(tmp_path / "o2")]) == 0
     with pytest.raises(ValueError, match="not known"):
         _run_cli([str(p), "--columns", "steering_wheel_angle_rad=SWA_deg", "--free", "bogus"])
@@ -198,3 +198,73 @@ def test_intermittent_recovers_accumulator_noise(tmp_path_factory, sigma_n):
 def test_intermittent_without_accumulator_noise_reports_none(intermittent_log):
     cfg, _, path = intermittent_log
     assert "sigma_n" not in fit_intermittent(read_log(path), ("K", "c"), config=cfg, ci="none").values
+
+
+def test_fit_cli_two_models_compared(intermittent_log, tmp_path, capsys):
+    """--model continuous,intermittent: loglik/AIC/BIC and intervals for both, and the comparison table."""
+    from vvsteer.cli import main
+
+    path = intermittent_log[2]
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(json.dumps({"alpha": ALPHA, "T_P_s": 1.8}))
+    out = tmp_path / "cmp"
+    code = main(["fit", str(path), "--model", "continuous,intermittent", "--config", str(cfg), "--ci", "wald",
+                 "--out", str(out), "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 0, doc
+    assert [m["model"] for m in doc["models"]] == ["continuous", "intermittent"]
+    for m in doc["models"]:
+        assert {"loglik", "aic", "bic", "n_params", "observation_model", "ci_method"} <= set(m)
+        assert m["aic"] == pytest.approx(2 * m["n_params"] - 2 * m["loglik"])
+        free = [p for p in m["parameters"].values() if p["free"]]
+        assert free and all(p["ci"][0] < p["value"] < p["ci"][1] for p in free)
+    rows = {r["model"]: r for r in doc["comparison"]["rows"]}
+    assert rows["intermittent"]["delta_aic"] == 0.0 and rows["continuous"]["delta_aic"] > 10  # intermittent data
+    assert sum(r["akaike_weight"] for r in rows.values()) == pytest.approx(1.0)
+    assert doc["comparison"]["best_bic"] == "intermittent"
+    assert json.loads((out / "comparison.json").read_text()) == doc["comparison"]
+    assert "ΔAIC" in (out / "comparison.md").read_text()
+    assert (out / "comparison.png").stat().st_size > 1000 and (out / "intermittent" / "fit.png").exists()
+
+
+def test_fit_cli_many_logs_per_participant(continuous_log, tmp_path, capsys):
+    """A folder of logs: every fit in the per-participant table, a broken log listed as failed (exit 3)."""
+    import shutil
+
+    import pandas as pd
+
+    from vvsteer.cli import main
+
+    d = tmp_path / "logs"
+    d.mkdir()
+    for p in ("P01", "P02"):
+        shutil.copy(continuous_log[2], d / f"{p}_drive.csv")
+    (d / "P03_drive.csv").write_text("t_s,x_m\n0,1\n")
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(json.dumps({"alpha": ALPHA}))
+    out = tmp_path / "many"
+    code = main(["fit", str(d), "--group-by", "participant", "--participant-regex", r"(P\d+)_", "--ci", "wald",
+                 "--config", str(cfg), "--out", str(out), "--json", "--free", "K,c"])
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 3  # a failed log is not a plain success
+    assert doc["n_logs"] == 3 and doc["n_failed"] == 1 and doc["failed"][0]["path"].endswith("P03_drive.csv")
+    assert "missing required column" in doc["failed"][0]["error"]
+    table = pd.read_csv(out / "participants.csv")
+    assert list(table["participant"]) == ["P01", "P02"]
+    pq = pd.read_parquet(out / "participants.parquet")
+    assert list(pq["participant"]) == ["P01", "P02"]
+    np.testing.assert_allclose(pq["K_s"], table["K_s"], rtol=1e-9)
+    assert table["K_s"].iloc[0] == pytest.approx(table["K_s"].iloc[1])
+    pooled = json.loads((out / "pooled.json").read_text())["pooled"]["continuous"]
+    assert pooled["K_s"]["n"] == 2 and pooled["K_s"]["sd"] == pytest.approx(0.0, abs=1e-9)
+    assert (out / "participants.png").stat().st_size > 1000
+
+
+def test_fit_at_bound_is_flagged_for_exit_3(continuous_log):
+    from vvsteer.cli.common import fit_problems
+
+    fit = fit_continuous(read_log(continuous_log[2]), "c", config=SteeringConfig(driver="continuous", alpha=ALPHA),
+                         bounds={"c": (0.0, 0.5)}, ci="none")  # the true c = 0.8 is outside: the fit stops at 0.5
+    assert fit.at_bound == ("c",) and fit.to_json_dict()["at_bound"] == ["c"]
+    assert fit.values["c"] == pytest.approx(0.5) and math.isnan(fit.stderr["c"])
+    assert any("c at its bound" in p for p in fit_problems(fit))  # what makes `vvsteer fit` exit 3
