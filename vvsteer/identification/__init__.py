@@ -5,6 +5,10 @@
   high-frequency steering content.
 - ``continuous``: prediction-error fit of the continuous driver (K, T_P, c, delay, rate gain).
 - ``intermittent``: decomposition into motor primitives; K, c (T_P) and the accumulator gain k.
+- ``likelihood``: the fits' Gaussian observation models: log-likelihood, AIC/BIC, Hessian standard errors,
+  profile-likelihood, bootstrap or Wald intervals.
+- ``batch``: several models on one log (ΔAIC, ΔBIC, Akaike weights) and many logs at once (per-participant
+  tables, pooled estimates).
 - ``onsets``: accumulator (Wald, and the model's own discrete accumulator) fitted to steering-onset times.
 - ``real_data``: reproduces ``docs/real_data.md``.
 
@@ -44,15 +48,16 @@ def fit(log, model: str = "continuous", free=None, config=None, **options):
         Values of the parameters that are not free (default ``SteeringConfig(driver=model)``);
         its ``driver`` is set to ``model``.
     **options
-        Passed on to the fitter: ``initial``, ``path``, ``omega_star_mode`` for both; ``bounds``,
-        ``t_range_s`` (continuous); ``tol_rad_s``, ``window``, ``min_amplitude_rad``
-        (intermittent).
+        Passed on to the fitter: ``initial``, ``path``, ``omega_star_mode``, ``ci`` (``"profile"``,
+        ``"bootstrap"``, ``"wald"``, ``"none"``), ``level``, ``n_boot``, ``seed`` for both; ``bounds``,
+        ``t_range_s`` (continuous); ``tol_rad_s``, ``window``, ``min_amplitude_rad`` (intermittent).
 
     Returns
     -------
     FitResult
-        Estimates with Gauss-Newton standard errors, the variance accounted for, the data behind
-        the fit (``plot()``, ``to_json_dict()``).
+        Estimates with standard errors from the Hessian of the log-likelihood and 95 % intervals
+        (``ci``), ``loglik``, ``aic``, ``bic``, ``n_params``, ``at_bound``, ``converged``, the variance
+        accounted for, the data behind the fit (``plot()``, ``to_json_dict()``).
 
     Raises
     ------
