@@ -373,21 +373,29 @@ def _os_message(exc: OSError) -> str:
     return f"{what}: {' -> '.join(repr(str(n)) for n in names)}" if names else what
 
 
-def handle_error(exc: BaseException, command: str | None) -> int:
-    """One line on stderr for ``exc`` and the exit code (see the module docstring)."""
-    from ..model.sweep import _stop_workers
+def _stop_loky_workers() -> None:
+    """Kill joblib's reusable loky workers, if any were started (after Ctrl-C)."""
+    sweep = sys.modules.get("vvsteer.model.sweep")  # where the workers are started (run_tasks)
+    if sweep is not None and "joblib.externals.loky" in sys.modules:
+        sweep._stop_workers()
 
+
+def handle_error(exc: BaseException, command: str | None) -> int:
+    """One line on stderr for ``exc`` and the exit code (see the module docstring).
+
+    Imports nothing new (an interrupt may have left a module half-loaded): the workers are stopped
+    only if joblib's loky was loaded, and ``OptimisationError`` is recognised only if ``vvsteer.ocp``
+    was.
+    """
     head = f"vvsteer {command}" if command else "vvsteer"
     trace = _verbosity() >= 1
     if isinstance(exc, KeyboardInterrupt):
-        _stop_workers()
+        _stop_loky_workers()
         print(f"{head}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     code, text = EXIT_FAILURE, None
-    try:
-        from ..ocp.optimise import OptimisationError
-    except Exception:  # noqa: BLE001 - casadi missing: no OptimisationError can have been raised
-        OptimisationError = ()  # noqa: N806
+    ocp = sys.modules.get("vvsteer.ocp.optimise")
+    OptimisationError = getattr(ocp, "OptimisationError", ())  # noqa: N806
     if isinstance(exc, QualityError):
         code, text, trace = EXIT_NOT_CONVERGED, str(exc), False
     elif OptimisationError and isinstance(exc, OptimisationError):

@@ -68,10 +68,13 @@ def resolve_jobs(n_jobs, name: str = "n_jobs"):
 
 
 def _stop_workers() -> None:
-    """Kill joblib's reusable loky workers (after Ctrl-C, so no worker keeps running)."""
+    """Kill joblib's reusable loky workers (after Ctrl-C, so no worker keeps running); starts none."""
     try:
         from joblib.externals.loky import get_reusable_executor
+        from joblib.externals.loky import reusable_executor
 
+        if getattr(reusable_executor, "_executor", True) is None:
+            return  # no executor was ever started
         get_reusable_executor().shutdown(wait=False, kill_workers=True)
     except Exception:  # noqa: BLE001 - best effort while already handling an interrupt
         pass
