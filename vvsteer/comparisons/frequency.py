@@ -477,7 +477,7 @@ def _loop_name(alpha: float) -> str:
 
 def plot_vehicle_bode(vehicles: dict, omega_rad_s=None, fig=None):
     """Bode plots (``ct.bode_plot``) of r/δ, a_y/δ and Y/δ for each vehicle model, slalom frequency marked."""
-    import control as ct
+    import control as ct  # the vehicles' named transfer functions (``linear.vehicle_transfer_functions``)
 
     plt = _plt()
     w = np.logspace(-1, 2, 600) if omega_rad_s is None else np.asarray(omega_rad_s)
@@ -486,8 +486,7 @@ def plot_vehicle_bode(vehicles: dict, omega_rad_s=None, fig=None):
     labels = {"r": ("|r/δ| (1/s)", "r/δ"), "a_y": ("|a_y/δ| ((m/s²)/rad)", "a_y/δ"), "y": ("|Y/δ| (m/rad)", "Y/δ")}
     for name, va in vehicles.items():
         for row, key in enumerate(("r", "a_y", "y")):
-            sys = ct.tf(va.tfs[key].num, va.tfs[key].den, name=f"{name}_{key}")
-            ct.bode_plot(sys, w, ax=_bode_axes(axes[row, 0], axes[row, 1]), label=name, title="")
+            ct.bode_plot(va.tfs[key], w, ax=_bode_axes(axes[row, 0], axes[row, 1]), label=name, title="")
         axes[0, 0].axvline(va.yaw_bandwidth_rad_s, ls=":", lw=0.8, color=axes[0, 0].lines[-1].get_color())
     for row, key in enumerate(("r", "a_y", "y")):
         axes[row, 0].set_ylabel(labels[key][0])

@@ -451,16 +451,21 @@ def yaw_envelope_rad(psi_platform_rad) -> float:
 
 # ----------------------------------------------------------------------------- lateral channel
 def lateral_washout_tf(gain: float, break_hz: float, order: int = 2) -> ct.TransferFunction:
-    """Translational washout of lateral specific force: G_a (s/(s + ω_a))^n."""
-    return _nonneg(gain, "lateral_gain") * yaw_washout_tf(break_hz, order)
+    """Translational washout of lateral specific force: G_a (s/(s + ω_a))^n.
+
+    Named "lateral_washout", input "a_y_m_s2" (vehicle specific force), output "a_platform_m_s2".
+    """
+    tf = _nonneg(gain, "lateral_gain") * yaw_washout_tf(break_hz, order)
+    return ct.tf(tf.num, tf.den, name="lateral_washout", inputs="a_y_m_s2", outputs="a_platform_m_s2")
 
 
 def tilt_lowpass_tf(break_hz: float) -> ct.TransferFunction:
-    """Tilt-coordination low-pass L(s) = ω_t²/(s + ω_t)² (critically damped, unit DC gain)."""
+    """Tilt-coordination low-pass L(s) = ω_t²/(s + ω_t)² (critically damped, unit DC gain); named
+    "tilt_lowpass", a_y → the low-passed a_y that tilt renders."""
     if not break_hz > 0:
         raise ValueError(f"tilt_break_hz must be > 0, got {break_hz!r}")
     w = 2.0 * math.pi * break_hz
-    return ct.tf([w * w], [1.0, 2.0 * w, w * w])
+    return ct.tf([w * w], [1.0, 2.0 * w, w * w], name="tilt_lowpass", inputs="a_y_m_s2", outputs="a_tilt_m_s2")
 
 
 def rate_limit(x, dt_s: float, max_rate: float) -> np.ndarray:

@@ -86,16 +86,29 @@ def lateral_position_tf(vehicle: ct.StateSpace, speed_m_s: float, sideslip: bool
     Without sideslip G_Y = v·G_r/s²; with it G_Y = (G_vy + v·G_r/s)/s.
     """
     A, b = _plant_with_kinematics(vehicle, speed_m_s, sideslip)
-    return ct.ss2tf(ct.ss(A, b.reshape(-1, 1), [[0.0, 0.0, 0.0, 1.0]], 0.0))
+    return _named_tf(ct.ss2tf(ct.ss(A, b.reshape(-1, 1), [[0.0, 0.0, 0.0, 1.0]], 0.0)),
+                     f"{_base_name(vehicle)}_Y", "Y_m")
+
+
+def _base_name(sys) -> str:
+    """The system's name without python-control's generated suffixes ("$indexed", "$converted")."""
+    return str(sys.name).split("$")[0]
+
+
+def _named_tf(tf, name: str, output: str, input_: str = "delta_rad") -> ct.TransferFunction:
+    return ct.tf(tf.num, tf.den, name=name, inputs=input_, outputs=output)
 
 
 def vehicle_transfer_functions(vehicle: ct.StateSpace, speed_m_s: float = FITTED_SPEED_M_S,
                                sideslip: bool = False) -> dict:
     """{"r": r/δ [1/s], "a_y": a_y/δ [(m/s²)/rad], "y": Y/δ [m/rad]} of a ``vehicle`` StateSpace.
 
-    δ is the steering-wheel angle; a_y = v̇_y + u·r (the otolith input).
+    δ is the steering-wheel angle; a_y = v̇_y + u·r (the otolith input). The transfer functions are
+    named "<vehicle>_r", "<vehicle>_a_y", "<vehicle>_Y" with input "delta_rad".
     """
-    return {"r": ct.ss2tf(vehicle[1, 0]), "a_y": ct.ss2tf(vehicle[2, 0]),
+    base = _base_name(vehicle)
+    return {"r": _named_tf(ct.ss2tf(vehicle[1, 0]), f"{base}_r", "yaw_rate_rad_s"),
+            "a_y": _named_tf(ct.ss2tf(vehicle[2, 0]), f"{base}_a_y", "a_y_m_s2"),
             "y": lateral_position_tf(vehicle, speed_m_s, sideslip)}
 
 
