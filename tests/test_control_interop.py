@@ -123,6 +123,9 @@ def test_user_vehicle_equal_to_builtin_gives_identical_results(driver):
     rec = user.systems["vehicle"]
     assert np.array_equal(rec["A"], fitted_2state().A) and rec["inputs"] == ["delta_rad"]
     assert json.loads(json.dumps(user.summary()))["systems"]["vehicle"]["B"] == np.asarray(fitted_2state().B).tolist()
+    # the Kalman estimator's internal model is the engine's plant: identical too
+    kal = SteeringConfig(driver=driver, perception="kalman")
+    assert np.array_equal(simulate(kal, 3, seed=4).J_tot, simulate(kal, 3, seed=4, vehicle=fitted_2state()).J_tot)
     # a second vehicle kind: the single-track model at the config's speed, with sideslip
     st = cfg.replace(vehicle_model="single_track", sideslip=True)
     r1 = simulate(st, 3, seed=1)

@@ -15,7 +15,8 @@ and by white cue noise: ``vvsteer.model.linear.ContinuousLoop`` with its washout
 The mean recursion gives the expected steering trace E[δ_i] and platform yaw; the impulse response
 to a unit noise sample gives the noise parts of E[J_path] and E[J_steer] exactly (as in
 ``vvsteer.ocp.expected_cost``, which covers the slalom without cueing). Everything is a casadi
-expression of p = (G, f_b), so ipopt gets exact derivatives. For the simulator's default exact
+expression of p = (G, f_b), so ipopt gets exact derivatives (the sections are the symbolic form of
+the simulator's ``ct.c2d`` sections, ``vvsteer.model.cueing.yaw_washout_discrete``). For the simulator's default exact
 kinematics and arc ω̂* this is the small-angle linearisation (a surrogate).
 """
 from __future__ import annotations

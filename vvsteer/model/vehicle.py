@@ -154,7 +154,18 @@ def vehicle_from_system(sys, speed_m_s: float = FITTED_SPEED_M_S, name: str | No
 
 
 def has_internal_state(vehicle: ct.StateSpace) -> bool:
-    """Whether the vehicle's first state is an internal state rather than the lateral velocity v_y."""
+    """Whether the vehicle's first state is an internal state rather than the lateral velocity v_y.
+
+    Parameters
+    ----------
+    vehicle : control.StateSpace
+        A vehicle in the engine's form (``vehicle_from_system``).
+
+    Returns
+    -------
+    bool
+        True for a SISO δ → r vehicle realised with an internal first state.
+    """
     return tuple(vehicle.state_labels)[0] != VEHICLE_STATES[0]
 
 
