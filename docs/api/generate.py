@@ -4,9 +4,11 @@ Run ``python docs/api/generate.py`` after adding or removing a public module (``
 fails until every public module has its section). Public modules are those of
 ``tests/test_public_api.py::discover_public_modules``: no ``_`` component, not a command module of the CLI.
 
-Each module's section documents the names of its ``__all__`` that it defines itself (``automodule`` with
-those members); a name it re-exports from another public module that documents it is a row of a summary
-table (``autosummary``) linking to that module, so every object is described once, where it is defined.
+Each module's section documents the names of its ``__all__`` (``automodule``; a name with no docstring or
+``#:`` comment is left out) except those it re-exports from another public module that documents them:
+those are rows of a summary table (``autosummary``) linking to that module, so every object is described
+once, where it is defined. A name added to a module's ``__all__`` appears without regenerating; a new
+module, or a new re-export, needs a run of this script.
 """
 from __future__ import annotations
 
@@ -89,10 +91,10 @@ def section(name: str, public: set, level: str) -> str:
         h = home(module, n, public)
         (own if h == name else elsewhere).append(f"~{h}.{n}")
     lines = [name, level * len(name), "", f".. automodule:: {name}"]
-    if own:
-        lines.append("   :members: " + ", ".join(n.rsplit(".", 1)[1] for n in own))
-    else:
+    if not own:
         lines.append("   :no-members:")
+    elif elsewhere:  # the members follow __all__, less what is described elsewhere
+        lines.append("   :exclude-members: " + ", ".join(n.rsplit(".", 1)[1] for n in elsewhere))
     if elsewhere:
         lines += ["", f"Re-exported by ``{name}``:", "", ".. py:currentmodule:: None", "", ".. autosummary::",
                   "   :nosignatures:", ""]
