@@ -177,8 +177,9 @@ def documented_modules() -> set[str]:
 
 def test_api_reference_covers_every_public_module():
     documented = documented_modules()
-    assert sorted(set(PUBLIC_MODULES) - documented) == [], "public modules without a docs/api/ page"
-    assert sorted(documented - set(PUBLIC_MODULES)) == [], "docs/api/ documents modules that are not public"
+    regenerate = "; run python docs/api/generate.py"
+    assert sorted(set(PUBLIC_MODULES) - documented) == [], "public modules without a docs/api/ page" + regenerate
+    assert sorted(documented - set(PUBLIC_MODULES)) == [], "docs/api/ documents modules that are not public" + regenerate
 
 
 @pytest.mark.parametrize("name", PUBLIC_MODULES)
