@@ -419,6 +419,9 @@ class OutputSet:
         Recorded in the manifest as its hash (:func:`config_hash`).
     extra : dict, optional
         Further JSON-ready entries of the manifest.
+    commit_on : tuple of exception types, optional
+        Exceptions after which the set is still put in place (e.g. a fit that failed its quality
+        checks: its files are complete and meant to be inspected); the exception then propagates.
 
     Examples
     --------
@@ -428,8 +431,10 @@ class OutputSet:
     PosixPath('out/run/results.json')
     """
 
-    def __init__(self, out_dir, command: str | None = None, config=None, extra: dict | None = None):
+    def __init__(self, out_dir, command: str | None = None, config=None, extra: dict | None = None,
+                 commit_on: tuple = ()):
         self.out_dir = Path(out_dir)
+        self.commit_on = tuple(commit_on)
         self.command = command if command is not None else " ".join(sys.argv)
         self.config = config
         self.extra = dict(extra or {})
@@ -460,7 +465,7 @@ class OutputSet:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> bool:
-        if exc_type is not None:
+        if exc_type is not None and not (self.commit_on and issubclass(exc_type, self.commit_on)):
             shutil.rmtree(self.path, ignore_errors=True)
             return False
         try:

@@ -142,3 +142,31 @@ def test_simulate_reruns_leave_one_set(tmp_path):
     m = json.loads((out / "manifest.json").read_text())
     assert "--seed 2" in m["command"] and {f["path"] for f in m["files"]} == {
         "results.json", "timeseries.csv", "simulation.png"}
+
+
+def test_a_failed_quality_check_still_puts_the_set_in_place(tmp_path, capsys):
+    """``in_output_set``: a fit that fails its checks (exit 3) leaves its complete files for inspection;
+    printed paths name the final folder."""
+    import argparse
+
+    from vvsteer.cli import common
+
+    out = tmp_path / "fit_out"
+
+    def run(args):
+        io.atomic_write_text(args.out + "/fit.json", "{}")
+        common.say(f"wrote {args.out}/fit.json")
+        raise common.QualityError("K at its bound")
+
+    with pytest.raises(common.QualityError):
+        common.in_output_set(argparse.Namespace(out=str(out)), run)
+    assert sorted(p.name for p in out.iterdir()) == ["fit.json", "manifest.json"]
+    assert capsys.readouterr().out.strip() == f"wrote {out}/fit.json"
+
+    def crash(args):
+        io.atomic_write_text(args.out + "/fit.json", "{\"new\": 1}")
+        raise ValueError("bad log")
+
+    with pytest.raises(ValueError):
+        common.in_output_set(argparse.Namespace(out=str(out)), crash)
+    assert (out / "fit.json").read_text() == "{}"

@@ -27,7 +27,7 @@ from pathlib import Path
 __all__ = ["EXIT_BAD_INPUT", "EXIT_FAILURE", "EXIT_INTERRUPTED", "EXIT_NOT_CONVERGED", "QualityError",
            "add_common_arguments", "available_memory_bytes", "check_input_file", "check_memory", "check_out_dir",
            "check_out_file", "check_values", "emit_json", "estimate_memory_bytes", "fit_problems", "handle_error",
-           "json_enabled", "output_set", "progress_enabled", "restore_logging", "say", "setup_logging"]
+           "in_output_set", "json_enabled", "output_set", "progress_enabled", "restore_logging", "say", "setup_logging"]
 
 EXIT_FAILURE = 1
 EXIT_BAD_INPUT = 2
@@ -158,6 +158,9 @@ def say(*parts, sep: str = " ", file=None) -> None:
     """Print the command's human-readable text (stdout), unless ``--quiet`` or ``--json`` is given."""
     if _STATE["quiet"] or _STATE["json"]:
         return
+    rename = _STATE.get("rename")
+    if rename:  # inside ``in_output_set``: name the set's final folder
+        parts = [str(p).replace(rename[0], rename[1]) for p in parts]
     print(*parts, sep=sep, file=file if file is not None else sys.stdout)
 
 
@@ -354,13 +357,47 @@ def check_memory(config, n_runs: int, record=False, force: bool = False, flag: s
     return need
 
 
-def output_set(out_dir, config=None):
+def output_set(out_dir, config=None, commit_on=()):
     """The :class:`vvsteer.io.OutputSet` of a command: its command line recorded in the manifest."""
     from ..io import OutputSet
 
     argv = _STATE.get("argv")
     command = "vvsteer " + " ".join(argv) if argv is not None else " ".join(sys.argv)
-    return OutputSet(out_dir, command=command, config=config)
+    return OutputSet(out_dir, command=command, config=config, commit_on=commit_on)
+
+
+def in_output_set(args, run, attr: str = "out", config=None) -> int:
+    """Run a command's ``run(args)`` with ``args.<attr>`` pointing into a whole output set.
+
+    The folder is checked first (:func:`check_out_dir`); ``run`` writes into the set's temporary
+    folder, and the set is put in place when ``run`` returns, or raises :class:`QualityError` (the
+    files of a failed fit are complete and meant to be inspected). Paths printed with :func:`say`
+    name the final folder. Lets a command adopt whole sets without changing its save calls.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+    run : callable
+        ``run(args) -> int``.
+    attr : str
+        The name of the output-folder argument.
+    config : SteeringConfig, optional
+        Recorded in the manifest as its hash.
+
+    Returns
+    -------
+    int
+        ``run``'s exit code.
+    """
+    final = check_out_dir(getattr(args, attr))
+    with output_set(final, config=config, commit_on=(QualityError,)) as files:
+        setattr(args, attr, str(files.path))
+        _STATE["rename"] = (str(files.path), str(final))
+        try:
+            return run(args)
+        finally:
+            setattr(args, attr, str(final))
+            _STATE["rename"] = None
 
 
 # ----------------------------------------------------------------------------------------- the handler

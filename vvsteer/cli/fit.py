@@ -154,6 +154,13 @@ def _quality_exit(problems):
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``vvsteer fit`` writing into a whole output set (``--out`` replaced as a whole, manifest.json)."""
+    from vvsteer.cli.common import in_output_set
+
+    return in_output_set(args, _run)
+
+
+def _run(args: argparse.Namespace) -> int:
     """Run ``vvsteer fit``; returns the exit code (quality problems raise the exit-3 error after writing)."""
     from vvsteer.identification import fit as fit_model
     from vvsteer.identification.batch import expand_logs
@@ -189,7 +196,11 @@ def run(args: argparse.Namespace) -> int:
             _say(f"wrote {out / 'fit.json'} and {out / 'fit.png'}")
         return _quality_exit(problems)
 
-    from vvsteer.identification.batch import compare_fits, comparison_markdown, plot_comparison
+    from vvsteer.identification.batch import (
+        compare_fits,
+        comparison_markdown,
+        plot_comparison,
+    )
     from vvsteer.io import atomic_write_bytes
 
     table = compare_fits(fits)
@@ -228,7 +239,12 @@ def _fmt(x, spec=".4g"):
 
 
 def _run_many(args, paths, models, free, fit_kw, read_kw, out) -> int:
-    from vvsteer.identification.batch import fit_logs, participant_table, plot_participants, pooled_estimates
+    from vvsteer.identification.batch import (
+        fit_logs,
+        participant_table,
+        plot_participants,
+        pooled_estimates,
+    )
     from vvsteer.io import atomic_write_bytes, atomic_write_json
 
     try:
