@@ -4,6 +4,7 @@ from __future__ import annotations
 import os
 import sys
 import re
+import tempfile
 from importlib.metadata import PackageNotFoundError
 from importlib.metadata import version as _version
 
@@ -26,11 +27,27 @@ extensions = [
     "sphinx.ext.autosummary",
     "sphinx.ext.mathjax",
     "sphinx.ext.viewcode",
+    "sphinx_gallery.gen_gallery",
 ]
+
+# The gallery (sphinx-gallery): ../examples/plot_*.py become docs/auto_examples/, run during the build
+# so that each page shows its figure (about 2 minutes in all; ``-D plot_gallery=0`` skips running them).
+# The scripts' own PNG files go to a temporary folder, not into examples/.
+os.environ.setdefault("VVSTEER_EXAMPLES_OUT", tempfile.mkdtemp(prefix="vvsteer-examples-"))
+sphinx_gallery_conf = {
+    "examples_dirs": "../examples",
+    "gallery_dirs": "auto_examples",
+    "filename_pattern": r"/plot_",
+    "plot_gallery": "True",
+    "download_all_examples": False,
+    "abort_on_example_error": True,
+    "show_memory": False,
+    "write_computation_times": False,  # no sg_execution_times page
+}
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
-exclude_patterns = ["_build"]
+exclude_patterns = ["_build", "auto_examples/*.ipynb", "auto_examples/*.py", "auto_examples/*.zip"]
 
 # autodoc: members in source order, the module's __all__ decides what is public
 autodoc_member_order = "bysource"
