@@ -205,7 +205,7 @@ class SteeringConfig:
     start_state: str = _field("tangent", "start (X0, Y0, ψ0): on the path along its tangent, on it heading 0, "
                                          "or at the slalom's first apex", choices=START_STATES, section="task")
     T_P_s: float = _field(1.8, "preview time T_P", unit=_S, lower=0.0, strict=True, plausible=60.0, per_run=5, section="task")
-    omega_star_mode: str = _field("arc", "desired yaw rate ω̂* rule (§2.1.1)", choices=tuple(OMEGA_STAR_MODES),
+    omega_star_mode: str = _field("arc", "desired yaw rate ω̂* rule (paper §2.1.3, Eq. 1)", choices=tuple(OMEGA_STAR_MODES),
                                   section="task")
     # ψ in ω̂*: "heading", or "course" χ = ψ + atan2(v_y, v), the direction of the velocity (v_y of the
     # vehicle model also when sideslip=False, where the position still moves along ψ)
