@@ -141,3 +141,207 @@ def test_per_run_refused_by_name(per_run, words):
     with pytest.raises(ValueError) as err:
         simulate(SteeringConfig(), n_runs=5, **per_run)
     assert words in str(err.value)
+
+
+# ---------------------------------------------------------------- lab logs: units, time base, files
+import math  # noqa: E402
+import warnings  # noqa: E402
+
+import pandas as pd  # noqa: E402
+import scipy.io  # noqa: E402
+
+from vvsteer.cli import main  # noqa: E402
+from vvsteer.identification import plausibility  # noqa: E402
+from vvsteer.identification.logs import log_from_columns, read_log  # noqa: E402
+from vvsteer.identification.metrics import reversal_rate  # noqa: E402
+
+
+def _log_columns(n=1500, dt=0.01):
+    """A slalom-like drive in SI units: the steering-wheel angle and the yaw rate of the paper's car."""
+    t = np.arange(n) * dt
+    v, w = 19.44, 2 * np.pi * 0.156
+    delta = 0.3 * np.sin(w * t)
+    return {"t_s": t, "x_m": v * t, "y_m": -3.0 * np.cos(w * t) * 0.95, "y_target_m": -3.0 * np.cos(w * t),
+            "psi_rad": 0.15 * np.sin(w * t), "yaw_rate_rad_s": delta * v / plausibility.STEER_YAW_LENGTH_M,
+            "steering_wheel_angle_rad": delta, "speed_m_s": np.full(n, v)}
+
+
+def _write(tmp_path, cols, name="log.csv"):
+    p = tmp_path / name
+    pd.DataFrame(cols).to_csv(p, index=False)
+    return p
+
+
+def test_plausible_log_passes_without_warnings():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        log = log_from_columns(_log_columns())
+    assert log.warnings == ()
+
+
+def _scaled(**factors):
+    cols = _log_columns()
+    for name, f in factors.items():
+        cols[name] = cols[name] * f
+    return cols
+
+
+@pytest.mark.parametrize("cols, words", [
+    (_scaled(x_m=100, y_m=100), ["x_m", "cm"]),  # positions in cm, speed column in m/s
+    (_scaled(x_m=1000, y_m=1000), ["x_m", "mm"]),
+    ({k: v for k, v in _scaled(x_m=100, y_m=100).items() if k not in ("speed_m_s", "y_target_m")}, ["x_m", "cm"]),
+    ({k: v for k, v in _scaled(y_m=100).items() if k != "speed_m_s"}, ["y_m", "cm"]),  # only y in cm
+    (_scaled(steering_wheel_angle_rad=180 / math.pi), ["steering_wheel_angle_rad", "degrees"]),  # deg in _rad
+    (_scaled(steering_wheel_angle_rad=(math.pi / 180) ** 1), ["steering_wheel_angle_rad", "radians converted"]),
+])
+def test_wrong_units_are_named(cols, words):
+    with pytest.raises(ValueError) as err:
+        log_from_columns(cols, source="drive.csv")
+    for w in words:
+        assert w in str(err.value)
+    assert "drive.csv" in str(err.value)
+
+
+def test_path_amplitude_against_the_manoeuvre():
+    cols = {k: v for k, v in _scaled(y_m=100).items() if k not in ("y_target_m",)}
+    cols["x_m"] = cols["x_m"]  # moving at 19.4 m/s along x: only the amplitude gives y away
+    log = log_from_columns(_log_columns())
+    plausibility.check_positions(log.columns, "drive.csv", path_amplitude_m=3.0)  # fine
+    with pytest.raises(ValueError, match="manoeuvre's 2A"):
+        plausibility.check_positions({k: np.asarray(v) for k, v in cols.items()}, "drive.csv", path_amplitude_m=3.0)
+
+
+def test_time_in_ms_is_named():
+    cols = _scaled(t_s=1000)
+    with pytest.raises(ValueError, match="milliseconds"):
+        log_from_columns(cols)
+    with pytest.raises(ValueError, match="milliseconds"):
+        plausibility.check_time_base(np.arange(100) * 10.0, rate_hz=100)  # 10 ms steps stored as 10 "s"
+    with pytest.raises(ValueError, match="declared rate is 50 Hz"):
+        log_from_columns(_log_columns(), rate_hz=50.0)
+    assert log_from_columns(_log_columns(), rate_hz=100.0).n_samples == 1500
+
+
+@pytest.mark.parametrize("rate", [-5.0, 0.0, math.nan, math.inf, 0.1])
+def test_bad_rate_hz_is_refused(rate):
+    with pytest.raises(ValueError, match="rate_hz"):
+        log_from_columns(_log_columns(), rate_hz=rate)
+    with pytest.raises(ValueError, match="rate_hz"):
+        reversal_rate(np.zeros(100), rate)
+
+
+def test_rate_below_1_hz_suggests_ms():
+    with pytest.raises(ValueError, match="time in ms"):
+        plausibility.check_rate_hz(0.03)
+
+
+def test_degrees_in_a_rad_column_warn_in_the_reversal_rate():
+    t = np.arange(0, 60, 1 / 30)
+    x = 1.4 * np.sin(2 * np.pi * 0.2 * t)  # a 1.4 deg sine, stored as if radians
+    with pytest.warns(plausibility.UnitWarning, match="deg"):
+        r = reversal_rate(x, 30.0)
+    assert r.reversal_rate_per_min > 20  # the number itself is kept; the warning names the other reading
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert reversal_rate(np.radians(x), 30.0).n_reversals == 0
+
+
+def test_constant_steering_flags_an_undefined_vaf():
+    cols = _log_columns()
+    cols["steering_wheel_angle_rad"] = np.full(cols["t_s"].size, 0.01)
+    with pytest.warns(plausibility.UnitWarning, match="VAF is undefined"):
+        log_from_columns(cols)
+
+
+def test_fit_of_constant_steering_is_not_a_plain_success(tmp_path, capsys):
+    cols = _log_columns()
+    cols["steering_wheel_angle_rad"] = np.full(cols["t_s"].size, 0.01)
+    code = main(["fit", str(_write(tmp_path, cols)), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 3 and "VAF" in err
+
+
+# files: empty, header-only, junk; .mat the same
+def _junk(tmp_path, name, data):
+    p = tmp_path / name
+    p.write_bytes(data)
+    return p
+
+
+@pytest.mark.parametrize("name, data, words", [
+    ("empty.csv", b"", ["empty.csv", "is empty"]),
+    ("header.csv", b"t_s,x_m,y_m,psi_rad,yaw_rate_rad_s,steering_wheel_angle_rad\n", ["header.csv", "no data rows"]),
+    ("junk.csv", bytes(range(256)) * 4, ["junk.csv"]),
+    ("text.csv", b"hello world\nthis is not, a log\n", ["text.csv"]),
+    ("empty.mat", b"", ["empty.mat", "is empty"]),
+    ("junk.mat", b"MATLAB junk" + bytes(range(200)), ["junk.mat", "MATLAB"]),
+    ("junk.parquet", b"PAR1 nope", ["junk.parquet"]),
+])
+def test_bad_files_are_one_line_errors_naming_the_file(tmp_path, name, data, words):
+    p = _junk(tmp_path, name, data)
+    with pytest.raises(ValueError) as err:
+        read_log(p)
+    msg = str(err.value)
+    assert "\n" not in msg
+    for w in words:
+        assert w in msg
+
+
+def test_header_only_mat(tmp_path):
+    p = tmp_path / "h.mat"
+    scipy.io.savemat(p, {k: np.zeros(0) for k in ("t_s", "x_m", "y_m")})
+    with pytest.raises(ValueError, match="h.mat"):
+        read_log(p)
+
+
+def test_folder_named_like_a_log(tmp_path):
+    d = tmp_path / "x.csv"
+    d.mkdir()
+    with pytest.raises(ValueError, match="is a directory"):
+        read_log(d)
+
+
+# ---------------------------------------------------------------- command line: the same cases end with exit 2
+@pytest.mark.parametrize("argv_tail, word", [
+    (["--rate-hz", "-5"], "rate"),
+])
+def test_fit_bad_rate_exit_2(tmp_path, capsys, argv_tail, word):
+    p = _write(tmp_path, _log_columns())
+    assert main(["fit", str(p), "--out", str(tmp_path / "o")] + argv_tail) == 2
+    assert word in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("factors, word", [({"x_m": 100, "y_m": 100}, "cm"),
+                                           ({"steering_wheel_angle_rad": 180 / math.pi}, "degrees"),
+                                           ({"t_s": 1000}, "milliseconds")])
+def test_fit_wrong_units_exit_2(tmp_path, capsys, factors, word):
+    p = _write(tmp_path, _scaled(**factors))
+    assert main(["fit", str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert word in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("name, data", [("empty.csv", b""), ("junk.csv", bytes(range(256)) * 4),
+                                        ("header.csv", b"t_s,steering_wheel_angle_rad\n")])
+def test_fit_and_srr_bad_files_exit_2(tmp_path, capsys, name, data):
+    p = _junk(tmp_path, name, data)
+    assert main(["fit", str(p), "--out", str(tmp_path / "o")]) == 2
+    assert name in capsys.readouterr().err
+    assert main(["srr", str(p)]) == 2
+    assert capsys.readouterr().err.strip()
+
+
+def test_srr_time_in_ms_exit_2(tmp_path, capsys):
+    t = np.arange(0, 20, 1 / 30)
+    p = _write(tmp_path, {"t_s": t * 1000, "steering_wheel_angle_deg": 5 * np.sin(2 * np.pi * 0.2 * t)})
+    assert main(["srr", str(p)]) == 2
+    assert "ms" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flag, value", [("--alpha", "1e100"), ("--K", "1e308"), ("--alpha", "nan"),
+                                         ("--seed", "-1"), ("--runs", "0")])
+def test_simulate_bad_values_exit_2_before_the_run(tmp_path, capsys, flag, value):
+    assert main(["simulate", flag, value, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert flag.lstrip("-").lower()[:3] in err.lower() and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()

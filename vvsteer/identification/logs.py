@@ -30,6 +30,7 @@ from typing import Mapping
 import numpy as np
 
 from ..io import atomic_write_bytes
+from . import plausibility
 
 __all__ = ["CANONICAL_COLUMNS", "COLUMN_MAP_PRESETS", "CUE_COLUMNS", "OPTIONAL_COLUMNS", "REQUIRED_COLUMNS", "UNITS",
            "LabLog", "conversion_factor", "load_column_map", "log_from_columns", "parse_column_map", "read_log", "read_mat_vectors", "unit_of",
@@ -345,6 +346,7 @@ class LabLog:
 
 # ----------------------------------------------------------------------------------------------- readers
 
+@plausibility.named_read_errors  # empty, header-only and unreadable files: one error naming the file
 def _read_table(path: Path) -> dict[str, np.ndarray]:
     """Raw columns of a CSV, parquet or .mat file, as arrays (not yet numeric-checked)."""
     suffix = path.suffix.lower()
@@ -597,8 +599,9 @@ def log_from_columns(raw: Mapping[str, np.ndarray], columns: str | Mapping[str, 
     if missing:
         raise ValueError(f"missing required column {missing[0]!r}{where} (all missing: {missing}); available: "
                          f"{sorted(raw)}; map one with --columns {missing[0]}=SOURCE_unit")
-    return validate(selected, source=source, sources=provenance, resample=resample, min_samples=min_samples,
-                    min_duration_s=min_duration_s, irregular_tolerance=irregular_tolerance)
+    return plausibility.check_log(validate(selected, source=source, sources=provenance, resample=resample,  # units
+                                           min_samples=min_samples, min_duration_s=min_duration_s,
+                                           irregular_tolerance=irregular_tolerance), rate_hz=rate_hz)
 
 
 def validate(columns: Mapping[str, np.ndarray], *, source: str = "", sources: Mapping[str, str] | None = None,

@@ -66,10 +66,16 @@ def _check_signal(name: str, x) -> np.ndarray:
     return x
 
 
+def _plausibility():
+    from . import plausibility
+
+    return plausibility
+
+
 def _check_rate(rate_hz: float) -> float:
     if not (isinstance(rate_hz, (int, float, np.floating, np.integer)) and math.isfinite(rate_hz) and rate_hz > 0):
         raise ValueError(f"rate_hz must be a positive finite number, got {rate_hz!r}")
-    return float(rate_hz)
+    return _plausibility().check_rate_hz(rate_hz)  # below 1 Hz: time in ms?
 
 
 def lowpass(x, rate_hz: float, cutoff_hz: float | None, order: int = 2) -> np.ndarray:
@@ -192,6 +198,8 @@ def reversal_rate(angle_rad, rate_hz: float, gap_rad: float = math.radians(3.0),
     down = _upward(-theta, points, gap_rad)
     duration_min = (x.size - 1) / rate_hz / 60.0
     n = len(up) + len(down)
+    _plausibility().warn_if_degrees_as_radians(x, n / duration_min, lambda a: reversal_rate(  # deg in a _rad column?
+        a, rate_hz, gap_rad, cutoff_hz, order).reversal_rate_per_min)
     return ReversalResult(reversal_rate_per_min=n / duration_min, n_reversals=n, n_upward=len(up),
                           n_downward=len(down), duration_min=duration_min, reversals=tuple(up + down),
                           filtered=theta)
