@@ -8,8 +8,13 @@ import pytest
 from scipy import stats
 
 from vvsteer.identification.continuous import fit_continuous
-from vvsteer.identification.likelihood import (GaussianBlocks, akaike_weights, analyse, information_criteria,
-                                               profile_loglik)
+from vvsteer.identification.likelihood import (
+    GaussianBlocks,
+    akaike_weights,
+    analyse,
+    information_criteria,
+    profile_loglik,
+)
 from vvsteer.identification.logs import validate
 from vvsteer.model import SteeringConfig, simulate
 
@@ -128,3 +133,20 @@ def test_continuous_interval_coverage_100_fits():
     print("profile coverage", {k: h / n for k, h in hits.items()}, "wald", {k: h / n for k, h in wald.items()})
     for h in list(hits.values()) + list(wald.values()):
         assert 0.88 * n <= h <= n
+
+
+@pytest.mark.xfail(strict=True, reason="known bias of the intermittent fit: adjustments are triggered when the "
+                   "sensory noise pushes the accumulator over its threshold, so k comes out 10-20 % low and its "
+                   "interval misses the truth (docs/lab_logs.md)")
+def test_intermittent_intervals_cover_k():
+    from vvsteer.identification.intermittent import fit_intermittent
+
+    cfg = SteeringConfig(driver="intermittent", K_s=2.3, k=250.0, W_vis=0.5, alpha=0.6)
+    res = simulate(cfg, n_runs=4, seed=99, record=True)
+    covered = 0
+    for i in range(4):
+        log = validate({c: res.timeseries[i][c] for c in COLS})
+        f = fit_intermittent(log, "K,c", config=SteeringConfig(driver="intermittent", alpha=0.6), ci="wald")
+        assert f.converged and np.isfinite(f.loglik) and f.n_params == 5
+        covered += f.ci["k"][0] <= 250.0 <= f.ci["k"][1]
+    assert covered >= 3

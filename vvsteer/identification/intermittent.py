@@ -36,8 +36,15 @@ import math
 import numpy as np
 from scipy import optimize
 
-from .continuous import (FitResult, PathModel, log_speed, omega_star_expr, parse_free,
-                         perceived_gain_alpha, vaf)
+from .continuous import (
+    FitResult,
+    PathModel,
+    log_speed,
+    omega_star_expr,
+    parse_free,
+    perceived_gain_alpha,
+    vaf,
+)
 from .logs import LabLog
 
 __all__ = ["INTERMITTENT_FREE", "accumulator_noise", "decompose_adjustments", "fit_intermittent",
