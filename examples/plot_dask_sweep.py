@@ -14,7 +14,6 @@ the same whichever backend, number of workers or order of completion.
 import os
 
 import joblib
-import matplotlib.pyplot as plt
 import numpy as np
 from dask.distributed import Client, LocalCluster
 
@@ -27,10 +26,9 @@ grid = {"alpha": np.linspace(0.2, 1.2, 6), "K_s": np.linspace(0.8, 2.4, 5)}
 # %%
 # A cluster of two single-threaded workers. ``processes=False`` keeps them in this process (quick to
 # start; a script run as ``python`` can drop it to get worker processes), and the dashboard is off.
-with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
-        Client(cluster) as client:
-    with joblib.parallel_backend("dask"):
-        sweep = grid_sweep(config, grid, n_runs=10, seed=7, n_chunks=6, progress=False)
+with (LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster,
+      Client(cluster), joblib.parallel_backend("dask")):
+    sweep = grid_sweep(config, grid, n_runs=10, seed=7, n_chunks=6, progress=False)
 print(f"{sweep.mean().size} grid points; lowest mean J_tot at {sweep.argmin()}")
 
 # %%

@@ -13,7 +13,6 @@ real log, pass its file name: ``fit("drive.csv", "continuous")`` or ``vvsteer fi
 """
 import os
 
-import matplotlib.pyplot as plt
 
 from vvsteer import SteeringConfig, fit, simulate
 from vvsteer.identification.logs import CANONICAL_COLUMNS, log_from_columns

@@ -85,7 +85,9 @@ def test_recorded_runs_use_the_scalar_kernel(monkeypatch):
     from vvsteer.model.engine import slots
 
     assert "I_MOTION" in slots.SCALAR_ONLY and "O_MOTION_ENDED" in slots.SCALAR_ONLY
-    src = open(D.run_lockstep.py_func.__code__.co_filename).read()
+    from pathlib import Path
+
+    src = Path(D.run_lockstep.py_func.__code__.co_filename).read_text()
     assert not any(name in src for name in slots.SCALAR_ONLY)
     calls = []
     real = D.run_lockstep
