@@ -345,3 +345,55 @@ def test_simulate_bad_values_exit_2_before_the_run(tmp_path, capsys, flag, value
     err = capsys.readouterr().err
     assert flag.lstrip("-").lower()[:3] in err.lower() and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
+
+
+# ---------------------------------------------------------------- already handled: kept handled
+def _edit(fn):
+    cols = _log_columns()
+    fn(cols)
+    return cols
+
+
+def _set(name, row, value):
+    def f(cols):
+        cols[name] = cols[name].copy()
+        cols[name][row] = value
+    return f
+
+
+@pytest.mark.parametrize("cols, words", [
+    (_edit(lambda c: c.pop("y_m")), ["missing required column 'y_m'"]),
+    (_edit(_set("yaw_rate_rad_s", 7, np.nan)), ["yaw_rate_rad_s", "row 7", "not finite"]),
+    (_edit(_set("t_s", 5, 0.03)), ["t_s", "row 5", "decreases"]),
+    (_edit(_set("t_s", 5, 0.04)), ["t_s", "row 5", "duplicated"]),
+    (_edit(lambda c: c.update(steering_wheel_angle_rad=c["steering_wheel_angle_rad"] * 100)),
+     ["steering_wheel_angle_rad", "degrees passed as radians"]),
+    (_edit(lambda c: c.update(yaw_rate_rad_s=c["yaw_rate_rad_s"] * 100)), ["yaw_rate_rad_s", "deg/s"]),
+    (_edit(lambda c: c.update(psi_rad=np.where(np.arange(c["t_s"].size) > 700, c["psi_rad"] + 2 * np.pi,
+                                              c["psi_rad"]))), ["psi_rad", "row 701", "unwrap"]),
+    (_edit(lambda c: c.update(speed_m_s=c["speed_m_s"] * 3.6 * 2)), ["speed_m_s", "km/h"]),
+    (_edit(lambda c: c.update(alpha=np.full(c["t_s"].size, -0.5))), ["alpha", "< 0"]),
+    ({k: v[:2] for k, v in _log_columns().items()}, ["too short"]),
+])
+def test_log_errors_already_handled(cols, words):
+    with pytest.raises(ValueError) as err:
+        log_from_columns(cols)
+    for w in words:
+        assert w in str(err.value)
+
+
+@pytest.mark.parametrize("spec, word", [("steering_wheel_angle_rad=nope", "not found"),
+                                        ("bogus=SWA_deg", "not a lab-log column"),
+                                        ("steering_wheel_angle_rad=SWA:furlong", "unknown unit")])
+def test_bad_column_maps_already_handled(spec, word):
+    cols = _log_columns()
+    cols["SWA"] = cols.pop("steering_wheel_angle_rad")
+    with pytest.raises(ValueError, match=word):
+        log_from_columns(cols, spec)
+
+
+def test_unknown_extension_already_handled(tmp_path):
+    p = tmp_path / "log.xlsx"
+    p.write_bytes(b"x")
+    with pytest.raises(ValueError, match="unsupported extension"):
+        read_log(p)
