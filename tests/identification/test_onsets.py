@@ -256,5 +256,6 @@ def test_onsets_observed_equals_independent_computation(real_data, tmp_path):
     entry = res["models"][0]
     assert {"name", "n_params", "loglik", "aic", "bic", "parameters", "predicted"} <= set(entry)
     assert set(entry["predicted"]) == set(res["observed"])
-    for f in ("onsets.json", "comparison.json", "comparison.md", "onset_comparison.png", "onset_models_best3.png"):
+    for f in ("onsets.json", "comparison.json", "comparison.md", "per_participant.md", "onset_comparison.png",
+              "onset_models_best3.png"):
         assert (tmp_path / f).is_file(), f

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["DEFAULT_MODELS", "register", "run", "run_onsets"]
+__all__ = ["DEFAULT_MODELS", "comparison_markdown", "per_participant_markdown", "register", "run", "run_onsets"]
 
 #: Models fitted by default (``discrete_constant`` and ``discrete_corrected`` on request: see docs/real_data.md).
 DEFAULT_MODELS = ("wald", "discrete_egocentric", "ddm_egocentric", "leaky", "gated", "collapsing", "t0_spread",
@@ -165,6 +165,35 @@ def comparison_markdown(table, observed, fits) -> str:
     return "\n".join(lines) + "\n"
 
 
+def per_participant_markdown(per: dict) -> str:
+    """Per-participant fits (one table per model): parameters ± s.e., predicted and observed quantiles, goal."""
+    lines = []
+    for name, rows in per.items():
+        if not rows:
+            continue
+        params = list(rows[0]["parameters"])
+        hs = list(rows[0]["observed"])
+        lines += [f"**{name}**, per participant ({sum(r['meets_goal'] for r in rows)} of {len(rows)} meet the goal)",
+                  "", "| participant | trials | " + " | ".join(params) + " | "
+                  + " | ".join(f"{h}°: obs. / pred. 10-50-90 % (s)" for h in hs) + " | goal |",
+                  "|---|---|" + "---|" * (len(params) + len(hs) + 1)]
+        for r in rows:
+            cells = []
+            for p in params:
+                v = r["parameters"][p]
+                se = "" if v["stderr"] is None else f" ± {v['stderr']:.3g}"
+                cells.append(f"{v['value']:.4g}{se}{' (bound)' if v['at_bound'] else ''}")
+            q = []
+            for h in hs:
+                o, pr = r["observed"][h], r["predicted"][h]
+                q.append(f"{o['q10']:.3f}-{o['q50']:.3f}-{o['q90']:.3f} / "
+                         f"{pr['q10']:.3f}-{pr['q50']:.3f}-{pr['q90']:.3f}")
+            lines.append(f"| {r['group'].split()[-1]} | {r['n_trials']} | " + " | ".join(cells) + " | "
+                         + " | ".join(q) + f" | {'yes' if r['meets_goal'] else 'no'} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
 def _write(result, data, out: Path, data_dir: Path):
     import matplotlib
 
@@ -180,6 +209,7 @@ def _write(result, data, out: Path, data_dir: Path):
     atomic_write_json(out / "comparison.json", result["comparison"])
     (out / "comparison.md").write_text(comparison_markdown(result["comparison"], result["observed"],
                                                            result["models"]))
+    (out / "per_participant.md").write_text(per_participant_markdown(result["per_participant"]))
     table = result["comparison"]
     fig, axes = plt.subplots(1, 2, figsize=(10, 0.45 * len(table) + 1.5))
     names = [r["name"] for r in table][::-1]
