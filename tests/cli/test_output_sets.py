@@ -170,3 +170,14 @@ def test_a_failed_quality_check_still_puts_the_set_in_place(tmp_path, capsys):
     with pytest.raises(ValueError):
         common.in_output_set(argparse.Namespace(out=str(out)), crash)
     assert (out / "fit.json").read_text() == "{}"
+
+
+def test_simulate_in_batches_gives_the_numbers_of_one_call(tmp_path, monkeypatch):
+    import vvsteer.cli.simulate as sim
+
+    assert main(["simulate", "--runs", "7", "--seed", "3", "--alpha", "0.6", "--out", str(tmp_path / "one")]) == 0
+    monkeypatch.setattr(sim, "BATCH_RUNS", 3)
+    assert main(["simulate", "--runs", "7", "--seed", "3", "--alpha", "0.6", "--out", str(tmp_path / "three")]) == 0
+    one, three = ((tmp_path / d / "results.json").read_text() for d in ("one", "three"))
+    assert one == three
+    assert (tmp_path / "one" / "timeseries.csv").read_bytes() == (tmp_path / "three" / "timeseries.csv").read_bytes()

@@ -6,7 +6,7 @@ from pathlib import Path
 from ..model import SteeringConfig, simulate
 from ..model.adaptation import MECHANISMS
 from ..model.cueing import CUEING_KINDS, cueing_options_from_cli
-from .common import check_memory, check_out_dir, emit_json, output_set, say
+from .common import check_memory, check_out_dir, emit_json, output_set, progress_enabled, say
 from .motion import add_motion_arguments, motion_from_args
 from .options import add_config_arguments, config_changes
 
@@ -68,6 +68,31 @@ def build_config(args) -> SteeringConfig:
     return base.replace(**changes)
 
 
+#: Runs per ``simulate`` call of the command (a progress bar counts them; Ctrl-C is seen between calls).
+BATCH_RUNS = 4096
+
+
+def _simulate_batches(config, args, motion):
+    """``simulate(config, n_runs=args.runs, seed=args.seed, record=1)`` in batches of ``BATCH_RUNS`` runs,
+    with a progress bar: run i has seed child i of ``args.seed`` in any batch, so the numbers are those
+    of one call."""
+    if args.runs <= BATCH_RUNS:
+        return simulate(config, n_runs=args.runs, seed=args.seed, record=1, motion=motion)
+    from tqdm.auto import tqdm
+
+    from ..model.result import concat_results
+    from ..model.simulator import run_seeds
+
+    parts = []
+    with tqdm(total=args.runs, desc="simulate", unit="run", leave=False, disable=not progress_enabled(args)) as bar:
+        for start in range(0, args.runs, BATCH_RUNS):
+            n = min(BATCH_RUNS, args.runs - start)
+            parts.append(simulate(config, seeds=run_seeds(args.seed, n, offset=start), record=1 if start == 0 else 0,
+                                  motion=motion))
+            bar.update(n)
+    return concat_results(parts)
+
+
 def run(args) -> int:
     """Run ``simulate`` with the parsed ``args``: checks, simulation, the output set; returns the exit code."""
     import json
@@ -80,7 +105,7 @@ def run(args) -> int:
     alpha = config.alpha
     motion = motion_from_args(args)  # recorded platform motion (cli.motion), or None
     if args.mechanism == "none":
-        result = simulate(config, n_runs=args.runs, seed=args.seed, record=1, motion=motion)
+        result = _simulate_batches(config, args, motion)
     else:
         from ..model.adaptation import run_mechanism
 
