@@ -157,7 +157,9 @@ class FitResult:
     @property
     def at_bound(self) -> tuple:
         """Reported names of the free parameters at a bound of the search (the CLI exits 3 on any)."""
-        return tuple(self.likelihood.at_bound) if self.likelihood is not None else ()
+        if self.likelihood is None:
+            return ()
+        return tuple("k" if n == "log_k" else n for n in self.likelihood.at_bound)  # k is fitted as log k
 
     @property
     def converged(self) -> bool:
