@@ -22,10 +22,12 @@ here to G by interpolation (so the likelihood is smooth in t0). Onsets are quant
 at frame time t_j contributes P(t_j − b/2 < T ≤ t_j + b/2), b = 1/60 s. Early (anticipatory) responses are excluded
 from the data (``EarlyResponses`` = TRUE, exactly the onsets ≤ 0.150 s), so the likelihood is conditioned on
 T > c, c = 0.150 s + b/2, and on a passage within the solver's 2-s decision window (a "no onset" outcome no trial
-has; the latest onset in the data is 1.75 s): log L = Σ_j log[(F(t_j + b/2) − F(t_j − b/2)) / (F(∞) − F(c))]. The predicted quantiles and means are
+has; the latest onset in the data is 1.75 s), mixed with a fixed 0.5 % of "lapse" onsets uniform on (c, 2 s]
+(:data:`LAPSE`; it keeps single far-tail trials from dominating where the numerical densities are below their
+accuracy): log L = Σ_j log[(1 − ε)(F(t_j + b/2) − F(t_j − b/2)) / (F(∞) − F(c)) + ε b / (2 s − c)]. The predicted quantiles and means are
 those of the same truncated distribution, so they compare with the observed statistics after the exclusion.
 
-Estimates maximise log L (L-BFGS-B then Nelder–Mead, in log coordinates for the positive scale parameters);
+Estimates maximise log L (Nelder–Mead then L-BFGS-B, in log coordinates for the positive scale parameters);
 standard errors are those of the observed information (``numdifftools`` Hessian of −log L at the estimate, delta
 method back to the natural units); 95 % intervals are Wald intervals in the fitted coordinates (asymmetric in natural
 units for log-coordinates) or, with ``ci="profile"``, profile-likelihood intervals (−2 Δlog L = 3.84). Parameters
@@ -42,7 +44,7 @@ from scipy import optimize, stats
 
 from .onsets import OnsetData, first_passage_cdf, load_tracksim
 
-__all__ = ["FRAME_S", "MODEL_NAMES", "ModelFit", "OnsetModel", "Param", "build_models", "comparison_table",
+__all__ = ["FRAME_S", "LAPSE", "MODEL_NAMES", "ModelFit", "OnsetModel", "Param", "build_models", "comparison_table",
            "fit_model", "meets_goal", "observed_summary", "predicted_summary", "simulate_onsets"]
 
 #: Frame period of the onset data [s] (60 Hz).
@@ -236,7 +238,8 @@ def _pyddm_G(kind, t_in, theta, headings, dx=0.01, dt=0.002):
     def G(values, h_deg):
         model.set_model_parameters([values[key[n]] for n in order])
         sol = model.solve({"h": h_deg})
-        pdf = sol.pdf("correct") + sol.pdf("error")
+        # the Crank–Nicolson density can dip below zero by ~1e-6 in the far tail: clip, so G is monotone
+        pdf = np.maximum(sol.pdf("correct") + sol.pdf("error"), 0.0)
         return tau, np.clip(np.cumsum(pdf) * dt, 0.0, 1.0)
     return G
 
@@ -335,16 +338,24 @@ def truncation_s(data: OnsetData) -> float:
     return 0.150 + FRAME_S / 2
 
 
+#: Fixed probability of a "lapse" trial, an onset uniform on (c, 2 s] unrelated to the accumulator (not fitted).
+#: It bounds the cost of single far-tail trials whose model probability is below the solvers' accuracy (~1e-6).
+LAPSE = 0.005
+
+
 def loglik(model: OnsetModel, values: dict, cells: dict, c_s: float) -> float:
-    """log L of binned onsets under ``model`` (module docstring), conditioned on T > c_s."""
+    """log L of binned onsets under ``model`` (module docstring), conditioned on T > c_s, with the fixed
+    :data:`LAPSE` mixture."""
     total = 0.0
+    u = LAPSE * FRAME_S / (T_DUR_S - c_s)
     for hl, (jj, cnt) in cells.items():
         F = model.onset_cdf(values, hl)
         lo, hi = F((jj - 0.5) * FRAME_S), F((jj + 0.5) * FRAME_S)
         p = hi - lo
         # conditioned on c_s < T and on a passage within the solver window (the data have no "no onset" trials)
         norm = float(F(T_DUR_S + 10.0)) - (float(F(c_s)) if c_s > 0 else 0.0)
-        total += float(np.sum(cnt * np.log(np.maximum(p, 1e-300)))) - float(cnt.sum()) * math.log(max(norm, 1e-300))
+        p = (1.0 - LAPSE) * np.maximum(p, 0.0) / max(norm, 1e-300) + u
+        total += float(np.sum(cnt * np.log(p)))
     return total
 
 
@@ -404,8 +415,7 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
             return 1e10 + 1e6 * (v["st0_s"] / 2 - v["t0_s"])
         return -loglik(model, v, cells, c_s)
 
-    # Nelder–Mead: the numerical first-passage likelihoods are smooth only to ~0.1 in log L at fine scales, which
-    # stalls finite-difference gradients; the simplex starts with steps of ~10 % (0.01 s for times)
+    # Nelder–Mead first (robust from a poor start; the simplex starts with steps of ~10 %, 0.01 s for times)
     simplex = [x0]
     for i, p in enumerate(params):
         e = x0.copy()
@@ -415,7 +425,12 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
     best = optimize.minimize(nll, x0, method="Nelder-Mead",
                              options={"xatol": 1e-4, "fatol": 1e-2, "maxiter": maxiter, "maxfev": 2 * maxiter,
                                       "initial_simplex": np.array(simplex)})
-    r1 = r2 = best
+    # then a quasi-Newton refinement along the ridges the simplex stalls on (k, σ and t0 trade off strongly)
+    r2 = optimize.minimize(nll, np.clip(best.x, lo, hi), method="L-BFGS-B", bounds=list(zip(lo, hi)),
+                           options={"eps": 1e-5, "maxiter": 100})
+    r1 = best
+    if r2.fun < best.fun:
+        best = r2
     xhat = np.clip(best.x, lo, hi)
     f_hat = nll(xhat)
     width = hi - lo
