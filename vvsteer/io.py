@@ -35,6 +35,15 @@ MANIFEST = "manifest.json"
 LARGE_RUNS = 10_000
 
 _UMASK_LOCK = threading.Lock()
+#: Temporary folders of the output sets being written (removed by ``_remove_partial_sets`` on a hard stop).
+_PARTIAL_SETS: set = set()
+
+
+def _remove_partial_sets() -> None:
+    """Remove the temporary folders of output sets still being written (a command stopped hard)."""
+    for path in list(_PARTIAL_SETS):
+        shutil.rmtree(path, ignore_errors=True)
+        _PARTIAL_SETS.discard(path)
 
 
 def _umask() -> int:
@@ -461,20 +470,24 @@ class OutputSet:
         if not out.exists():
             self._recover()
         self.path = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=parent))
+        _PARTIAL_SETS.add(self.path)
         _follow_umask(self.path, directory=True)
         return self
 
     def __exit__(self, exc_type, exc, tb) -> bool:
-        if exc_type is not None and not (self.commit_on and issubclass(exc_type, self.commit_on)):
-            shutil.rmtree(self.path, ignore_errors=True)
-            return False
         try:
-            self._write_manifest()
-            self._swap()
-        except BaseException:
-            shutil.rmtree(self.path, ignore_errors=True)
-            raise
-        return False
+            if exc_type is not None and not (self.commit_on and issubclass(exc_type, self.commit_on)):
+                shutil.rmtree(self.path, ignore_errors=True)
+                return False
+            try:
+                self._write_manifest()
+                self._swap()
+            except BaseException:
+                shutil.rmtree(self.path, ignore_errors=True)
+                raise
+            return False
+        finally:
+            _PARTIAL_SETS.discard(self.path)
 
     def _recover(self) -> None:
         """Rename back a previous set left aside by a hard kill in the middle of a swap."""

@@ -224,7 +224,7 @@ def test_memory_estimate_grows_with_runs_and_recording():
     (MemoryError(), 1, "out of memory"),
 ])
 def test_every_error_is_one_line_with_its_exit_code(exc, code, word, capsys):
-    common._STATE["verbose"] = 0
+    common._STATE.update(verbose=0, interrupt_reported=False)
     assert common.handle_error(exc, "simulate") == code
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err

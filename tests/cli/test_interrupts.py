@@ -67,7 +67,8 @@ def _interrupt(proc, command):
         os.killpg(proc.pid, signal.SIGKILL)
     assert not left, f"processes left after Ctrl-C: {left}"
     assert proc.returncode == 130, err
-    lines = [ln for ln in err.splitlines() if ln.strip() and "warning:" not in ln]
+    # our warnings, and the native solver's own note that it saw the interrupt, are not errors
+    lines = [ln for ln in err.splitlines() if ln.strip() and "warning:" not in ln and not ln.startswith("CasADi")]
     assert lines == [f"vvsteer {command}: interrupted"], err
     return out
 
@@ -112,3 +113,13 @@ def test_ctrl_c_in_reproduce_keeps_the_previous_set(tmp_path):
     _interrupt(proc, "reproduce")
     assert [p.name for p in out.iterdir()] == ["results.json"]
     assert (out / "results.json").read_text() == '{"seed": 1}'
+
+
+@pytest.mark.slow
+def test_ctrl_c_inside_a_native_solver_still_ends_the_command(tmp_path):
+    """casadi turns Ctrl-C into a stop of the one ipopt solve and the study goes on: the program's timer
+    ends it anyway (within the 5 s), removing the partial output set."""
+    proc = _start("motion-cueing", "--quick", "--no-progress", "--out", str(tmp_path / "o"))
+    time.sleep(12.0)  # into the ipopt searches
+    _interrupt(proc, "motion-cueing")
+    assert [p.name for p in tmp_path.iterdir()] == []

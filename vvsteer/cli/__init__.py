@@ -133,10 +133,13 @@ def main(argv=None) -> int:
         args, extra = parser.parse_known_args(argv)
     except KeyboardInterrupt as exc:  # Ctrl-C while the modules load
         return _interrupted(common.handle_error(exc, command), program)
+    if program:
+        _watch_interrupts(args.command)
     if extra:  # unknown flags: the sub-command's usage, not the top-level one
         (_sub_parser(parser, args.command) or parser).error(f"unrecognized arguments: {' '.join(extra)}")
     quiet, verbose = bool(getattr(args, "quiet", False)), int(getattr(args, "verbose", 0) or 0)
-    common._STATE.update(command=args.command, quiet=quiet, json=bool(getattr(args, "json", False)), argv=argv)
+    common._STATE.update(command=args.command, quiet=quiet, json=bool(getattr(args, "json", False)), argv=argv,
+                         interrupt_reported=False)
     common.setup_logging(quiet=quiet, verbose=verbose)
     try:
         common.check_values(args)
@@ -147,7 +150,58 @@ def main(argv=None) -> int:
         sys.stdout.flush()
         if not program:  # called from Python: leave the caller's logging as it was
             common.restore_logging()
-            common._STATE.update(command=None, quiet=False, json=False, argv=None, verbose=0)
+            common._STATE.update(command=None, quiet=False, json=False, argv=None, verbose=0,
+                                 interrupt_reported=False)
+
+
+#: Seconds the program waits after Ctrl-C for the interrupt to end the command before stopping it.
+INTERRUPT_GRACE_S = 3.0
+
+
+def _watch_interrupts(command) -> None:
+    """Ctrl-C raises KeyboardInterrupt as usual, and also starts a timer that ends the program if the
+    interrupt has not done so within ``INTERRUPT_GRACE_S`` (a native solver may swallow it: casadi
+    turns it into a stop of the one solve and the study goes on). The timer stops the workers, removes
+    the partial output set and exits with 130."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+    import os
+
+    # after a stop, loky's resource tracker (started later, with this environment) frees the workers'
+    # locks as it should, without warning about them
+    quiet_tracker = "ignore:resource_tracker:UserWarning"
+    os.environ["PYTHONWARNINGS"] = ",".join(filter(None, [os.environ.get("PYTHONWARNINGS"), quiet_tracker]))
+    fired = []
+
+    def hard_stop():
+        import os
+
+        from . import common
+        from ..io import _remove_partial_sets
+
+        common._stop_loky_workers()
+        _remove_partial_sets()
+        if not common._STATE.get("interrupt_reported"):
+            print(f"vvsteer {command}: interrupted", file=sys.stderr)
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(130)
+
+    def on_sigint(signum, frame):
+        if not fired:
+            fired.append(True)
+            timer = threading.Timer(INTERRUPT_GRACE_S, hard_stop)
+            timer.daemon = True
+            timer.start()
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_sigint)
 
 
 def _interrupted(code: int, program: bool) -> int:

@@ -428,7 +428,9 @@ def handle_error(exc: BaseException, command: str | None) -> int:
     trace = _verbosity() >= 1
     if isinstance(exc, KeyboardInterrupt):
         _stop_loky_workers()
-        print(f"{head}: interrupted", file=sys.stderr)
+        if not _STATE.get("interrupt_reported"):
+            _STATE["interrupt_reported"] = True
+            print(f"{head}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     code, text = EXIT_FAILURE, None
     ocp = sys.modules.get("vvsteer.ocp.optimise")

@@ -68,14 +68,22 @@ def resolve_jobs(n_jobs, name: str = "n_jobs"):
 
 
 def _stop_workers() -> None:
-    """Kill joblib's reusable loky workers (after Ctrl-C, so no worker keeps running); starts none."""
+    """Kill joblib's reusable loky workers (after Ctrl-C, so no worker keeps running); starts none.
+
+    The shutdown waits (at most 2 s) for loky to release its queues and locks, so that its resource
+    tracker has nothing left to clean up (and to warn about) when the program ends."""
+    import threading
+
     try:
-        from joblib.externals.loky import get_reusable_executor
-        from joblib.externals.loky import reusable_executor
+        from joblib.externals.loky import get_reusable_executor, reusable_executor
 
         if getattr(reusable_executor, "_executor", True) is None:
             return  # no executor was ever started
-        get_reusable_executor().shutdown(wait=False, kill_workers=True)
+        executor = get_reusable_executor()
+        stopper = threading.Thread(target=executor.shutdown, kwargs={"wait": True, "kill_workers": True},
+                                   daemon=True)
+        stopper.start()
+        stopper.join(2.0)
     except Exception:  # noqa: BLE001 - best effort while already handling an interrupt
         pass
 
