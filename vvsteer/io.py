@@ -39,8 +39,15 @@ _UMASK_LOCK = threading.Lock()
 _PARTIAL_SETS: set = set()
 
 
+_SWAP_LOCK = threading.Lock()
+
+
 def _remove_partial_sets() -> None:
-    """Remove the temporary folders of output sets still being written (a command stopped hard)."""
+    """Remove the temporary folders of output sets still being written (a command stopped hard); waits
+    (up to 5 s) for a swap in progress to finish first."""
+    got = _SWAP_LOCK.acquire(timeout=5.0)
+    if got:
+        _SWAP_LOCK.release()
     for path in list(_PARTIAL_SETS):
         shutil.rmtree(path, ignore_errors=True)
         _PARTIAL_SETS.discard(path)
@@ -513,7 +520,7 @@ class OutputSet:
     def _swap(self) -> None:
         out = self.out_dir
         new_names = {p.relative_to(self.path).parts[0] for p in self.path.iterdir()}
-        with _sigint_blocked():
+        with _sigint_blocked(), _SWAP_LOCK:
             if out.is_dir():
                 old_set = set()
                 manifest = out / MANIFEST
