@@ -321,3 +321,40 @@ def test_no_bare_print_in_the_library():
             if re.match(r"\s*print\(", line):
                 found.append(f"{path.relative_to(ROOT)}:{i}")
     assert not found, found
+
+
+@pytest.mark.parametrize("optimum,status,word", [({"K_s": 10.0}, "Solve_Succeeded", "K_s = 10 at its bound"),
+                                                 ({"K_s": 2.0}, "Maximum_Iterations_Exceeded", "did not converge"),
+                                                 ({"W_vis": 1.0}, "Solve_Succeeded", None)])
+def test_optimise_exits_3_when_not_an_optimum(optimum, status, word, tmp_path, capsys, monkeypatch):
+    """The result file is written for inspection, and the exit code says it is not an optimum."""
+    pytest.importorskip("casadi")
+    import vvsteer.cli.optimise as opt
+
+    def fake(model, params, alpha, config=None, **kw):
+        return {"optimum": optimum, "status": status, "J_tot": 0.5, "J_tot_se": 0.01, "J_tot_model": 0.5,
+                "n_eval_runs": 2, "iterations": 3, "n_cost_evaluations": 9, "n_simulated_runs": 0, "wall_s": 0.1,
+                "method": "test", "grid_J_tot": None}
+
+    monkeypatch.setattr(opt, "optimise_command", fake)
+    dest = tmp_path / "r.json"
+    code = main(["optimise", "--model", "continuous", "--params", "K" if "K_s" in optimum else "W_vis",
+                 "--alpha", "0.5", "--out", str(dest)])
+    assert json.loads(dest.read_text())["optimum"] == optimum
+    if word is None:  # W_vis in [0, 1] is the parameter's own range: an optimum may lie on it
+        assert code == 0
+        return
+    assert code == 3
+    line = _err_line(capsys, "optimise")
+    assert word in line and "not an optimum" in line
+
+
+def test_srr_json_prints_only_json(tmp_path, capsys):
+    import numpy as np
+
+    t = np.arange(0, 20, 0.01)
+    f = tmp_path / "log.csv"
+    f.write_text("t_s,steering_wheel_angle_deg\n" + "".join(f"{a},{10 * np.sin(a)}\n" for a in t))
+    assert main(["srr", str(f), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc[0]["name"] == "steering_wheel_angle_deg" and doc[0]["n_reversals"] > 0
