@@ -11,4 +11,4 @@ import sys
 from vvsteer.cli import main
 
 if __name__ == "__main__":
-    raise SystemExit(main(["kalman-vs-cue", *sys.argv[1:]]))
+    raise SystemExit(main(["kalman-vs-cue", *sys.argv[1:]], program=True))

@@ -9,4 +9,4 @@ import sys
 from vvsteer.cli import main
 
 if __name__ == "__main__":
-    raise SystemExit(main(["motion-cueing", *sys.argv[1:]]))
+    raise SystemExit(main(["motion-cueing", *sys.argv[1:]], program=True))

@@ -11,4 +11,4 @@ import sys
 from vvsteer.cli import main
 
 if __name__ == "__main__":
-    raise SystemExit(main(["reproduce", *sys.argv[1:]]))
+    raise SystemExit(main(["reproduce", *sys.argv[1:]], program=True))

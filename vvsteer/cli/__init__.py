@@ -107,7 +107,7 @@ def _sub_parser(parser, command):
     return None
 
 
-def main(argv=None) -> int:
+def main(argv=None, program: bool | None = None) -> int:
     """Run ``vvsteer`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code.
 
     Every error goes through one handler (``cli.common.handle_error``): one line naming the problem,
@@ -118,6 +118,10 @@ def main(argv=None) -> int:
     ----------
     argv : list of str, optional
         The arguments after ``vvsteer``.
+    program : bool, optional
+        Whether this call is the whole program (default: when ``argv`` is None). A program ends at once
+        after Ctrl-C, also when a native solver swallowed the interrupt; a call from Python returns 130
+        and leaves the caller's logging as it was. Scripts that wrap ``main`` pass True.
 
     Returns
     -------
@@ -125,7 +129,7 @@ def main(argv=None) -> int:
     """
     from . import common
 
-    program = argv is None  # the ``vvsteer`` program itself (not a call from Python)
+    program = argv is None if program is None else bool(program)  # the program itself, not a call from Python
     argv = list(sys.argv[1:] if argv is None else argv)
     command = next((a for a in argv if a in _command_names()), None)
     try:
