@@ -466,6 +466,8 @@ class OutputSet:
         return {k: str(self.final(v)) for k, v in paths.items()}
 
     def __enter__(self) -> "OutputSet":
+        if self.out_dir.is_symlink():  # replace the folder the link points to, keep the link
+            self.out_dir = self.out_dir.resolve()
         out = self.out_dir
         if out.exists() and not out.is_dir():
             raise FileExistsError(f"--out {str(out)!r} exists and is not a folder")

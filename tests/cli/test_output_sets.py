@@ -181,3 +181,13 @@ def test_simulate_in_batches_gives_the_numbers_of_one_call(tmp_path, monkeypatch
     one, three = ((tmp_path / d / "results.json").read_text() for d in ("one", "three"))
     assert one == three
     assert (tmp_path / "one" / "timeseries.csv").read_bytes() == (tmp_path / "three" / "timeseries.csv").read_bytes()
+
+
+def test_a_linked_folder_is_replaced_behind_its_link(tmp_path):
+    real = tmp_path / "real"
+    _write_set(real, {"a.txt": "1"})
+    link = tmp_path / "link"
+    link.symlink_to(real, target_is_directory=True)
+    _write_set(link, {"a.txt": "2"})
+    assert link.is_symlink() and (link / "a.txt").read_text() == "2"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real"]

@@ -45,7 +45,7 @@ class QualityError(Exception):
     optimiser did not converge, or a fit has a parameter at a bound or an undefined VAF."""
 
 
-# ----------------------------------------------------------------------------------------------- values
+# -------------------------------------------------------------------------------------------- arguments
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``--quiet``/``-q``, ``-v``/``--verbose`` and ``--no-progress`` to a (sub-)parser unless it has them.
 
