@@ -235,6 +235,16 @@ def _write(result, data, out: Path, data_dir: Path):
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``vvsteer onsets``: the input checked first, ``--out`` written as a whole output set."""
+    from .common import check_input_file, in_output_set
+
+    check_input_file(args.file, "FILE")
+    return in_output_set(args, _run) if args.out is not None else _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .common import say
+
     models = tuple(m.strip() for m in args.models.split(",") if m.strip())
     if not models:
         raise ValueError("--models is empty")
@@ -244,8 +254,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(res, indent=1))
     else:
-        print(comparison_markdown(res["comparison"], res["observed"], res["models"]))
-        print(f"best (lowest BIC): {res['best']}; meets the goal pooled: {res['goal']['pooled_best_meets']}")
+        say(comparison_markdown(res["comparison"], res["observed"], res["models"]))
+        say(f"best (lowest BIC): {res['best']}; meets the goal pooled: {res['goal']['pooled_best_meets']}")
         for n, g in res["goal"]["per_participant"].items():
-            print(f"{n}: {g['n_meet']} of {g['n_participants']} participants meet the goal")
+            say(f"{n}: {g['n_meet']} of {g['n_participants']} participants meet the goal")
     return 0
