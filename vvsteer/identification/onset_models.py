@@ -45,7 +45,8 @@ from scipy import optimize, stats
 from .onsets import OnsetData, first_passage_cdf, load_tracksim
 
 __all__ = ["FRAME_S", "LAPSE", "MODEL_NAMES", "ModelFit", "OnsetModel", "Param", "build_models", "comparison_table",
-           "fit_model", "meets_goal", "observed_summary", "predicted_summary", "simulate_onsets"]
+           "fit_model", "loglik", "meets_goal", "observed_summary", "predicted_summary", "simulate_onsets",
+           "truncation_s"]
 
 #: Frame period of the onset data [s] (60 Hz).
 FRAME_S = 1.0 / 60.0
