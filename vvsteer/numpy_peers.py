@@ -43,6 +43,7 @@ from numpy.random import PCG64, Generator, SeedSequence
 
 from .model import SteeringConfig, per_run_values, prepare
 from .model.costs import J_tot as _J_tot
+from .model.result import RunCosts
 from .model.engine import slots as E
 from .model.engine.dispatch import noise_block_tiers
 from .model.engine.packing import batch_params as _batch_params
@@ -58,32 +59,8 @@ _N_STEP_MAX = getattr(E, "N_STEP_MAX", 5)
 
 
 @dataclass
-class NumpyPeerResult:
-    """Per-run results of a numpy peer, as ``SimulationResult`` has them.
-
-    Attributes
-    ----------
-    J_path, J_steer, J_tot : ndarray of float, shape (n_runs,)
-        Path cost [m²], steering cost and their weighted sum, charged as the engine charges them
-        (a diverged run's remaining nominal samples at the divergence bound).
-    n_adjustments : ndarray of int
-        Adjustments made (0 for the continuous driver).
-    diverged : ndarray of bool
-        The run left the divergence bound, turned back, had non-finite steering or reached n_max.
-    n_samples : ndarray of int
-        Time steps simulated.
-    """
-
-    J_path: np.ndarray
-    J_steer: np.ndarray
-    J_tot: np.ndarray
-    n_adjustments: np.ndarray
-    diverged: np.ndarray
-    n_samples: np.ndarray
-
-    @property
-    def n_runs(self) -> int:
-        return int(self.J_path.size)
+class NumpyPeerResult(RunCosts):
+    """Per-run results of a numpy peer, as ``SimulationResult`` has them (the fields of ``RunCosts``)."""
 
 
 def draw_noise_numpy(seeds, n_sense: int, n_motor: int) -> tuple[np.ndarray, np.ndarray]:

@@ -33,7 +33,7 @@ from ..io import atomic_write_bytes
 from . import plausibility
 
 __all__ = ["CANONICAL_COLUMNS", "COLUMN_MAP_PRESETS", "CUE_COLUMNS", "OPTIONAL_COLUMNS", "REQUIRED_COLUMNS", "UNITS",
-           "LabLog", "conversion_factor", "load_column_map", "log_from_columns", "parse_column_map", "read_log", "read_mat_vectors", "unit_of",
+           "LabLog", "conversion_factor", "load_column_map", "log_from_columns", "parse_column_map", "parse_target_map", "read_log", "read_mat_vectors", "unit_of",
            "validate", "write_log"]
 
 #: Columns every log must have (SI units and radians).
@@ -247,6 +247,35 @@ def parse_column_map(spec: str | Mapping[str, str] | None) -> dict[str, str]:
     ValueError
         For an entry without ``=``, an unknown target or an empty source.
     """
+    return parse_target_map(spec, CANONICAL_COLUMNS)
+
+
+def parse_target_map(spec, targets, *, what: str = "column map", kind: str = "lab-log",
+                     form: str = "TARGET=SOURCE, e.g. steering_wheel_angle_rad=SWA_deg",
+                     empty: str = "has an empty source column name") -> dict[str, str]:
+    """Parse ``TARGET=VALUE`` entries whose targets must be names in ``targets`` (a column or unit map).
+
+    Parameters
+    ----------
+    spec : str or Mapping or None
+        Comma-separated ``TARGET=VALUE`` entries (blanks around each part ignored), or ``{target: value}``;
+        None or "" for none.
+    targets : collection of str
+        The allowed targets (e.g. :data:`CANONICAL_COLUMNS`).
+    what, kind, form, empty : str
+        Words of the error messages: the map's name, what a target is a column of, the expected form
+        of an entry, and what is said of an empty value.
+
+    Returns
+    -------
+    dict of str to str
+        ``{target: value}`` in the order given (a repeated target keeps its last value).
+
+    Raises
+    ------
+    ValueError
+        For an entry without ``=``, an unknown target or an empty value.
+    """
     if spec is None or spec == "":
         return {}
     if isinstance(spec, Mapping):
@@ -258,18 +287,16 @@ def parse_column_map(spec: str | Mapping[str, str] | None) -> dict[str, str]:
             if not part:
                 continue
             if "=" not in part:
-                raise ValueError(f"column map entry {part!r}: expected TARGET=SOURCE, e.g. "
-                                 "steering_wheel_angle_rad=SWA_deg")
-            target, source = (s.strip() for s in part.split("=", 1))
-            items.append((target, source))
+                raise ValueError(f"{what} entry {part!r}: expected {form}")
+            target, value = (s.strip() for s in part.split("=", 1))
+            items.append((target, value))
     out = {}
-    for target, source in items:
-        if target not in CANONICAL_COLUMNS:
-            raise ValueError(f"column map target {target!r} is not a lab-log column; expected one of "
-                             f"{list(CANONICAL_COLUMNS)}")
-        if not source:
-            raise ValueError(f"column map entry for {target!r} has an empty source column name")
-        out[target] = source
+    for target, value in items:
+        if target not in targets:
+            raise ValueError(f"{what} target {target!r} is not a {kind} column; expected one of {list(targets)}")
+        if not value:
+            raise ValueError(f"{what} entry for {target!r} {empty}")
+        out[target] = value
     return out
 
 

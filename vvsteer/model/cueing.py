@@ -518,6 +518,7 @@ def lateral_cue(a_y_m_s2, dt_s: float, cueing: dict | None = None, g_m_s2: float
 
 
 def _ss_arrays(sys: ct.StateSpace):
+    """(A, B, C, D) of a discrete SISO python-control system as the kernel takes them (also ``motion``)."""
     n = sys.nstates
     return (np.ascontiguousarray(np.asarray(sys.A, float).reshape(n, n)),
             np.ascontiguousarray(np.asarray(sys.B, float).reshape(n)),
@@ -525,7 +526,7 @@ def _ss_arrays(sys: ct.StateSpace):
             np.asarray(sys.D, float).reshape(1).copy())
 
 
-_IDENTITY = (np.zeros((0, 0)), np.zeros(0), np.zeros(0), np.ones(1))
+_IDENTITY = (np.zeros((0, 0)), np.zeros(0), np.zeros(0), np.ones(1))  # no filter: y = u
 
 
 def lateral_channel(config, speed_m_s: float):

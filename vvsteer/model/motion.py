@@ -34,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..identification.logs import parse_target_map
+
 __all__ = ["MOTION_COLUMNS", "MOTION_LIMITS", "MOTION_UNITS", "RecordedMotion", "canal_channel", "cued_motion",
            "motion_from_columns", "read_motion"]
 
@@ -88,29 +90,11 @@ def _factor(unit, target: str) -> float:
 
 def _mapping(spec, what: str) -> dict:
     """``"a=b,c=d"`` or a mapping -> dict, targets checked against MOTION_COLUMNS."""
-    if spec is None or spec == "":
-        return {}
     if isinstance(spec, Mapping):
-        items = [(str(k).strip(), str(v).strip()) for k, v in spec.items()]
-    else:
-        items = []
-        for part in str(spec).split(","):
-            if not part.strip():
-                continue
-            if "=" not in part:
-                raise ValueError(f"{what} entry {part.strip()!r}: expected TARGET=VALUE, e.g. "
-                                 f"{'yaw_rate_rad_s=platform_yaw_deg_s' if what == 'column map' else 'f_y_m_s2=g'}")
-            target, value = (s.strip() for s in part.split("=", 1))
-            items.append((target, value))
-    out = {}
-    for target, value in items:
-        if target not in MOTION_COLUMNS:
-            raise ValueError(f"{what} target {target!r} is not a recorded-motion column; expected one of "
-                             f"{list(MOTION_COLUMNS)}")
-        if not value:
-            raise ValueError(f"{what} entry for {target!r} is empty")
-        out[target] = value
-    return out
+        spec = {str(k).strip(): str(v).strip() for k, v in spec.items()}
+    example = "yaw_rate_rad_s=platform_yaw_deg_s" if what == "column map" else "f_y_m_s2=g"
+    return parse_target_map(spec, MOTION_COLUMNS, what=what, kind="recorded-motion",
+                            form=f"TARGET=VALUE, e.g. {example}", empty="is empty")
 
 
 @dataclass(frozen=True, eq=False)
@@ -326,18 +310,6 @@ def read_motion(path: str | os.PathLike, columns=None, units=None, *, time_offse
                                rate_hz=rate_hz)
 
 
-def _ss_arrays(sys):
-    """(A, B, C, D) of a discrete SISO python-control system as the kernel takes them."""
-    n = sys.nstates
-    return (np.ascontiguousarray(np.asarray(sys.A, float).reshape(n, n)),
-            np.ascontiguousarray(np.asarray(sys.B, float).reshape(n)),
-            np.ascontiguousarray(np.asarray(sys.C, float).reshape(n)),
-            np.asarray(sys.D, float).reshape(1).copy())
-
-
-_IDENTITY = (np.zeros((0, 0)), np.zeros(0), np.zeros(0), np.ones(1))
-
-
 def canal_channel(config):
     """The yaw filter of a recorded-motion run: the canal dynamics S(z) alone (no washout).
 
@@ -350,7 +322,7 @@ def canal_channel(config):
     tuple of ndarray
         (A, B, C, D) as ``cueing.vestibular_channel`` returns them (empty for S = 1).
     """
-    from .cueing import scc_discrete_system
+    from .cueing import _IDENTITY, _ss_arrays, scc_discrete_system
 
     scc = scc_discrete_system(config)
     return _IDENTITY if scc is None else _ss_arrays(scc)
@@ -358,7 +330,8 @@ def canal_channel(config):
 
 def _washout_channel(config):
     """(A, B, C, D) of the built-in yaw washout W(z) alone (unit gain), as the engine applies it."""
-    from .cueing import cueing_options, scc_discrete_system, vestibular_channel, yaw_washout_discrete
+    from .cueing import (_IDENTITY, _ss_arrays, cueing_options, scc_discrete_system, vestibular_channel,
+                         yaw_washout_discrete)
 
     if not config.cueing:
         return _IDENTITY

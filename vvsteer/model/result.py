@@ -15,7 +15,7 @@ from .perception import reliabilities
 if TYPE_CHECKING:  # the config imports the drivers' options, which import this module
     from .config import SteeringConfig
 
-__all__ = ["RUN_ARRAYS", "SimulationResult", "concat_results"]
+__all__ = ["RUN_ARRAYS", "RunCosts", "SimulationResult", "concat_results"]
 
 #: The per-run arrays of a ``SimulationResult``, in order.
 RUN_ARRAYS = ("J_path", "J_steer", "J_tot", "n_adjustments", "diverged", "n_samples", "peak_yaw_rate_rad_s",
@@ -23,7 +23,37 @@ RUN_ARRAYS = ("J_path", "J_steer", "J_tot", "n_adjustments", "diverged", "n_samp
 
 
 @dataclass
-class SimulationResult:
+class RunCosts:
+    """The per-run costs every simulator reports (``SimulationResult``, ``vvsteer.numpy_peers``).
+
+    Attributes
+    ----------
+    J_path, J_steer, J_tot : ndarray of float, shape (n_runs,)
+        Path cost [m²], steering cost and their weighted sum, a diverged run charged for its
+        remaining nominal samples at the divergence bound (``docs/model.md``).
+    n_adjustments : ndarray of int
+        Adjustments made (0 for the continuous driver).
+    diverged : ndarray of bool
+        The run left the divergence bound, turned back, had non-finite steering or reached n_max.
+    n_samples : ndarray of int
+        Time steps simulated.
+    """
+
+    J_path: np.ndarray
+    J_steer: np.ndarray
+    J_tot: np.ndarray
+    n_adjustments: np.ndarray
+    diverged: np.ndarray
+    n_samples: np.ndarray
+
+    @property
+    def n_runs(self) -> int:
+        """Number of runs."""
+        return int(self.J_tot.size)
+
+
+@dataclass
+class SimulationResult(RunCosts):
     """Per-run costs and diagnostics of a batch; optional time series; the config and seeds.
 
     J_path [m²], J_steer [rad²/s intermittent, rad²/s³ continuous], J_tot; ``diverged`` runs are
@@ -34,12 +64,6 @@ class SimulationResult:
     config: SteeringConfig
     seeds: list
     params: dict
-    J_path: np.ndarray
-    J_steer: np.ndarray
-    J_tot: np.ndarray
-    n_adjustments: np.ndarray
-    diverged: np.ndarray
-    n_samples: np.ndarray
     peak_yaw_rate_rad_s: np.ndarray
     ssq_vis: np.ndarray
     ssq_ves: np.ndarray
@@ -47,10 +71,6 @@ class SimulationResult:
     adjustments: list = field(default_factory=list)  # per run: (t_s, amplitude_rad) arrays
     timeseries: list = field(default_factory=list)  # per recorded run: {signal: array}
     systems: dict = field(default_factory=dict)  # user-supplied python-control systems used (their matrices)
-
-    @property
-    def n_runs(self) -> int:
-        return int(self.J_tot.size)
 
     def reliabilities(self):
         """Eq. 4 reliabilities (r_vis, r_ves) per run from the perceived cues (or literal, per config)."""

@@ -241,19 +241,14 @@ def solve_ipopt(f, x, x0, lbx, ubx, g=None, lbg=None, ubg=None, verbose=False, i
 
     Returns
     -------
-    x_opt : numpy.ndarray
-        The solution.
-    f_opt : float
-        The objective there.
-    stats : dict
-        ``solver.stats()``.
-    wall_s : float
-        Solve time [s].
+    tuple
+        ``(x_opt, f_opt, stats, wall_s)`` of the solver built here, checked by :func:`run_solver`:
+        the solution, the objective there, ``solver.stats()`` and the solve time [s].
 
     Raises
     ------
     OptimisationError
-        When ipopt does not converge.
+        When ipopt does not converge (see :func:`run_solver`).
     """
     nlp = {"x": x, "f": f}
     if g is not None:

@@ -95,14 +95,10 @@ def continuous_comparison(config: SteeringConfig, alphas=ALPHAS, grid_runs: int 
         A continuous-driver config.
     alphas : sequence of float, optional
         Motion scalings α (default :data:`ALPHAS`).
-    grid_runs : int, optional
-        Runs per grid point (default 10).
-    grid_seed : int, optional
-        Root seed of the grid's runs (default 0).
-    eval_runs : int, optional
-        Fresh runs judging both optima (default 1000).
-    eval_seed : int, optional
-        Root seed of the fresh runs (default 777).
+    grid_runs, grid_seed : int, optional
+        Runs per grid point and their root seed (defaults 10 and 0).
+    eval_runs, eval_seed : int, optional
+        Fresh runs judging both optima and their root seed (defaults 1000 and 777).
     progress : bool, optional
         Show progress bars.
     fine : bool, optional

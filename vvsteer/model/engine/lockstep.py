@@ -29,7 +29,7 @@ from ..perception import integrate_cues, vestibular_cue
 from ..task import (PATH_SINE, arc_small_angle_yaw_rate, arc_yaw_rate, course_direction, desired_yaw_rate, path_y,
                     preview_offset)
 from ..vehicle import kinematics_step, vehicle_step
-from .scalar import ROTATE_SERIES_MAX, _rotate, _rotate_series
+from .scalar import ROTATE_SERIES_MAX, _rotate, _rotate_series, run_flags, write_run_outputs
 from .slots import *  # noqa: F401,F403  the slot constants (P_*, I_*, O_*), N_STEP_MAX, KERNEL_CACHE
 
 __all__ = ["CHUNK", "run_lockstep"]
@@ -64,15 +64,8 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
     dt, v = p[P_DT], p[P_V]
     sig_star, sig_m, sig_n_step = p[P_SIGSTAR], p[P_SIGM], p[P_SIGN] * math.sqrt(dt)
     leak, gating, thresh, delta_T = p[P_LEAK], p[P_GATE], p[P_THRESH], p[P_DELTAT]
-    intermittent = ip[I_DRIVER] == 0
-    star_noise = ip[I_STARNOISE] != 0
-    acc_noise = p[P_SIGN] > 0.0
-    sideslip = ip[I_SIDESLIP] != 0
-    small_angle = ip[I_SMALLANGLE] != 0
+    intermittent, star_noise, acc_noise, sideslip, small_angle, course, persist, planned = run_flags(p, ip)
     omode = ip[I_OMODE]
-    course = ip[I_OMEGAREF] != 0
-    persist = ip[I_HPERSIST] != 0
-    planned = ip[I_PLANNED] != 0
     a11, a12, a21, a22, b1, b2 = p[P_A11], p[P_A12], p[P_A21], p[P_A22], p[P_B1], p[P_B2]
     n_max, n_s, n_m, d = ip[I_NMAX], ip[I_NS], ip[I_NM], ip[I_NDELAY]
     nG, nH = Gdot.size, H.shape[1]
@@ -332,14 +325,8 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
             n_end[j] = n_max
             diverged[j] = 1.0  # never reached the end of the track
             diverged_at[j] = n_max
-        o[O_N] = n_end[j]
-        o[O_SUM_E2] = sum_e2[j]
-        o[O_STEER] = steer[j] * prm[j, P_STEERFAC]
+        write_run_outputs(o, n_end[j], sum_e2[j], steer[j] * prm[j, P_STEERFAC], diverged[j], ssq_vis[j],
+                          ssq_ves[j], sum_r2[j], peak_r[j])
         o[O_NADJ] = n_adj[j]
-        o[O_DIVERGED] = diverged[j]
-        o[O_SSQ_VIS] = ssq_vis[j]
-        o[O_SSQ_VES] = ssq_ves[j]
-        o[O_SUM_R2] = sum_r2[j]
-        o[O_PEAK_R] = peak_r[j]
         o[O_DIVERGED_AT] = diverged_at[j]
         o[O_EXHAUSTED] = exhausted[j]

@@ -15,7 +15,7 @@ from numba import njit
 from ..perception import vestibular_cue
 from ..task import PATH_SINE, path_y
 from ..vehicle import kinematics_step, vehicle_step
-from .scalar import _linear_filter_step, accumulate_run_sums
+from .scalar import _linear_filter_step, accumulate_run_sums, left_track, record_common, write_run_outputs
 from .slots import *  # noqa: F401,F403  the slot constants (P_*, I_*, O_*), KERNEL_CACHE
 
 __all__ = ["LQG_SIGNALS", "lqg_kernel"]
@@ -47,17 +47,9 @@ def lqg_kernel(prm, iprm, n_delay, noise_sense, table, vesA, vesB, vesC, vesD, e
     est_x = est_x0.copy()
     buf = np.zeros(d + 1)
     X, Y, psi = prm[P_X0], prm[P_Y0], prm[P_PSI0]
-    vy = 0.0
-    r = 0.0
-    delta = 0.0
-    delta_prev = 0.0
+    vy = r = delta = delta_prev = 0.0  # the vehicle at rest, wheel centred
     rate = 0.0
-    sum_e2 = 0.0
-    steer = 0.0
-    ssq_vis = 0.0
-    ssq_ves = 0.0
-    sum_r2 = 0.0
-    peak_r = 0.0
+    sum_e2 = steer = ssq_vis = ssq_ves = sum_r2 = peak_r = 0.0
     diverged = 0
     n = n_max
     do_record = iprm[I_RECORD] != 0
@@ -74,7 +66,7 @@ def lqg_kernel(prm, iprm, n_delay, noise_sense, table, vesA, vesB, vesC, vesD, e
             break
         y_star = path_y(X, kind, pA, pD, pdx, table)
         e = Y - y_star
-        if not (abs(e) <= prm[P_EMAX]) or math.cos(psi) <= 0.0 or not math.isfinite(delta):
+        if left_track(e, prm[P_EMAX], math.cos(psi), delta):
             diverged = 1
             n = i
             break
@@ -111,25 +103,11 @@ def lqg_kernel(prm, iprm, n_delay, noise_sense, table, vesA, vesB, vesC, vesD, e
                                                                        e, om_vis, om_ves, r)
         if do_record:
             rec = record[i]
-            rec[0] = i * dt
-            rec[1] = X
-            rec[2] = Y
-            rec[3] = y_star
-            rec[4] = psi
-            rec[5] = r
-            rec[6] = om_vis
-            rec[7] = om_ves
+            record_common(rec, i, dt, X, Y, y_star, psi, r, om_vis, om_ves)
             rec[8] = est_x[1]
             rec[9] = delta
             rec[10] = rate
             rec[11] = vy
     if not diverged and n == n_max:
         diverged = 1
-    out[O_N] = n
-    out[O_SUM_E2] = sum_e2
-    out[O_STEER] = steer
-    out[O_DIVERGED] = diverged
-    out[O_SSQ_VIS] = ssq_vis
-    out[O_SSQ_VES] = ssq_ves
-    out[O_SUM_R2] = sum_r2
-    out[O_PEAK_R] = peak_r
+    write_run_outputs(out, n, sum_e2, steer, diverged, ssq_vis, ssq_ves, sum_r2, peak_r)

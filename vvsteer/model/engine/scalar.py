@@ -24,8 +24,9 @@ from ..task import PATH_SINE, course_direction, desired_yaw_rate, path_y
 from ..vehicle import kinematics_step, vehicle_step
 from .slots import *  # noqa: F401,F403  the slot constants (P_*, I_*, L_*, O_*), N_STEP_MAX, KERNEL_CACHE
 
-__all__ = ["ROTATE_SERIES_MAX", "accumulate_run_sums", "filter_series", "recorded_vestibular_cue", "row_prefixes", "run_kernel",
-           "superpose", "tilt_command", "tilt_step_limited"]
+__all__ = ["ROTATE_SERIES_MAX", "accumulate_run_sums", "filter_series", "left_track", "record_common",
+           "recorded_vestibular_cue", "row_prefixes", "run_flags", "run_kernel", "superpose", "tilt_command", "tilt_step_limited",
+           "write_run_outputs"]
 
 
 @njit(cache=KERNEL_CACHE)
@@ -59,6 +60,50 @@ def accumulate_run_sums(sum_e2, ssq_vis, ssq_ves, sum_r2, peak_r, e, om_vis, om_
     """Per-step sums behind J_path (Σe²), Eq. 4's reliabilities (Σ(ω̂_cue − ω)²), Σω² and the peak |ω|."""
     return (sum_e2 + e * e, ssq_vis + (om_vis - r) * (om_vis - r), ssq_ves + (om_ves - r) * (om_ves - r),
             sum_r2 + r * r, max(peak_r, abs(r)))
+
+
+@njit(cache=KERNEL_CACHE, inline="always")
+def run_flags(prm, iprm):
+    """A run's yes/no options from its ``prm``/``iprm`` rows: (intermittent driver, noise on ω̂*,
+    accumulator noise σ_n > 0, sideslip, small-angle kinematics, ω̂* from the course, H persisting
+    (``scaled_K_Gss_persist``), planned steering cost)."""
+    return (iprm[I_DRIVER] == 0, iprm[I_STARNOISE] != 0, prm[P_SIGN] > 0.0, iprm[I_SIDESLIP] != 0,
+            iprm[I_SMALLANGLE] != 0, iprm[I_OMEGAREF] != 0, iprm[I_HPERSIST] != 0, iprm[I_PLANNED] != 0)
+
+
+@njit(cache=KERNEL_CACHE, inline="always")
+def left_track(e, e_max, cos_psi, delta):
+    """Divergence test of a step (docs/model.md): |e| > e_max (or e NaN), the heading turned back
+    (cos ψ ≤ 0) or a non-finite steering angle δ."""
+    return not (abs(e) <= e_max) or cos_psi <= 0.0 or not math.isfinite(delta)
+
+
+@njit(cache=KERNEL_CACHE, inline="always")
+def record_common(rec, i, dt, X, Y, y_star, psi, r, om_vis, om_ves):
+    """The recorded columns every driver shares, 0–7: t = iΔt [s], X, Y, y* [m], ψ [rad], ω, ω̂_vis,
+    ω̂_ves [rad/s] (``model.result.SIGNALS``, ``lqg.LQG_SIGNALS``)."""
+    rec[0] = i * dt
+    rec[1] = X
+    rec[2] = Y
+    rec[3] = y_star
+    rec[4] = psi
+    rec[5] = r
+    rec[6] = om_vis
+    rec[7] = om_ves
+
+
+@njit(cache=KERNEL_CACHE, inline="always")
+def write_run_outputs(out, n, sum_e2, steer, diverged, ssq_vis, ssq_ves, sum_r2, peak_r):
+    """The O_* slots every driver fills: steps n, Σe², the steering sum, diverged, the cue sums
+    Σ(ω̂_vis − ω)², Σ(ω̂_ves − ω)², Σω² and the peak |ω| (``accumulate_run_sums``)."""
+    out[O_N] = n
+    out[O_SUM_E2] = sum_e2
+    out[O_STEER] = steer
+    out[O_DIVERGED] = diverged
+    out[O_SSQ_VIS] = ssq_vis
+    out[O_SSQ_VES] = ssq_ves
+    out[O_SUM_R2] = sum_r2
+    out[O_PEAK_R] = peak_r
 
 
 @njit(cache=KERNEL_CACHE)
@@ -173,17 +218,10 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
     sig_vis, sig_ves, sig_star = prm[P_SIGVIS], prm[P_SIGVES], prm[P_SIGSTAR]
     sig_m, sig_n_step = prm[P_SIGM], prm[P_SIGN] * math.sqrt(dt)
     leak, gating, thresh, delta_T = prm[P_LEAK], prm[P_GATE], prm[P_THRESH], prm[P_DELTAT]
-    intermittent = iprm[I_DRIVER] == 0
-    star_noise = iprm[I_STARNOISE] != 0
-    acc_noise = prm[P_SIGN] > 0.0
-    sideslip = iprm[I_SIDESLIP] != 0
-    small_angle = iprm[I_SMALLANGLE] != 0
-    course = iprm[I_OMEGAREF] != 0
-    persist = iprm[I_HPERSIST] != 0
+    intermittent, star_noise, acc_noise, sideslip, small_angle, course, persist, planned = run_flags(prm, iprm)
     rescale = iprm[I_RESCALE] != 0
     omode = iprm[I_OMODE]
     estimator = iprm[I_ESTIMATOR] != 0
-    planned = iprm[I_PLANNED] != 0
     a11, a12, a21, a22, b1, b2 = prm[P_A11], prm[P_A12], prm[P_A21], prm[P_A22], prm[P_B1], prm[P_B2]
     n_max = iprm[I_NMAX]
     n_s = iprm[I_NS]
@@ -237,21 +275,13 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
     kp = math.pi / pD
     cX, sX = math.cos(kp * X), math.sin(kp * X)  # phase of the slalom at X
     cP, sP = math.cos(kp * v * T_P), math.sin(kp * v * T_P)  # phase advance of the preview point
-    vy = 0.0
-    r = 0.0
-    delta = 0.0
-    delta_prev = 0.0
+    vy = r = delta = delta_prev = 0.0  # the vehicle at rest, wheel centred
     A = 0.0
     last_adj = -(10 ** 9)
     n_adj = 0
     ks = 0  # next unused sensory / motor number
     km = 0
-    sum_e2 = 0.0
-    steer = 0.0
-    ssq_vis = 0.0
-    ssq_ves = 0.0
-    sum_r2 = 0.0
-    peak_r = 0.0
+    sum_e2 = steer = ssq_vis = ssq_ves = sum_r2 = peak_r = 0.0  # the sums of write_run_outputs
     diverged = 0
     diverged_at = -1
     exhausted = 0
@@ -282,7 +312,7 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
             y_star = path_y(X, path_kind, pA, pD, pdx, table)
             y_t = path_y(X + v * T_P, path_kind, pA, pD, pdx, table)
         e = Y - y_star
-        if not (abs(e) <= e_max) or cps <= 0.0 or not math.isfinite(delta):
+        if left_track(e, e_max, cps, delta):
             diverged = 1
             diverged_at = i
             n = i
@@ -381,14 +411,7 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
                                                                        e, om_vis, om_ves, r)
         if do_record:
             rec = record[i]
-            rec[0] = i * dt
-            rec[1] = X
-            rec[2] = Y
-            rec[3] = y_star
-            rec[4] = psi
-            rec[5] = r
-            rec[6] = om_vis
-            rec[7] = om_ves
+            record_common(rec, i, dt, X, Y, y_star, psi, r, om_vis, om_ves)
             rec[8] = om_hat
             rec[9] = om_star
             rec[10] = delta
@@ -404,15 +427,8 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
     if not diverged and not exhausted and n == n_max:
         diverged = 1  # never reached the end of the track
         diverged_at = n_max
-    out[O_N] = n
-    out[O_SUM_E2] = sum_e2
-    out[O_STEER] = steer * prm[P_STEERFAC]
+    write_run_outputs(out, n, sum_e2, steer * prm[P_STEERFAC], diverged, ssq_vis, ssq_ves, sum_r2, peak_r)
     out[O_NADJ] = n_adj
-    out[O_DIVERGED] = diverged
-    out[O_SSQ_VIS] = ssq_vis
-    out[O_SSQ_VES] = ssq_ves
-    out[O_SUM_R2] = sum_r2
-    out[O_PEAK_R] = peak_r
     out[O_DIVERGED_AT] = diverged_at
     out[O_EXHAUSTED] = exhausted
     out[O_MOTION_ENDED] = motion_ended
