@@ -90,15 +90,24 @@ def unit_of(name: str) -> str | None:
     str or None
         The longest known suffix of :data:`UNITS`, or None if the name carries no known unit.
     """
-    for suffix in _SUFFIXES:
+    return _unit_suffix(name, _SUFFIXES)
+
+
+def _unit_suffix(name: str, suffixes) -> str | None:
+    """The first of ``suffixes`` (longest first) that ``name`` ends in after an underscore, or None."""
+    for suffix in suffixes:
         if name.endswith("_" + suffix) and len(name) > len(suffix) + 1:
             return suffix
     return None
 
 
-def _base_of(name: str) -> str:
-    unit = unit_of(name)
+def _without_unit(name: str, unit: str | None) -> str:
+    """``name`` without its ``_unit`` suffix (as is when ``unit`` is None)."""
     return name[: -len(unit) - 1] if unit else name
+
+
+def _base_of(name: str) -> str:
+    return _without_unit(name, unit_of(name))
 
 
 def conversion_factor(source_unit: str | None, target: str) -> float:

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..identification.logs import parse_target_map
+from ..identification.logs import _unit_suffix, _without_unit, parse_target_map
 
 __all__ = ["MOTION_COLUMNS", "MOTION_LIMITS", "MOTION_UNITS", "RecordedMotion", "canal_channel", "cued_motion",
            "motion_from_columns", "read_motion"]
@@ -65,15 +65,11 @@ _SUFFIXES = sorted(MOTION_UNITS, key=len, reverse=True)
 
 
 def _unit_of(name: str):
-    for suffix in _SUFFIXES:
-        if name.endswith("_" + suffix) and len(name) > len(suffix) + 1:
-            return suffix
-    return None
+    return _unit_suffix(name, _SUFFIXES)
 
 
 def _base_of(name: str) -> str:
-    unit = _unit_of(name)
-    return name[: -len(unit) - 1] if unit else name
+    return _without_unit(name, _unit_of(name))
 
 
 def _factor(unit, target: str) -> float:

@@ -92,7 +92,7 @@ def continuous_comparison(config: SteeringConfig, alphas=ALPHAS, grid_runs: int 
     Parameters
     ----------
     config : SteeringConfig
-        A continuous-driver config.
+        A continuous-driver config, optimised at each α of ``alphas``.
     alphas : sequence of float, optional
         Motion scalings α (default :data:`ALPHAS`).
     grid_runs, grid_seed : int, optional
