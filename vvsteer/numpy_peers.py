@@ -43,10 +43,10 @@ from numpy.random import PCG64, Generator, SeedSequence
 
 from .model import SteeringConfig, per_run_values, prepare
 from .model.costs import J_tot as _J_tot
-from .model.result import RunCosts
 from .model.engine import slots as E
 from .model.engine.dispatch import noise_block_tiers
 from .model.engine.packing import batch_params as _batch_params
+from .model.result import RunCosts
 from .model.task import OMEGA_STAR_MODES, PATH_SINE
 
 __all__ = ["NumpyPeerResult", "draw_noise_numpy", "run_prepared_numpy", "simulate_continuous_numpy",

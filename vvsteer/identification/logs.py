@@ -110,6 +110,19 @@ def _base_of(name: str) -> str:
     return _without_unit(name, unit_of(name))
 
 
+def _check_limits(cols, limits, where: str, advice) -> None:
+    """Refuse the first sample of a column above its plausible magnitude (a unit given wrong).
+
+    ``limits`` maps a column to (limit in SI units, hint); ``advice(column)`` ends the message.
+    """
+    for c, (limit, hint) in limits.items():
+        if c in cols:
+            bad = np.flatnonzero(np.abs(cols[c]) > limit)
+            if bad.size:
+                raise ValueError(f"column {c!r}{where}, row {bad[0]}: |{cols[c][bad[0]]:.6g}| exceeds "
+                                 f"{limit:g} in SI units ({hint}); {advice(c)}")
+
+
 def conversion_factor(source_unit: str | None, target: str) -> float:
     """Factor that converts values in ``source_unit`` to the SI unit of canonical column ``target``.
 
@@ -702,13 +715,7 @@ def validate(columns: Mapping[str, np.ndarray], *, source: str = "", sources: Ma
     if dt_med > MAX_SAMPLE_INTERVAL_S:
         raise ValueError(f"column 't_s'{where}: median sample interval {dt_med:g} s is implausible for a driving "
                          f"log (milliseconds passed as seconds? map t_s=SOURCE_ms)")
-    for c, (limit, hint) in SUSPICIOUS_LIMITS.items():
-        if c in cols:
-            bad = np.flatnonzero(np.abs(cols[c]) > limit)
-            if bad.size:
-                raise ValueError(f"column {c!r}{where}, row {bad[0]}: |{cols[c][bad[0]]:.6g}| exceeds "
-                                 f"{limit:g} in SI units ({hint}); map it with the unit suffix, e.g. "
-                                 f"{c}={_base_of(c)}_deg")
+    _check_limits(cols, SUSPICIOUS_LIMITS, where, lambda c: f"map it with the unit suffix, e.g. {c}={_base_of(c)}_deg")
     jumps = np.flatnonzero(np.abs(np.diff(cols["psi_rad"])) > PSI_JUMP_RAD)
     if jumps.size:
         i = jumps[0] + 1

@@ -34,7 +34,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..identification.logs import _unit_suffix, _without_unit, parse_target_map
+from ..identification.logs import (
+    _check_limits,
+    _unit_suffix,
+    _without_unit,
+    parse_target_map,
+)
 
 __all__ = ["MOTION_COLUMNS", "MOTION_LIMITS", "MOTION_UNITS", "RecordedMotion", "canal_channel", "cued_motion",
            "motion_from_columns", "read_motion"]
@@ -152,13 +157,8 @@ class RecordedMotion:
         if t[0] > GRID_TOLERANCE * float(np.median(np.diff(t))):
             raise ValueError(f"column 't_s'{where}, row 0: the recording starts at t = {t[0]:.6g} s, after the run's "
                              "start (t = 0); give times from the start of the run (read_motion shifts them)")
-        for name, (limit, hint) in MOTION_LIMITS.items():
-            if name in arrays:
-                bad = np.flatnonzero(np.abs(arrays[name]) > limit)
-                if bad.size:
-                    raise ValueError(f"column {name!r}{where}, row {bad[0]}: |{arrays[name][bad[0]]:.6g}| exceeds "
-                                     f"{limit:g} in SI units ({hint}); give the unit, e.g. "
-                                     f"{name}={_base_of(name)}_{'deg_s' if name.startswith('yaw') else 'g'}")
+        _check_limits(arrays, MOTION_LIMITS, where, lambda name: "give the unit, e.g. "
+                      f"{name}={_base_of(name)}_{'deg_s' if name.startswith('yaw') else 'g'}")
         for name, a in arrays.items():
             object.__setattr__(self, name, a)
 
@@ -326,8 +326,14 @@ def canal_channel(config):
 
 def _washout_channel(config):
     """(A, B, C, D) of the built-in yaw washout W(z) alone (unit gain), as the engine applies it."""
-    from .cueing import (_IDENTITY, _ss_arrays, cueing_options, scc_discrete_system, vestibular_channel,
-                         yaw_washout_discrete)
+    from .cueing import (
+        _IDENTITY,
+        _ss_arrays,
+        cueing_options,
+        scc_discrete_system,
+        vestibular_channel,
+        yaw_washout_discrete,
+    )
 
     if not config.cueing:
         return _IDENTITY

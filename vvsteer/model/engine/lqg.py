@@ -15,7 +15,13 @@ from numba import njit
 from ..perception import vestibular_cue
 from ..task import PATH_SINE, path_y
 from ..vehicle import kinematics_step, vehicle_step
-from .scalar import _linear_filter_step, accumulate_run_sums, left_track, record_common, write_run_outputs
+from .scalar import (
+    _linear_filter_step,
+    accumulate_run_sums,
+    left_track,
+    record_common,
+    write_run_outputs,
+)
 from .slots import *  # noqa: F401,F403  the slot constants (P_*, I_*, O_*), KERNEL_CACHE
 
 __all__ = ["LQG_SIGNALS", "lqg_kernel"]
@@ -102,12 +108,7 @@ def lqg_kernel(prm, iprm, n_delay, noise_sense, table, vesA, vesB, vesC, vesD, e
         sum_e2, ssq_vis, ssq_ves, sum_r2, peak_r = accumulate_run_sums(sum_e2, ssq_vis, ssq_ves, sum_r2, peak_r,
                                                                        e, om_vis, om_ves, r)
         if do_record:
-            rec = record[i]
-            record_common(rec, i, dt, X, Y, y_star, psi, r, om_vis, om_ves)
-            rec[8] = est_x[1]
-            rec[9] = delta
-            rec[10] = rate
-            rec[11] = vy
+            record_common(record[i], i, dt, X, Y, y_star, psi, r, om_vis, om_ves, (est_x[1], delta, rate, vy))
     if not diverged and n == n_max:
         diverged = 1
     write_run_outputs(out, n, sum_e2, steer, diverged, ssq_vis, ssq_ves, sum_r2, peak_r)

@@ -25,8 +25,8 @@ from ..vehicle import kinematics_step, vehicle_step
 from .slots import *  # noqa: F401,F403  the slot constants (P_*, I_*, L_*, O_*), N_STEP_MAX, KERNEL_CACHE
 
 __all__ = ["ROTATE_SERIES_MAX", "accumulate_run_sums", "filter_series", "left_track", "record_common",
-           "recorded_vestibular_cue", "row_prefixes", "run_flags", "run_kernel", "superpose", "tilt_command", "tilt_step_limited",
-           "write_run_outputs"]
+           "recorded_vestibular_cue", "row_prefixes", "run_flags", "run_kernel", "superpose", "tilt_command",
+           "tilt_step_limited", "write_run_outputs"]
 
 
 @njit(cache=KERNEL_CACHE)
@@ -79,9 +79,10 @@ def left_track(e, e_max, cos_psi, delta):
 
 
 @njit(cache=KERNEL_CACHE, inline="always")
-def record_common(rec, i, dt, X, Y, y_star, psi, r, om_vis, om_ves):
-    """The recorded columns every driver shares, 0–7: t = iΔt [s], X, Y, y* [m], ψ [rad], ω, ω̂_vis,
-    ω̂_ves [rad/s] (``model.result.SIGNALS``, ``lqg.LQG_SIGNALS``)."""
+def record_common(rec, i, dt, X, Y, y_star, psi, r, om_vis, om_ves, rest):
+    """One recorded row: the columns every driver shares, 0–7 (t = iΔt [s], X, Y, y* [m], ψ [rad], ω,
+    ω̂_vis, ω̂_ves [rad/s]), then the driver's own values ``rest`` (a tuple of floats) from column 8 on
+    (``model.result.SIGNALS``, ``lqg.LQG_SIGNALS``)."""
     rec[0] = i * dt
     rec[1] = X
     rec[2] = Y
@@ -90,6 +91,8 @@ def record_common(rec, i, dt, X, Y, y_star, psi, r, om_vis, om_ves):
     rec[5] = r
     rec[6] = om_vis
     rec[7] = om_ves
+    for q in range(len(rest)):
+        rec[8 + q] = rest[q]
 
 
 @njit(cache=KERNEL_CACHE, inline="always")
@@ -410,20 +413,8 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
         sum_e2, ssq_vis, ssq_ves, sum_r2, peak_r = accumulate_run_sums(sum_e2, ssq_vis, ssq_ves, sum_r2, peak_r,
                                                                        e, om_vis, om_ves, r)
         if do_record:
-            rec = record[i]
-            record_common(rec, i, dt, X, Y, y_star, psi, r, om_vis, om_ves)
-            rec[8] = om_hat
-            rec[9] = om_star
-            rec[10] = delta
-            rec[11] = ddot[i]
-            rec[12] = Pi
-            rec[13] = A
-            rec[14] = vy
-            rec[15] = a_y
-            rec[16] = f_y
-            rec[17] = theta
-            rec[18] = z_oto
-            rec[19] = pred
+            record_common(record[i], i, dt, X, Y, y_star, psi, r, om_vis, om_ves,
+                          (om_hat, om_star, delta, ddot[i], Pi, A, vy, a_y, f_y, theta, z_oto, pred))
     if not diverged and not exhausted and n == n_max:
         diverged = 1  # never reached the end of the track
         diverged_at = n_max
