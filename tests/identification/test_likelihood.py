@@ -135,9 +135,10 @@ def test_continuous_interval_coverage_100_fits():
         assert 0.88 * n <= h <= n
 
 
-@pytest.mark.xfail(strict=True, reason="known bias of the intermittent fit: adjustments are triggered when the "
-                   "sensory noise pushes the accumulator over its threshold, so k comes out 10-20 % low and its "
-                   "interval misses the truth (docs/lab_logs.md)")
+@pytest.mark.xfail(strict=True, reason="known bias of the default intermittent fit: the sensory noise scatters the "
+                   "evidence |S_j| at the crossings, and the threshold-unit timing residuals k|S_j| - 1 dilute k "
+                   "and pull K up, so k comes out ~15 % (4 s.e.) low and its interval misses the truth; "
+                   "timing='evidence' removes it (docs/lab_logs.md)")
 def test_intermittent_intervals_cover_k():
     from vvsteer.identification.intermittent import fit_intermittent
 
@@ -150,3 +151,50 @@ def test_intermittent_intervals_cover_k():
         assert f.converged and np.isfinite(f.loglik) and f.n_params == 5
         covered += f.ci["k"][0] <= 250.0 <= f.ci["k"][1]
     assert covered >= 3
+
+
+def test_intermittent_evidence_residuals_cover_k():
+    """With the timing residual in evidence units (|S_j| − 1/k, where the sensory noise enters) the k intervals of
+    the same four logs as the expected failure above cover the truth in at least 3 of 4 (docs/lab_logs.md)."""
+    from vvsteer.identification.intermittent import fit_intermittent
+
+    cfg = SteeringConfig(driver="intermittent", K_s=2.3, k=250.0, W_vis=0.5, alpha=0.6)
+    res = simulate(cfg, n_runs=4, seed=99, record=True)
+    covered = 0
+    for i in range(4):
+        log = validate({c: res.timeseries[i][c] for c in COLS})
+        start = SteeringConfig(driver="intermittent", alpha=0.6)
+        f = fit_intermittent(log, "K,c", config=start, ci="wald", timing="evidence")
+        g = fit_intermittent(log, "K,c", config=start, ci="wald")
+        assert f.converged and np.isfinite(f.loglik) and f.n_params == 5
+        assert set(f.likelihood.sigma) == {"amplitude_rad", "evidence"}
+        assert f.values["k"] > g.values["k"]  # the threshold-unit residuals dilute k
+        covered += f.ci["k"][0] <= 250.0 <= f.ci["k"][1]
+    assert covered >= 3
+    with pytest.raises(ValueError, match="timing"):
+        fit_intermittent(log, "K,c", config=start, timing="nope")
+
+
+@pytest.mark.slow  # about a minute: 100 simulated intermittent logs, each fitted twice
+def test_intermittent_interval_coverage_100_fits():
+    """Coverage of the 95 % Wald intervals of k over 100 simulated intermittent logs, for the two timing residuals
+    (docs/lab_logs.md): nominal with ``timing="evidence"``, near zero with the default threshold residuals."""
+    from vvsteer.identification.intermittent import fit_intermittent
+
+    cfg = SteeringConfig(driver="intermittent", K_s=2.3, k=250.0, W_vis=0.5, alpha=0.6)
+    res = simulate(cfg, n_runs=100, seed=2024, record=True)
+    hits = {"threshold": 0, "evidence": 0}
+    n = 0
+    for i in range(100):
+        if res.diverged[i]:
+            continue
+        n += 1
+        log = validate({c: res.timeseries[i][c] for c in COLS})
+        for timing in hits:
+            f = fit_intermittent(log, "K,c", config=SteeringConfig(driver="intermittent", alpha=0.6), ci="wald",
+                                 timing=timing)
+            hits[timing] += f.ci["k"][0] <= 250.0 <= f.ci["k"][1]
+    print("k coverage", {t: h / n for t, h in hits.items()})
+    assert n >= 90
+    assert 0.88 * n <= hits["evidence"] <= n
+    assert hits["threshold"] <= 0.2 * n

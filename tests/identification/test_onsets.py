@@ -259,3 +259,87 @@ def test_onsets_observed_equals_independent_computation(real_data, tmp_path):
     for f in ("onsets.json", "comparison.json", "comparison.md", "per_participant.md", "onset_comparison.png",
               "onset_models_best3.png"):
         assert (tmp_path / f).is_file(), f
+
+
+# truth close to the pooled real-data fit of the best model (docs/real_data.md §2c) and the real design: trials per
+# heading before the early-response exclusion, as in magnitudedata.csv
+BEST_TRUTH = {"k_per_rad_s": 37.76, "sigma_per_sqrt_s": 0.5099, "bound_tau_s": 0.2927, "t0_s": 0.1158, "st0_s": 0.19}
+REAL_COUNTS = {1.0: 3547, 2.0: 3496}
+
+
+def _simulate_design(model, truth, counts, seed):
+    """Onsets with ``counts[h]`` trials per heading h (before the exclusion), seeded from SeedSequence([2026, seed])."""
+    from vvsteer.identification import onset_models as M
+    from vvsteer.identification.onsets import OnsetData
+
+    ss = np.random.SeedSequence([2026, seed]).spawn(len(counts))
+    parts = [M.simulate_onsets(model, truth, c, headings_deg=(h,), seed=int(s.generate_state(1)[0]))
+             for (h, c), s in zip(counts.items(), ss)]
+    return OnsetData(heading_rad=np.concatenate([p.heading_rad for p in parts]),
+                     onset_s=np.concatenate([p.onset_s for p in parts]),
+                     participant=np.zeros(sum(p.onset_s.size for p in parts)),
+                     n_excluded_early=sum(p.n_excluded_early for p in parts), source="simulated")
+
+
+@pytest.mark.slow  # about 26 s per fit on one core (PyDDM): n_fits = 46 is about 20 minutes
+@pytest.mark.xfail(strict=True, reason="measured: 35 of 46 fits cover (76 %); 7 fits have a non-positive-definite "
+                   "numerical Hessian (no interval) and 3 end on the unflagged edge t0 = s_t0/2 with s.e. 4e-08 "
+                   "(docs/real_data.md §2c)")
+@pytest.mark.parametrize("n_fits", [46])
+def test_best_model_interval_coverage(real_data, n_fits):
+    """95 % Wald intervals of ``collapsing_t0_spread`` (the lowest-BIC onset model) over ``n_fits`` data sets
+    simulated at the real-data estimate with the real design (docs/real_data.md §2c reports the measurement).
+    Each parameter's coverage count (a fit without an interval counts as a miss) must be compatible with 0.95
+    (two-sided binomial test, p ≥ 0.01)."""
+    from scipy import stats
+
+    from vvsteer.identification import onset_models as M
+
+    name = "collapsing_t0_spread"
+    m = M.build_models([name], real_data / "steering_onsets")[name]
+    hits = {p: 0 for p in BEST_TRUTH}
+    for i in range(n_fits):
+        fit = M.fit_model(m, _simulate_design(m, BEST_TRUTH, REAL_COUNTS, i), start=BEST_TRUTH)
+        for p, ok in _covers(fit, BEST_TRUTH).items():
+            hits[p] += ok
+    print("coverage", {p: f"{h}/{n_fits}" for p, h in hits.items()})
+    for p, h in hits.items():
+        assert stats.binomtest(h, n_fits, 0.95).pvalue >= 0.01, (p, h, n_fits)
+
+
+def test_bootstrap_intervals_of_the_wald_model():
+    """Nonparametric bootstrap (trials resampled within heading): percentile intervals near the Wald intervals
+    for a nearly quadratic likelihood, reproducible from the seed, and the Hessian errors kept."""
+    from vvsteer.identification import onset_models as M
+
+    m = M.build_models(["wald"])["wald"]
+    truth = {"k_per_rad_s": 120.0, "sigma_per_sqrt_s": 0.9, "t0_s": 0.12}
+    d = M.simulate_onsets(m, truth, 400, seed=11)
+    wald = M.fit_model(m, d, start=truth)
+    boot = M.fit_model(m, d, ci="bootstrap", start=truth, n_boot=40, seed=4)
+    assert boot.ci_method == "bootstrap" and boot.to_dict()["ci_method"] == "bootstrap"
+    assert boot.values == wald.values and boot.stderr == wald.stderr
+    for p in truth:
+        lo, hi = boot.ci[p]
+        assert lo < boot.values[p] < hi
+        assert (hi - lo) == pytest.approx(wald.ci[p][1] - wald.ci[p][0], rel=0.35), (p, boot.ci, wald.ci)
+    few = M.bootstrap_ci(m, d, wald.values, n_boot=3, seed=4)
+    assert M.bootstrap_ci(m, d, wald.values, n_boot=3, seed=4) == few
+    assert M.bootstrap_ci(m, d, wald.values, n_boot=3, seed=5) != few
+    with pytest.raises(ValueError, match="n_boot"):
+        M.bootstrap_ci(m, d, wald.values, n_boot=1)
+    with pytest.raises(ValueError, match="bootstrap"):
+        M.fit_model(m, d, ci="jackknife")
+
+
+def test_onsets_command_bootstrap_intervals(real_data):
+    """``vvsteer onsets --ci bootstrap``: percentile intervals of the pooled fit, B and the seed in the config."""
+    from vvsteer.cli.onsets import run_onsets
+
+    csv = real_data / "steering_onsets" / "magnitudedata.csv"
+    res = run_onsets(csv, models=("wald",), ci="bootstrap", per_participant="none", jobs=1, n_boot=4, seed=7)
+    entry = res["models"][0]
+    assert entry["ci_method"] == "bootstrap" and res["config"]["seed"] == 7 and res["config"]["n_boot"] == 4
+    for p, v in entry["parameters"].items():
+        lo, hi = v["ci"]
+        assert lo <= hi and np.isfinite(v["stderr"]), p

@@ -29,7 +29,10 @@ def register(subparsers) -> None:
     p.add_argument("file", help="onset CSV (heading, FirstSteeringTime, pNum, EarlyResponses)")
     p.add_argument("--models", default=",".join(DEFAULT_MODELS),
                    help=f"comma-separated models (default {','.join(DEFAULT_MODELS)})")
-    p.add_argument("--ci", choices=("wald", "profile", "none"), default="wald", help="95%% interval method")
+    p.add_argument("--ci", choices=("wald", "profile", "bootstrap", "none"), default="wald",
+                   help="95%% interval method of the pooled fits (bootstrap: trials resampled within heading)")
+    p.add_argument("--n-boot", type=int, default=200, help="bootstrap resamples B (--ci bootstrap; default 200)")
+    p.add_argument("--seed", type=int, default=0, help="root seed of the bootstrap (default 0)")
     p.add_argument("--per-participant", choices=("best", "none", "all"), default="best",
                    help="per-participant fits of the best model (default), none, or every model")
     p.add_argument("--jobs", type=int, default=2, help="parallel fits (default 2)")
@@ -38,7 +41,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _fit_one(path, name, data_dir, ci, group_pid=None, start=None, maxiter=300):
+def _fit_one(path, name, data_dir, ci, group_pid=None, start=None, maxiter=300, n_boot=200, seed=0, boot_jobs=1):
     from vvsteer.identification import onset_models as M
     from vvsteer.identification.onsets import OnsetData, load_onsets
 
@@ -50,7 +53,8 @@ def _fit_one(path, name, data_dir, ci, group_pid=None, start=None, maxiter=300):
     headings = sorted(set(np.round(np.degrees(d.heading_rad), 6).tolist()))
     model = M.build_models([name], data_dir, headings)[name]
     group = "pooled" if group_pid is None else f"participant {int(group_pid)}"
-    fit = M.fit_model(model, d, ci=ci, start=start, group=group, maxiter=maxiter)
+    fit = M.fit_model(model, d, ci=ci, start=start, group=group, maxiter=maxiter, n_boot=n_boot, seed=seed,
+                      n_jobs=boot_jobs)
     out = fit.to_dict()
     out["description"] = model.description
     out["engine"] = model.engine
@@ -60,7 +64,8 @@ def _fit_one(path, name, data_dir, ci, group_pid=None, start=None, maxiter=300):
     return out
 
 
-def run_onsets(path, models=DEFAULT_MODELS, ci="wald", per_participant="best", jobs=2, out=None) -> dict:
+def run_onsets(path, models=DEFAULT_MODELS, ci="wald", per_participant="best", jobs=2, out=None, n_boot=200,
+               seed=0) -> dict:
     """Fit the models (pooled, then per participant) and write the tables and figures.
 
     Parameters
@@ -69,14 +74,17 @@ def run_onsets(path, models=DEFAULT_MODELS, ci="wald", per_participant="best", j
         The onset CSV.
     models : sequence of str, optional
         Model names (:data:`vvsteer.identification.onset_models.MODEL_NAMES`).
-    ci : {"wald", "profile", "none"}, optional
-        Interval method.
+    ci : {"wald", "profile", "bootstrap", "none"}, optional
+        Interval method of the pooled fits (the per-participant fits use Wald intervals).
     per_participant : {"best", "none", "all"}, optional
         Which models to fit per participant.
     jobs : int, optional
         Parallel fits (joblib).
     out : str or pathlib.Path, optional
         Output folder.
+    n_boot, seed : int, optional
+        Resamples B and root seed of ``ci="bootstrap"`` (default 200, 0); with one model the B refits run on
+        ``jobs`` workers, otherwise the models do.
 
     Returns
     -------
@@ -92,7 +100,9 @@ def run_onsets(path, models=DEFAULT_MODELS, ci="wald", per_participant="best", j
     data = load_onsets(path)
     M.build_models(models, path.parent)  # validates names and inputs before any work
     t_start = time.perf_counter()
-    fits = Parallel(n_jobs=jobs)(delayed(_fit_one)(str(path), n, str(path.parent), ci) for n in models)
+    boot_jobs = jobs if len(models) == 1 else 1
+    fits = Parallel(n_jobs=jobs)(delayed(_fit_one)(str(path), n, str(path.parent), ci, n_boot=n_boot, seed=seed,
+                                                   boot_jobs=boot_jobs) for n in models)
     observed = M.observed_summary(data)
     for f in fits:
         f["meets_goal"] = M.meets_goal(f["predicted"], observed)
@@ -129,6 +139,9 @@ def run_onsets(path, models=DEFAULT_MODELS, ci="wald", per_participant="best", j
                    "note": "deterministic (no random numbers); Nelder–Mead from fixed starts",
                    "wall_time_s": None, "cpu_count": os.cpu_count()},
     }
+    if ci == "bootstrap":
+        result["config"].update(seed=seed, n_boot=n_boot,
+                                note="Nelder–Mead from fixed starts; bootstrap resamples from SeedSequence(seed)")
     result["config"]["wall_time_s"] = time.perf_counter() - t_start
     if out is not None:
         _write(result, data, Path(out), path.parent)
@@ -250,7 +263,9 @@ def _run(args: argparse.Namespace) -> int:
         raise ValueError("--models is empty")
     if args.jobs < 1:
         raise ValueError(f"--jobs must be at least 1, got {args.jobs}")
-    res = run_onsets(args.file, models, args.ci, args.per_participant, args.jobs, args.out)
+    if args.n_boot < 2:
+        raise ValueError(f"--n-boot must be at least 2, got {args.n_boot}")
+    res = run_onsets(args.file, models, args.ci, args.per_participant, args.jobs, args.out, args.n_boot, args.seed)
     if args.json:
         print(json.dumps(res, indent=1))
     else:

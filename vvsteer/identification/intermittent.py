@@ -19,7 +19,9 @@
 
 Known biases (measured on vvsteer simulations, see ``docs/lab_logs.md``): adjustments are triggered when the
 sensory noise pushes the accumulator over the threshold, so the noise at onsets is not zero-mean; this biases
-K up by a few percent and k down by 10–20 %.
+K up by a few percent and k down by 10–20 %. Most of it comes from the timing residuals k·|S_j| − 1: the
+noise scatters |S_j| (the regressor), which dilutes k and lets the timing block pull K up; ``timing="evidence"``
+(residuals |S_j| − 1/k) leaves k about 2 % low with nominal interval coverage (``docs/lab_logs.md``).
 
 4. **Accumulator noise** (when ``config.sigma_n > 0``). At each onset k·S_j + σ_n W_j + (sensory-noise
    evidence) = ±1 with W_j a Wiener increment over the interval T_j, so the threshold residuals
@@ -263,11 +265,18 @@ def predicted_adjustment(onsets, amps, H, n: int) -> np.ndarray:
     return Pp[:n]
 
 
+def _timing_prediction(d, evidence, timing):
+    """Prediction of the timing block: k·|S_j| (residual 1 − k|S_j|) or 1/k − |S_j| against zeros."""
+    if timing == "evidence":
+        return 1.0 / d["k"] - evidence(d)
+    return d["k"] * evidence(d)
+
+
 def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | None = None,
                      path: str = "auto", omega_star_mode: str | None = None,
                      min_amplitude_rad: float = 1e-5, tol_rad_s: float | None = None,
                      window: int = 4, ci: str = "profile", level: float = 0.95, n_boot: int = 200,
-                     seed: int = 0) -> FitResult:
+                     seed: int = 0, timing: str = "threshold") -> FitResult:
     """Fit the intermittent driver (paper §2.1.2): K, c (and T_P) from adjustment amplitudes, k from timing.
 
     Parameters
@@ -295,6 +304,11 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
         Coverage of the intervals (default 0.95).
     n_boot, seed : int, optional
         Resamples and seed of ``ci="bootstrap"`` (default 200, 0).
+    timing : {"threshold", "evidence"}, optional
+        Residual of the timing block: ``"threshold"`` (default) k·|S_j| − 1, in threshold units; ``"evidence"``
+        |S_j| − 1/k, in evidence units [rad]. The sensory noise enters the accumulator, so the scatter is in |S_j|:
+        with ``"threshold"`` the least-squares k is (1/mean|S|)/(1 + CV²) (regression dilution, CV the
+        coefficient of variation of |S_j|), biased low; with ``"evidence"`` it is 1/mean|S| (docs/lab_logs.md).
 
     Returns
     -------
@@ -321,6 +335,8 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
         free = [f.strip() for f in free.split(",")]
     free = [f for f in free if f != "k"]  # k is always estimated (from the timing)
     free = parse_free(free, INTERMITTENT_FREE) if free else ()
+    if timing not in ("threshold", "evidence"):
+        raise ValueError(f"timing must be 'threshold' or 'evidence', got {timing!r}")
     config = config or default_config()
     mode = omega_star_mode or config.omega_star_mode
     if abs(log.dt_s - config.dt_s) > 1e-9 * config.dt_s:
@@ -374,7 +390,10 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
     def resid(p, w_amp, w_time):
         d = unpack(p)
         r_amp = (model_dd(d, idx) - target) / w_amp
-        r_time = (d["k"] * evidence(d) - 1.0) / w_time  # accumulator reaches the threshold 1 at each onset
+        if timing == "evidence":  # |S_j| = 1/k + e, the scatter in the evidence
+            r_time = (evidence(d) - 1.0 / d["k"]) / w_time
+        else:
+            r_time = (d["k"] * evidence(d) - 1.0) / w_time  # accumulator reaches the threshold 1 at each onset
         return np.concatenate((r_amp, r_time))
 
     lb = {"K": 0.05, "c": 0.0, "T_P": 0.2}
@@ -385,7 +404,7 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
     x0 = [d0[f] for f in free] + [math.log(start.get("k", k0))]
     lo_b = [lb[f] for f in free] + [math.log(1e-2)]
     hi_b = [ub[f] for f in free] + [math.log(1e6)]
-    w_amp, w_time = max(float(np.std(target)) * 0.3, 1e-6), 0.3
+    w_amp, w_time = max(float(np.std(target)) * 0.3, 1e-6), 0.3 if timing == "threshold" else 0.3 / k0
     for _ in range(2):  # second pass: weights = residual scales of the first (each block ~ unit variance)
         sol = optimize.least_squares(resid, x0, args=(w_amp, w_time), bounds=(lo_b, hi_b), x_scale="jac",
                                      xtol=1e-12, ftol=1e-12)
@@ -401,10 +420,12 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
     blocks = GaussianBlocks(
         names=tuple(rep[f] for f in free) + ("log_k",), theta=np.array(sol.x, float), lower=np.array(lo_b, float),
         upper=np.array(hi_b, float), predict=lambda th: [model_dd(unpack(th), idx),
-                                                         unpack(th)["k"] * evidence(unpack(th))],
-        observed=[target.copy(), np.ones(use.size)], block_names=("amplitude_rad", "threshold"),
-        description="adjustment amplitudes g_j + P_p,j [rad] = −K(c·r_j − ω*_j) + e_a, e_a iid N(0, σ_a²); "
-                    "threshold crossings k·|S_j| = 1 + e_t, e_t iid N(0, σ_t²); σ_a, σ_t fitted")
+                                                         _timing_prediction(unpack(th), evidence, timing)],
+        observed=[target.copy(), np.ones(use.size) if timing == "threshold" else np.zeros(use.size)],
+        block_names=("amplitude_rad", "threshold" if timing == "threshold" else "evidence"),
+        description="adjustment amplitudes g_j + P_p,j [rad] = −K(c·r_j − ω*_j) + e_a, e_a iid N(0, σ_a²); " + (
+            "threshold crossings k·|S_j| = 1 + e_t, e_t iid N(0, σ_t²); σ_a, σ_t fitted" if timing == "threshold"
+            else "evidence at crossings |S_j| = 1/k + e_t, e_t iid N(0, σ_t²); σ_a, σ_t fitted"))
     lik = analyse(blocks, ci=ci, level=level, n_boot=n_boot, seed=seed)
     x_hat = lik.theta
     se = lik.stderr

@@ -30,8 +30,10 @@ those of the same truncated distribution, so they compare with the observed stat
 Estimates maximise log L (Nelder–Mead then L-BFGS-B, in log coordinates for the positive scale parameters);
 standard errors are those of the observed information (``numdifftools`` Hessian of −log L at the estimate, delta
 method back to the natural units); 95 % intervals are Wald intervals in the fitted coordinates (asymmetric in natural
-units for log-coordinates) or, with ``ci="profile"``, profile-likelihood intervals (−2 Δlog L = 3.84). Parameters
-within 10⁻³ (fitted coordinates) of a bound are flagged and get no standard error.
+units for log-coordinates) or, with ``ci="profile"``, profile-likelihood intervals (−2 Δlog L = 3.84), or, with
+``ci="bootstrap"``, nonparametric bootstrap percentile intervals (:func:`bootstrap_ci`: trials resampled with
+replacement within each heading, each resample refitted from the estimate). Parameters within 10⁻³ (fitted
+coordinates) of a bound are flagged and get no standard error.
 """
 from __future__ import annotations
 
@@ -44,8 +46,8 @@ from scipy import optimize, stats
 
 from .onsets import OnsetData, first_passage_cdf, load_tracksim
 
-__all__ = ["FRAME_S", "LAPSE", "MODEL_NAMES", "ModelFit", "OnsetModel", "Param", "build_models", "comparison_table",
-           "fit_model", "loglik", "meets_goal", "observed_summary", "predicted_summary", "simulate_onsets",
+__all__ = ["FRAME_S", "LAPSE", "MODEL_NAMES", "ModelFit", "OnsetModel", "Param", "bootstrap_ci", "build_models",
+           "comparison_table", "fit_model", "loglik", "meets_goal", "observed_summary", "predicted_summary", "simulate_onsets",
            "truncation_s"]
 
 #: Frame period of the onset data [s] (60 Hz).
@@ -146,7 +148,7 @@ class ModelFit:
     converged : bool
         Whether an optimiser reported success.
     ci_method : str
-        ``"wald"`` or ``"profile"``.
+        ``"wald"``, ``"profile"``, ``"bootstrap"`` or ``"none"``.
     group : str
         ``"pooled"`` or ``"participant N"``.
     """
@@ -371,7 +373,8 @@ def _values_of(model, x):
 
 
 def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict | None = None,
-              group: str = "pooled", maxiter: int = 400) -> ModelFit:
+              group: str = "pooled", maxiter: int = 400, n_boot: int = 200, seed: int = 0,
+              n_jobs: int | None = 1, _hessian: bool = True) -> ModelFit:
     """Maximum-likelihood fit of ``model`` to the onsets, with standard errors and 95 % intervals.
 
     Parameters
@@ -380,7 +383,7 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
         From :func:`build_models`.
     data : OnsetData
         Trials (from :func:`.onsets.load_onsets`; the exclusion it records sets the truncation).
-    ci : {"wald", "profile", "none"}, optional
+    ci : {"wald", "profile", "bootstrap", "none"}, optional
         Interval method (module docstring).
     start : dict, optional
         Starting values (natural units); default each parameter's start.
@@ -388,14 +391,16 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
         Label.
     maxiter : int, optional
         Nelder–Mead iteration cap of the polishing step.
+    n_boot, seed, n_jobs : int, optional
+        Resamples B, seed and parallel refits of ``ci="bootstrap"`` (:func:`bootstrap_ci`; default 200, 0, 1).
 
     Returns
     -------
     ModelFit
         With ``predicted`` filled by :func:`predicted_summary`.
     """
-    if ci not in ("wald", "profile", "none"):
-        raise ValueError(f"ci must be 'wald', 'profile' or 'none', got {ci!r}")
+    if ci not in ("wald", "profile", "bootstrap", "none"):
+        raise ValueError(f"ci must be 'wald', 'profile', 'bootstrap' or 'none', got {ci!r}")
     cells = _cells(data)
     c_s = truncation_s(data)
     t_min = float(np.min(data.onset_s)) - FRAME_S / 2
@@ -443,7 +448,7 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
     stderr = {n: float("nan") for n in names}
     cis = {n: None for n in names}
     cov = None
-    if free.size:
+    if free.size and _hessian:
         import numdifftools as nd
 
         def sub(z):
@@ -476,7 +481,66 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
                    n_trials=int(data.onset_s.size), converged=bool(r1.success or r2.success), ci_method=ci,
                    group=group)
     fit.predicted = predicted_summary(model, values, sorted(cells), c_s)
+    if ci == "bootstrap":
+        fit.ci = bootstrap_ci(model, data, values, n_boot=n_boot, seed=seed, n_jobs=n_jobs, maxiter=maxiter)
     return fit
+
+
+def _boot_refit(model, data, start, seed, maxiter):
+    """One bootstrap replicate: trials resampled with replacement within each heading, refitted (no Hessian)."""
+    rng = np.random.default_rng(seed)
+    h = np.round(np.degrees(data.heading_rad), 6)
+    idx = np.concatenate([rng.choice(np.flatnonzero(h == hl), size=int(np.sum(h == hl)), replace=True)
+                          for hl in sorted(set(h.tolist()))])
+    d = OnsetData(heading_rad=data.heading_rad[idx], onset_s=np.asarray(data.onset_s)[idx],
+                  participant=np.asarray(data.participant)[idx], n_excluded_early=data.n_excluded_early,
+                  source=data.source)
+    f = fit_model(model, d, ci="none", start=start, maxiter=maxiter, _hessian=False)
+    return [f.values[n] for n in model.names]
+
+
+def bootstrap_ci(model: OnsetModel, data: OnsetData, values: dict, n_boot: int = 200, seed: int = 0,
+                 n_jobs: int | None = 1, level: float = 0.95, maxiter: int = 400) -> dict:
+    """Nonparametric bootstrap percentile intervals: trials resampled within heading, each resample refitted.
+
+    Replicate b draws, for each heading, as many trials as the data have at that heading (with replacement),
+    with a generator seeded from ``SeedSequence(seed).spawn(n_boot)[b]`` (so the result does not depend on
+    ``n_jobs``), and refits the model by maximum likelihood from ``values``. The early-response truncation of the
+    data is kept.
+
+    Parameters
+    ----------
+    model : OnsetModel
+        The model.
+    data : OnsetData
+        The trials the estimate was fitted to.
+    values : dict
+        The estimate (natural units), the start of every refit.
+    n_boot : int, optional
+        Resamples B (default 200; at least 2).
+    seed : int, optional
+        Root seed (default 0).
+    n_jobs : int or None, optional
+        Parallel refits through :func:`vvsteer.model.sweep.run_tasks` (default 1).
+    level : float, optional
+        Interval coverage (default 0.95): the (1 − level)/2 and (1 + level)/2 percentiles.
+    maxiter : int, optional
+        Nelder–Mead iteration cap of each refit.
+
+    Returns
+    -------
+    dict
+        Parameter -> [lower, upper] in natural units.
+    """
+    from vvsteer.model.sweep import run_tasks
+
+    if n_boot < 2:
+        raise ValueError(f"n_boot must be at least 2, got {n_boot}")
+    seeds = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(n_boot)]
+    tasks = [{"model": model, "data": data, "start": dict(values), "seed": s, "maxiter": maxiter} for s in seeds]
+    reps = np.asarray(run_tasks(_boot_refit, tasks, n_jobs=n_jobs, desc=f"bootstrap {model.name}"), float)
+    q = np.quantile(reps, [(1 - level) / 2, (1 + level) / 2], axis=0)
+    return {n: [float(q[0, i]), float(q[1, i])] for i, n in enumerate(model.names)}
 
 
 def _profile_ci(nll, xhat, f_hat, i, sx, lo, hi, p):
