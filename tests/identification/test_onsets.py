@@ -324,7 +324,7 @@ def test_bootstrap_intervals_of_the_wald_model():
         assert lo < boot.values[p] < hi
         assert (hi - lo) == pytest.approx(wald.ci[p][1] - wald.ci[p][0], rel=0.35), (p, boot.ci, wald.ci)
     few = M.bootstrap_ci(m, d, wald.values, n_boot=3, seed=4)
-    assert M.bootstrap_ci(m, d, wald.values, n_boot=3, seed=4) == few
+    assert M.bootstrap_ci(m, d, wald.values, n_boot=3, seed=4, n_jobs=2) == few  # seeds do not depend on jobs
     assert M.bootstrap_ci(m, d, wald.values, n_boot=3, seed=5) != few
     with pytest.raises(ValueError, match="n_boot"):
         M.bootstrap_ci(m, d, wald.values, n_boot=1)
