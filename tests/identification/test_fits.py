@@ -268,3 +268,22 @@ def test_fit_at_bound_is_flagged_for_exit_3(continuous_log):
     assert fit.at_bound == ("c",) and fit.to_json_dict()["at_bound"] == ["c"]
     assert fit.values["c"] == pytest.approx(0.5) and math.isnan(fit.stderr["c"])
     assert any("c at its bound" in p for p in fit_problems(fit))  # what makes `vvsteer fit` exit 3
+
+
+def test_fit_cli_intermittent_timing_evidence(intermittent_log, tmp_path, capsys):
+    """--timing evidence reaches the intermittent fit: the timing block in evidence units, k above the default's."""
+    from vvsteer.cli import main
+
+    path = intermittent_log[2]
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(json.dumps({"alpha": ALPHA}))
+    ks = {}
+    for timing in ("threshold", "evidence"):
+        code = main(["fit", str(path), "--model", "intermittent", "--config", str(cfg), "--ci", "wald", "--json",
+                     "--timing", timing])
+        doc = json.loads(capsys.readouterr().out)
+        assert code in (0, 3), doc
+        m = doc["models"][0] if "models" in doc else doc
+        assert ("evidence" in json.dumps(m["observation_model"])) == (timing == "evidence")
+        ks[timing] = m["parameters"]["k"]["value"]
+    assert ks["evidence"] > ks["threshold"]
