@@ -280,7 +280,7 @@ def test_fit_cli_intermittent_timing_evidence(intermittent_log, tmp_path, capsys
     ks = {}
     for timing in ("threshold", "evidence"):
         code = main(["fit", str(path), "--model", "intermittent", "--config", str(cfg), "--ci", "wald", "--json",
-                     "--timing", timing])
+                     "--timing", timing, "--out", str(tmp_path / timing)])
         doc = json.loads(capsys.readouterr().out)
         assert code in (0, 3), doc
         m = doc["models"][0] if "models" in doc else doc
