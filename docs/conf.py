@@ -47,7 +47,8 @@ sphinx_gallery_conf = {
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
-exclude_patterns = ["_build", "auto_examples/*.ipynb", "auto_examples/*.py", "auto_examples/*.zip"]
+# figures/*.md are generated tables shown through the pages that cite them
+exclude_patterns = ["_build", "figures/onset_comparison.md", "auto_examples/*.ipynb", "auto_examples/*.py", "auto_examples/*.zip"]
 
 # autodoc: members in source order, the module's __all__ decides what is public
 autodoc_member_order = "bysource"
