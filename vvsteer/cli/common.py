@@ -27,7 +27,7 @@ from pathlib import Path
 __all__ = ["EXIT_BAD_INPUT", "EXIT_FAILURE", "EXIT_INTERRUPTED", "EXIT_NOT_CONVERGED", "QualityError",
            "add_common_arguments", "available_memory_bytes", "check_input_file", "check_memory", "check_out_dir",
            "check_out_file", "check_values", "emit_json", "estimate_memory_bytes", "fit_problems", "handle_error",
-           "in_output_set", "json_enabled", "output_set", "progress_enabled", "restore_logging", "say", "setup_logging"]
+           "in_output_set", "json_enabled", "output_set", "progress_enabled", "restore_logging", "save_study", "say", "setup_logging"]
 
 EXIT_FAILURE = 1
 EXIT_BAD_INPUT = 2
@@ -364,6 +364,35 @@ def output_set(out_dir, config=None, commit_on=()):
     argv = _STATE.get("argv")
     command = "vvsteer " + " ".join(argv) if argv is not None else " ".join(sys.argv)
     return OutputSet(out_dir, command=command, config=config, commit_on=commit_on)
+
+
+def save_study(args, result, summary: str, prefix: str = "") -> int:
+    """Save a study's ``result.save(dir)`` files as a whole output set in ``args.out``, then report them.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (``out``, ``json``, ``quiet``).
+    result : object
+        A study result with ``save(out_dir) -> dict`` of written paths (``"results"`` among them).
+    summary : str
+        Text printed before the list of written files (unless ``--json`` or ``-q``).
+    prefix : str, optional
+        Text put in front of that list (e.g. the run time).
+
+    Returns
+    -------
+    int
+        The exit code, 0.
+    """
+    with output_set(args.out, config=getattr(result, "config", None)) as files:
+        paths = files.finals(result.save(files.path))
+    if args.json:
+        emit_json(json.loads(Path(paths["results"]).read_text()))
+        return 0
+    say(summary)
+    say(prefix + "wrote " + ", ".join(str(p) for p in paths.values()))
+    return 0
 
 
 def in_output_set(args, run, attr: str = "out", config=None) -> int:

@@ -7,7 +7,7 @@ table. ``python comparisons/motion_cueing.py`` is the same command.
 """
 from __future__ import annotations
 
-from .common import check_out_dir, emit_json, output_set, progress_enabled, say
+from .common import check_out_dir, progress_enabled, save_study
 
 __all__ = ["register", "run"]
 
@@ -40,14 +40,4 @@ def run(args) -> int:
     check_out_dir(args.out)
     result = run_study(order=args.order, yaw_limit_deg=args.yaw_limit_deg, n_runs=args.n_runs,
                        n_confirm=args.n_confirm, seed=args.seed, quick=args.quick, progress=progress_enabled(args))
-    with output_set(args.out, config=getattr(result, "config", None)) as files:
-        paths = files.finals(result.save(files.path))
-    if args.json:
-        import json
-        from pathlib import Path
-
-        emit_json(json.loads(Path(paths["results"]).read_text()))
-        return 0
-    say(result.table_md())
-    say("wrote", ", ".join(str(p) for p in paths.values()))
-    return 0
+    return save_study(args, result, result.table_md())

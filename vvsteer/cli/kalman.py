@@ -7,7 +7,7 @@ command.
 """
 from __future__ import annotations
 
-from .common import check_out_dir, emit_json, output_set, progress_enabled, say
+from .common import check_out_dir, progress_enabled, save_study
 
 __all__ = ["register", "run"]
 
@@ -37,14 +37,4 @@ def run(args) -> int:
     check_out_dir(args.out)
     result = run_study(quick=args.quick, jobs=args.jobs, seed=args.seed, n_runs=args.runs,
                        progress=progress_enabled(args))
-    with output_set(args.out, config=getattr(result, "config", None)) as files:
-        paths = files.finals(result.save(files.path))
-    if args.json:
-        import json
-        from pathlib import Path
-
-        emit_json(json.loads(Path(paths["results"]).read_text()))
-        return 0
-    say(result.table())
-    say(f"{result.elapsed_s:.1f} s; wrote " + ", ".join(str(p) for p in paths.values()))
-    return 0
+    return save_study(args, result, result.table(), prefix=f"{result.elapsed_s:.1f} s; ")
