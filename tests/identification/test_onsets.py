@@ -169,6 +169,60 @@ def _covers(fit, truth):
     return {p: fit.ci[p] is not None and fit.ci[p][0] <= truth[p] <= fit.ci[p][1] for p in truth}
 
 
+def test_t0_spread_coordinates_make_the_earliest_non_decision_time_a_bound(tmp_path):
+    """With a t0 spread the fit works in (…, t0 − s_t0/2, s_t0): the constraint t0 − s_t0/2 ≥ 0 is a plain bound,
+    so an estimate on it is flagged; the coordinates round-trip and the delta-method Jacobian is exact."""
+    from vvsteer.identification import onset_models as M
+
+    m = M.build_models(["collapsing_t0_spread"], _with_inputs(tmp_path))["collapsing_t0_spread"]
+    v = {"k_per_rad_s": 40.0, "sigma_per_sqrt_s": 0.5, "bound_tau_s": 0.3, "t0_s": 0.12, "st0_s": 0.19}
+    x = M._x_of(m, v)
+    assert x[m.names.index("t0_s")] == pytest.approx(0.12 - 0.095)
+    assert M._values_of(m, x) == pytest.approx(v)
+    J = M._jacobian(m, x)
+    for j in range(x.size):
+        e = np.zeros(x.size)
+        e[j] = 1e-6
+        num = (np.array(list(M._values_of(m, x + e).values())) - np.array(list(M._values_of(m, x - e).values())))
+        np.testing.assert_allclose(J[:, j], num / 2e-6, rtol=1e-6, atol=1e-9)
+    plain = M.build_models(["ddm_egocentric"], tmp_path)["ddm_egocentric"]
+    w = {"k_per_rad_s": 40.0, "sigma_per_sqrt_s": 0.5, "t0_s": 0.12}
+    assert M._values_of(plain, M._x_of(plain, w)) == pytest.approx(w)
+
+
+def test_simulated_onsets_include_the_likelihoods_lapses():
+    """simulate_onsets draws from the stated observation model: a fraction ε of lapses uniform on (c, 2 s]."""
+    from vvsteer.identification import onset_models as M
+
+    m = M.build_models(["wald"])["wald"]
+    truth = {"k_per_rad_s": 120.0, "sigma_per_sqrt_s": 0.9, "t0_s": 0.12}
+    pure = M.simulate_onsets(m, truth, 20000, seed=1, lapse=0.0)
+    mixed = M.simulate_onsets(m, truth, 20000, seed=1, lapse=0.3)
+    c = 0.150 + M.FRAME_S / 2
+    # above 1.2 s: 70 % of the model's share there, plus the lapses' 0.3·(2 − 1.2)/(2 − c)
+    expect = 0.7 * np.mean(pure.onset_s > 1.2) + 0.3 * 0.8 / (2.0 - c)
+    assert np.mean(mixed.onset_s > 1.2) == pytest.approx(expect, abs=0.006)
+    assert np.mean(mixed.onset_s > 1.2) > np.mean(pure.onset_s > 1.2) + 0.1
+    assert M.simulate_onsets(m, truth, 300, seed=2).onset_s.size > 0
+    with pytest.raises(ValueError, match="lapse"):
+        M.simulate_onsets(m, truth, 10, lapse=1.0)
+
+
+@pytest.mark.slow  # about a minute: two fits of a five-parameter PyDDM model
+def test_fits_from_different_starts_reach_the_same_optimum(tmp_path):
+    """The whitened Nelder–Mead restarts follow the long k–σ–τ_b–t0 ridge of the best model's likelihood: fits from
+    the truth and from the default start end within 0.05 in log L (before them, 0.45 apart at k 31.5 / 37.7)."""
+    from vvsteer.identification import onset_models as M
+
+    name = "collapsing_t0_spread"
+    m = M.build_models([name], _with_inputs(tmp_path))[name]
+    truth = {"k_per_rad_s": 90.0, "sigma_per_sqrt_s": 1.0, "bound_tau_s": 1.0, "t0_s": 0.15, "st0_s": 0.06}
+    d = M.simulate_onsets(m, truth, 3000, seed=5)
+    a = M.fit_model(m, d, start=truth, _hessian=False)
+    b = M.fit_model(m, d, _hessian=False)
+    assert abs(a.loglik - b.loglik) < 0.05, (a.loglik, b.loglik, a.values, b.values)
+
+
 @pytest.mark.parametrize("ci", ["wald", pytest.param("profile", marks=pytest.mark.slow)])
 def test_wald_recovery_with_truncation_and_intervals(ci):
     from vvsteer.identification import onset_models as M
@@ -261,50 +315,52 @@ def test_onsets_observed_equals_independent_computation(real_data, tmp_path):
         assert (tmp_path / f).is_file(), f
 
 
-# truth close to the pooled real-data fit of the best model (docs/real_data.md §2c) and the real design: trials per
-# heading before the early-response exclusion, as in magnitudedata.csv
-BEST_TRUTH = {"k_per_rad_s": 37.76, "sigma_per_sqrt_s": 0.5099, "bound_tau_s": 0.2927, "t0_s": 0.1158, "st0_s": 0.19}
+# the real design: trials per heading before the early-response exclusion, as in magnitudedata.csv
 REAL_COUNTS = {1.0: 3547, 2.0: 3496}
+# truths: the best model at its pooled real-data estimate (docs/real_data.md §2c); the others at interior values
+# near their real-data fits (leak and gate away from their bound 0, where a Wald interval cannot cover)
+COVERAGE_TRUTHS = {
+    "collapsing_t0_spread": {"k_per_rad_s": 37.76, "sigma_per_sqrt_s": 0.5099, "bound_tau_s": 0.2927, "t0_s": 0.1158,
+                             "st0_s": 0.19},
+    "t0_spread": {"k_per_rad_s": 110.0, "sigma_per_sqrt_s": 1.0, "t0_s": 0.13, "st0_s": 0.06},
+    "collapsing": {"k_per_rad_s": 90.0, "sigma_per_sqrt_s": 1.0, "bound_tau_s": 1.0, "t0_s": 0.13},
+    "ddm_egocentric": {"k_per_rad_s": 110.0, "sigma_per_sqrt_s": 1.0, "t0_s": 0.13},
+    "leaky": {"k_per_rad_s": 110.0, "sigma_per_sqrt_s": 1.0, "leak_per_s": 2.0, "t0_s": 0.13},
+    "gated": {"k_per_rad_s": 110.0, "sigma_per_sqrt_s": 1.0, "gate_rad": 0.005, "t0_s": 0.13},
+}
 
 
-def _simulate_design(model, truth, counts, seed):
-    """Onsets with ``counts[h]`` trials per heading h (before the exclusion), seeded from SeedSequence([2026, seed])."""
-    from vvsteer.identification import onset_models as M
-    from vvsteer.identification.onsets import OnsetData
-
-    ss = np.random.SeedSequence([2026, seed]).spawn(len(counts))
-    parts = [M.simulate_onsets(model, truth, c, headings_deg=(h,), seed=int(s.generate_state(1)[0]))
-             for (h, c), s in zip(counts.items(), ss)]
-    return OnsetData(heading_rad=np.concatenate([p.heading_rad for p in parts]),
-                     onset_s=np.concatenate([p.onset_s for p in parts]),
-                     participant=np.zeros(sum(p.onset_s.size for p in parts)),
-                     n_excluded_early=sum(p.n_excluded_early for p in parts), source="simulated")
-
-
-@pytest.mark.slow  # about 26 s per fit on one core (PyDDM): n_fits = 46 is about 20 minutes
-@pytest.mark.xfail(strict=True, reason="measured: 35 of 46 fits cover (76 %); 7 fits have a non-positive-definite "
-                   "numerical Hessian (no interval) and 3 end on the unflagged edge t0 = s_t0/2 with s.e. 4e-08 "
-                   "(docs/real_data.md §2c)")
-@pytest.mark.parametrize("n_fits", [46])
-def test_best_model_interval_coverage(real_data, n_fits):
-    """95 % Wald intervals of ``collapsing_t0_spread`` (the lowest-BIC onset model) over ``n_fits`` data sets
-    simulated at the real-data estimate with the real design (docs/real_data.md §2c reports the measurement).
-    Each parameter's coverage count (a fit without an interval counts as a miss) must be compatible with 0.95
-    (two-sided binomial test, p ≥ 0.01)."""
-    from scipy import stats
-
+@pytest.mark.study  # 50 fits per model, 15–60 s each on one core: about 1.5 hours for all six (docs/real_data.md)
+@pytest.mark.parametrize("name", list(COVERAGE_TRUTHS))
+def test_pyddm_model_interval_coverage(real_data, name):
+    """95 % Wald intervals of each PyDDM onset model over 50 data sets simulated with the real design, each fitted
+    from the model's default start like real data (docs/real_data.md §2c reports the measurement). Each
+    parameter's coverage count (a fit without an interval counts as a miss) must be compatible with 0.95 (two-sided
+    binomial test, p ≥ 0.01)."""
     from vvsteer.identification import onset_models as M
 
-    name = "collapsing_t0_spread"
     m = M.build_models([name], real_data / "steering_onsets")[name]
-    hits = {p: 0 for p in BEST_TRUTH}
-    for i in range(n_fits):
-        fit = M.fit_model(m, _simulate_design(m, BEST_TRUTH, REAL_COUNTS, i), start=BEST_TRUTH)
-        for p, ok in _covers(fit, BEST_TRUTH).items():
-            hits[p] += ok
-    print("coverage", {p: f"{h}/{n_fits}" for p, h in hits.items()})
-    for p, h in hits.items():
-        assert stats.binomtest(h, n_fits, 0.95).pvalue >= 0.01, (p, h, n_fits)
+    res = M.interval_coverage(m, COVERAGE_TRUTHS[name], REAL_COUNTS, n_fits=50, n_jobs=1, progress=False)
+    print(name, {p: f"{v['covered']}/{res['n_fits']}" for p, v in res["per_parameter"].items()})
+    for p, pval in res["binom_p"].items():
+        assert pval >= 0.01, (p, res["per_parameter"][p])
+
+
+def test_interval_coverage_is_reproducible_and_independent_of_jobs():
+    from vvsteer.identification import onset_models as M
+
+    m = M.build_models(["wald"])["wald"]
+    truth = {"k_per_rad_s": 120.0, "sigma_per_sqrt_s": 0.9, "t0_s": 0.12}
+    one = M.interval_coverage(m, truth, {1.0: 300, 2.0: 300}, n_fits=3, progress=False)
+    two = M.interval_coverage(m, truth, {1.0: 300, 2.0: 300}, n_fits=3, progress=False, n_jobs=2)
+    assert [f["values"] for f in one["fits"]] == [f["values"] for f in two["fits"]]
+    assert one["per_parameter"]["k_per_rad_s"]["covered"] <= 3 and one["n_fits"] == 3
+    lo, hi = one["per_parameter"]["t0_s"]["rate_ci95"]
+    assert 0.0 <= lo <= one["per_parameter"]["t0_s"]["rate"] <= hi <= 1.0
+    with pytest.raises(ValueError, match="truth lacks"):
+        M.interval_coverage(m, {"k_per_rad_s": 1.0}, {1.0: 10}, n_fits=1)
+    with pytest.raises(ValueError, match="n_fits"):
+        M.interval_coverage(m, truth, {1.0: 10}, n_fits=0)
 
 
 def test_bootstrap_intervals_of_the_wald_model():

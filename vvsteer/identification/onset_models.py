@@ -47,7 +47,7 @@ from scipy import optimize, stats
 from .onsets import OnsetData, first_passage_cdf, load_tracksim
 
 __all__ = ["FRAME_S", "LAPSE", "MODEL_NAMES", "ModelFit", "OnsetModel", "Param", "bootstrap_ci", "build_models",
-           "comparison_table", "fit_model", "loglik", "meets_goal", "observed_summary", "predicted_summary", "simulate_onsets",
+           "comparison_table", "fit_model", "interval_coverage", "loglik", "meets_goal", "observed_summary", "predicted_summary", "simulate_onsets",
            "truncation_s"]
 
 #: Frame period of the onset data [s] (60 Hz).
@@ -364,17 +364,41 @@ def loglik(model: OnsetModel, values: dict, cells: dict, c_s: float) -> float:
 
 # ------------------------------------------------------------------------------------------------ fitting
 
+def _spread_index(model):
+    """(index of t0_s, index of st0_s) for a model with a t0 spread, else None."""
+    names = model.names
+    return (names.index("t0_s"), names.index("st0_s")) if "st0_s" in names else None
+
+
 def _x_of(model, values):
-    return np.array([p.to_x(values[p.name]) for p in model.params])
+    """Fitted coordinates: log for scale parameters; with a t0 spread, t0 is replaced by the earliest
+    non-decision time t0 − s_t0/2 (so the constraint t0 − s_t0/2 ≥ 0 is a plain bound)."""
+    x = np.array([p.to_x(values[p.name]) for p in model.params])
+    sp = _spread_index(model)
+    if sp:
+        x[sp[0]] = values["t0_s"] - values["st0_s"] / 2
+    return x
 
 
 def _values_of(model, x):
-    return {p.name: p.from_x(xi) for p, xi in zip(model.params, x)}
+    v = {p.name: p.from_x(xi) for p, xi in zip(model.params, x)}
+    if _spread_index(model):
+        v["t0_s"] = v["t0_s"] + v["st0_s"] / 2
+    return v
+
+
+def _jacobian(model, x):
+    """d(natural values)/d(fitted coordinates) at x (the delta method's matrix)."""
+    J = np.diag([math.exp(xi) if p.log else 1.0 for p, xi in zip(model.params, x)])
+    sp = _spread_index(model)
+    if sp:
+        J[sp[0], sp[1]] = 0.5
+    return J
 
 
 def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict | None = None,
               group: str = "pooled", maxiter: int = 400, n_boot: int = 200, seed: int = 0,
-              n_jobs: int | None = 1, _hessian: bool = True) -> ModelFit:
+              n_jobs: int | None = 1, polish: int = 3, _hessian: bool = True) -> ModelFit:
     """Maximum-likelihood fit of ``model`` to the onsets, with standard errors and 95 % intervals.
 
     Parameters
@@ -393,6 +417,9 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
         Nelder–Mead iteration cap of the polishing step.
     n_boot, seed, n_jobs : int, optional
         Resamples B, seed and parallel refits of ``ci="bootstrap"`` (:func:`bootstrap_ci`; default 200, 0, 1).
+    polish : int, optional
+        Maximum number of Nelder–Mead restarts in Hessian-whitened coordinates after the first search (default 3;
+        they stop when one gains less than 0.01 in log L).
 
     Returns
     -------
@@ -405,80 +432,74 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
     c_s = truncation_s(data)
     t_min = float(np.min(data.onset_s)) - FRAME_S / 2
     params = list(model.params)
-    # t0 (+ half its spread) below the earliest onset bin
+    names = model.names
+    sp = _spread_index(model)
+    # the earliest non-decision time (t0, or t0 − s_t0/2 with a spread) lies in [0, earliest onset bin)
     xb = [p.x_bounds for p in params]
-    it0 = model.names.index("t0_s")
-    xb[it0] = (0.0, min(xb[it0][1], t_min - 1e-3))
+    it0 = names.index("t0_s")
+    xb[it0] = (0.0, t_min - 1e-3 if sp else min(xb[it0][1], t_min - 1e-3))
     lo, hi = np.array([b[0] for b in xb]), np.array([b[1] for b in xb])
     vals0 = {p.name: p.start for p in params}
     vals0.update(start or {})
     x0 = np.clip(_x_of(model, vals0), lo + 1e-6, hi - 1e-6)
 
     def nll(x):
-        x = np.clip(x, lo, hi)
-        v = _values_of(model, x)
-        if "st0_s" in v and v["t0_s"] - v["st0_s"] / 2 < 0:
-            return 1e10 + 1e6 * (v["st0_s"] / 2 - v["t0_s"])
-        return -loglik(model, v, cells, c_s)
+        return -loglik(model, _values_of(model, np.clip(x, lo, hi)), cells, c_s)
 
-    # Nelder–Mead first (robust from a poor start; the simplex starts with steps of ~10 %, 0.01 s for times)
-    simplex = [x0]
-    for i, p in enumerate(params):
-        e = x0.copy()
-        step = 0.1 if p.log else (0.01 if p.name.endswith("_s") else 0.1 * (p.upper - p.lower))
-        e[i] = x0[i] + step if x0[i] + step <= hi[i] else x0[i] - step
-        simplex.append(e)
-    best = optimize.minimize(nll, x0, method="Nelder-Mead",
-                             options={"xatol": 1e-4, "fatol": 1e-2, "maxiter": maxiter, "maxfev": 2 * maxiter,
-                                      "initial_simplex": np.array(simplex)})
-    # then a quasi-Newton refinement along the ridges the simplex stalls on (k, σ and t0 trade off strongly)
-    r2 = optimize.minimize(nll, np.clip(best.x, lo, hi), method="L-BFGS-B", bounds=list(zip(lo, hi)),
-                           options={"eps": 1e-5, "maxiter": 100})
-    r1 = best
-    if r2.fun < best.fun:
-        best = r2
-    xhat = np.clip(best.x, lo, hi)
+    steps = np.array([0.1 if p.log else (0.01 if p.name.endswith("_s") else 0.1 * (p.upper - p.lower))
+                      for p in params])
+    # Nelder–Mead from the start (robust from a poor start; steps of ~10 %, 0.01 s for times) ...
+    simplex = np.vstack([x0, x0 + np.diag(np.where(x0 + steps <= hi, steps, -steps))])
+    r = optimize.minimize(nll, x0, method="Nelder-Mead",
+                          options={"xatol": 1e-4, "fatol": 1e-2, "maxiter": maxiter, "maxfev": 2 * maxiter,
+                                   "initial_simplex": simplex})
+    xhat, f_best, converged = np.clip(r.x, lo, hi), float(r.fun), bool(r.success)
+    # ... then restarted in coordinates whitened by the local Hessian (z = Λ^½ Vᵀ(x − x̂), |λ| floored), where the
+    # long, narrow ridges of these likelihoods (k, σ, τ_b and t0 trade off) are round: a simplex in the original
+    # coordinates collapses across such a ridge and stops short of the optimum. Gradient-based polishing does not
+    # help: finite-difference gradients of the solvers' slightly rough likelihoods are mostly noise.
+    for _ in range(polish):
+        Hm = _numerical_hessian(nll, xhat, np.arange(xhat.size), params, lo, hi)
+        if Hm is None:
+            break
+        lam, V = np.linalg.eigh(Hm)
+        T = V / np.sqrt(np.maximum(np.abs(lam), 1e-6 * max(np.abs(lam).max(), 1e-12)))
+        r = optimize.minimize(lambda z: nll(xhat + T @ z), np.zeros(xhat.size), method="Nelder-Mead",
+                              options={"xatol": 1e-2, "fatol": 1e-3, "maxfev": 100 * xhat.size,
+                                       "initial_simplex": np.vstack([np.zeros(xhat.size), np.eye(xhat.size)])})
+        gain = f_best - float(r.fun)
+        if gain > 0:
+            xhat, f_best, converged = np.clip(xhat + T @ r.x, lo, hi), float(r.fun), converged or bool(r.success)
+        if gain < 0.01:
+            break
     f_hat = nll(xhat)
-    width = hi - lo
-    at = (xhat - lo < 1e-3 * np.maximum(1, 0 * width)) | (hi - xhat < 1e-3)
-    # the t0 upper limit is the data's earliest onset, a natural edge; it is a bound like the others
+    at = (xhat - lo < 1e-3) | (hi - xhat < 1e-3)
     free = np.flatnonzero(~at)
-    names = model.names
     values = _values_of(model, xhat)
     stderr = {n: float("nan") for n in names}
     cis = {n: None for n in names}
-    cov = None
-    if free.size and _hessian:
-        import numdifftools as nd
-
-        def sub(z):
-            x = xhat.copy()
-            x[free] = z
-            return nll(x)
-        # steps large against the solvers' fine-scale roughness, small against the curvature (s.e. ~1 %)
-        step = np.array([1e-2 if params[i].log else (2e-3 if params[i].name.endswith("_s") else 1e-2 * (
-            params[i].upper - params[i].lower)) for i in free])
-        try:
-            Hm = nd.Hessian(sub, step=step, method="central")(xhat[free])
-            cov = np.linalg.inv(Hm)
-            if not (np.all(np.isfinite(cov)) and np.all(np.diag(cov) > 0)):
-                cov = None
-        except (np.linalg.LinAlgError, ValueError):
-            cov = None
+    cov = _hessian_cov(nll, xhat, free, params, lo, hi) if free.size and _hessian else None
     if cov is not None:
+        J = _jacobian(model, xhat)[:, free]
+        cov_nat = J @ cov @ J.T  # delta method, natural units
         for a, i in enumerate(free):
-            sx = math.sqrt(cov[a, a])
             p = params[i]
-            stderr[p.name] = values[p.name] * sx if p.log else sx
-            if ci == "wald":
+            stderr[p.name] = math.sqrt(cov_nat[i, i])
+            if ci != "wald":
+                continue
+            if sp and i == sp[0]:  # t0 = (t0 − s_t0/2) + s_t0/2, a linear combination: symmetric interval
+                cis[p.name] = [values[p.name] - 1.959964 * stderr[p.name], values[p.name] + 1.959964 * stderr[p.name]]
+            else:
+                sx = math.sqrt(cov[a, a])
                 cis[p.name] = [p.from_x(xhat[i] - 1.959964 * sx), p.from_x(xhat[i] + 1.959964 * sx)]
     if ci == "profile":
         for a, i in enumerate(free):
             sx = math.sqrt(cov[a, a]) if cov is not None else 0.05 * max(abs(xhat[i]), 0.1)
-            cis[params[i].name] = _profile_ci(nll, xhat, f_hat, i, sx, lo, hi, params[i])
+            cis[params[i].name] = _profile_ci(nll, xhat, f_hat, i, sx, lo, hi, params[i],
+                                              spread=sp if sp and i == sp[0] else None)
     fit = ModelFit(name=model.name, values=values, stderr=stderr, ci=cis,
                    at_bound={n: bool(at[i]) for i, n in enumerate(names)}, loglik=-f_hat, n_params=len(params),
-                   n_trials=int(data.onset_s.size), converged=bool(r1.success or r2.success), ci_method=ci,
+                   n_trials=int(data.onset_s.size), converged=converged, ci_method=ci,
                    group=group)
     fit.predicted = predicted_summary(model, values, sorted(cells), c_s)
     if ci == "bootstrap":
@@ -543,31 +564,100 @@ def bootstrap_ci(model: OnsetModel, data: OnsetData, values: dict, n_boot: int =
     return {n: [float(q[0, i]), float(q[1, i])] for i, n in enumerate(model.names)}
 
 
-def _profile_ci(nll, xhat, f_hat, i, sx, lo, hi, p):
-    """Profile-likelihood 95 % interval of coordinate i: where min over the others of −log L rises by 1.92."""
-    others = [j for j in range(xhat.size) if j != i]
+def _base_steps(params, idx):
+    """Finite-difference steps of the numerical Hessian: 10⁻² in log coordinates, 2 ms for times, 1 % of the range
+    otherwise (large against the solvers' fine-scale roughness, small against the curvature)."""
+    return np.array([1e-2 if params[i].log else (2e-3 if params[i].name.endswith("_s") else 1e-2 * (
+        params[i].upper - params[i].lower)) for i in idx])
 
-    def prof(xi):
+
+def _numerical_hessian(nll, xhat, idx, params, lo, hi, step=None):
+    """Central-difference Hessian of ``nll`` over coordinates ``idx`` at ``xhat`` (``numdifftools``), each step at
+    most half the distance to the nearest bound (``nll`` is flat beyond a bound); None if not finite."""
+    import numdifftools as nd
+
+    def sub(z):
+        x = xhat.copy()
+        x[idx] = z
+        return nll(x)
+    step = _base_steps(params, idx) if step is None else step
+    room = np.minimum(xhat[idx] - lo[idx], hi[idx] - xhat[idx])
+    step = np.minimum(step, np.maximum(0.5 * room, 1e-9))
+    try:
+        Hm = nd.Hessian(sub, step=step, method="central")(xhat[idx])
+    except (ValueError, FloatingPointError):
+        return None
+    return Hm if np.all(np.isfinite(Hm)) else None
+
+
+def _hessian_cov(nll, xhat, free, params, lo, hi):
+    """Inverse of the numerical Hessian of −log L over the free coordinates, or None when no positive-definite
+    Hessian is found.
+
+    A first pass uses :func:`_base_steps`; a positive-definite result is refined once with steps of half a standard
+    error (never below the first steps, at most ten times them); a failed first pass is retried with steps three
+    and nine times larger."""
+    def cov_at(step):
+        Hm = _numerical_hessian(nll, xhat, free, params, lo, hi, step)
+        if Hm is None:
+            return None
+        try:
+            np.linalg.cholesky(Hm)
+            cov = np.linalg.inv(Hm)
+        except np.linalg.LinAlgError:
+            return None
+        return cov if np.all(np.isfinite(cov)) and np.all(np.diag(cov) > 0) else None
+
+    base = _base_steps(params, free)
+    cov = cov_at(base)
+    if cov is None:
+        for factor in (3.0, 9.0):
+            cov = cov_at(factor * base)
+            if cov is not None:
+                return cov
+        return None
+    step = np.clip(0.5 * np.sqrt(np.diag(cov)), base, 10 * base)
+    if np.all(step == base):
+        return cov
+    refined = cov_at(step)
+    return refined if refined is not None else cov
+
+
+def _profile_ci(nll, xhat, f_hat, i, sx, lo, hi, p, spread=None):
+    """Profile-likelihood 95 % interval of coordinate i: where min over the others of −log L rises by 1.92.
+
+    With ``spread`` = (i, j), coordinate i is the earliest non-decision time and the profiled quantity is
+    t0 = x_i + x_j/2 (x_j = s_t0)."""
+    others = [j for j in range(xhat.size) if j != i]
+    js = spread[1] if spread else None
+
+    def x_at(y, z):
+        x = xhat.copy()
+        x[others] = z
+        x[i] = y - x[js] / 2 if spread else y
+        return x
+
+    def prof(y):
         def g(z):
-            x = xhat.copy()
-            x[i] = xi
-            x[others] = z
-            return nll(x)
+            x = x_at(y, z)
+            outside = float(np.sum(np.maximum(lo - x, 0.0) + np.maximum(x - hi, 0.0)))
+            return nll(x) + (1e3 + 1e6 * outside if outside > 0 else 0.0)
         r = optimize.minimize(g, xhat[others], method="Nelder-Mead",
                               options={"xatol": 1e-4, "fatol": 1e-3, "maxiter": 150})
         return r.fun - f_hat - 1.920729
 
+    yhat = xhat[i] + xhat[js] / 2 if spread else xhat[i]
+    y_lo, y_hi = (lo[i], hi[i] + hi[js] / 2) if spread else (lo[i], hi[i])
     out = []
     for sgn in (-1, 1):
-        edge = hi[i] if sgn > 0 else lo[i]
-        a = xhat[i]
-        b = xhat[i] + sgn * 2.5 * sx
+        edge = y_hi if sgn > 0 else y_lo
+        b = yhat + sgn * 2.5 * sx
         b = min(b, edge) if sgn > 0 else max(b, edge)
         try:
             if prof(b) < 0:
                 out.append(p.from_x(edge) if abs(b - edge) < 1e-12 else None)
                 continue
-            out.append(p.from_x(optimize.brentq(prof, min(a, b), max(a, b), xtol=1e-4 * max(sx, 1e-6))))
+            out.append(p.from_x(optimize.brentq(prof, min(yhat, b), max(yhat, b), xtol=1e-4 * max(sx, 1e-6))))
         except ValueError:
             out.append(None)
     return out
@@ -683,9 +773,93 @@ def comparison_table(fits) -> list[dict]:
     return sorted(rows, key=lambda r: r["bic"])
 
 
+def _simulate_design(model, truth, counts, seed):
+    """One synthetic data set with ``counts[h]`` trials per heading h before the exclusion; heading j's draws are
+    seeded from ``SeedSequence(seed).spawn(len(counts))[j]``."""
+    ss = np.random.SeedSequence(seed).spawn(len(counts))
+    parts = [simulate_onsets(model, truth, int(c), headings_deg=(float(h),), seed=int(s.generate_state(1)[0]))
+             for (h, c), s in zip(counts.items(), ss)]
+    return OnsetData(heading_rad=np.concatenate([p.heading_rad for p in parts]),
+                     onset_s=np.concatenate([p.onset_s for p in parts]),
+                     participant=np.zeros(sum(p.onset_s.size for p in parts)),
+                     n_excluded_early=sum(p.n_excluded_early for p in parts), source="simulated")
+
+
+def _coverage_fit(model, truth, counts, seed, start):
+    d = _simulate_design(model, truth, counts, seed)
+    f = fit_model(model, d, start=start)
+    return {"values": f.values, "stderr": f.stderr, "ci": f.ci, "at_bound": f.at_bound, "loglik": f.loglik,
+            "converged": f.converged}
+
+
+def interval_coverage(model: OnsetModel, truth: dict, counts: dict, n_fits: int = 50, seed: int = 2026,
+                      start: dict | None = None, n_jobs: int | None = 1, progress: bool = True) -> dict:
+    """How often the 95 % Wald intervals of :func:`fit_model` cover the truth, over simulated data sets.
+
+    Data set i has ``counts[h]`` trials per heading h (before the early-response exclusion), drawn by
+    :func:`simulate_onsets` (lapses included) from seeds spawned from ``SeedSequence([seed, i])``, so the result
+    does not depend on ``n_jobs``; each is fitted from ``start`` (default: the model's own starts, as for real data).
+    A fit without an interval for a parameter (at a bound, or no positive-definite Hessian) counts as a miss.
+
+    Parameters
+    ----------
+    model : OnsetModel
+        The model.
+    truth : dict
+        True parameters (natural units).
+    counts : dict
+        Heading [deg] -> trials.
+    n_fits : int, optional
+        Data sets (default 50).
+    seed : int, optional
+        Root seed (default 2026).
+    start : dict, optional
+        Starting values of every fit.
+    n_jobs : int or None, optional
+        Parallel fits (:func:`vvsteer.model.sweep.run_tasks`).
+    progress : bool, optional
+        Progress bar.
+
+    Returns
+    -------
+    dict
+        ``n_fits``, ``truth``, ``counts``, ``seed``, ``per_parameter`` {p: ``covered``, ``rate``, ``rate_ci95``
+        (Clopper–Pearson), ``no_interval``, ``at_bound``, ``mean``, ``sd``, ``median_stderr``}, ``binom_p``
+        {p: two-sided binomial test of the count against 0.95} and ``fits`` (each fit's values, s.e., intervals).
+    """
+    from vvsteer.model.sweep import run_tasks
+
+    if n_fits < 1:
+        raise ValueError(f"n_fits must be at least 1, got {n_fits}")
+    missing = [p for p in model.names if p not in truth]
+    if missing:
+        raise ValueError(f"truth lacks parameter(s) {missing} of model {model.name!r}")
+    tasks = [{"model": model, "truth": dict(truth), "counts": dict(counts), "seed": [seed, i], "start": start}
+             for i in range(n_fits)]
+    fits = run_tasks(_coverage_fit, tasks, n_jobs=n_jobs, progress=progress, desc=f"coverage {model.name}")
+    per, binom = {}, {}
+    for p in model.names:
+        cov = [f["ci"][p] is not None and f["ci"][p][0] <= truth[p] <= f["ci"][p][1] for f in fits]
+        est = np.array([f["values"][p] for f in fits])
+        se = np.array([f["stderr"][p] for f in fits], float)
+        test = stats.binomtest(int(sum(cov)), n_fits, 0.95)
+        ci95 = test.proportion_ci(0.95, method="exact")
+        per[p] = {"covered": int(sum(cov)), "rate": float(np.mean(cov)), "rate_ci95": [ci95.low, ci95.high],
+                  "no_interval": int(sum(f["ci"][p] is None for f in fits)),
+                  "at_bound": int(sum(f["at_bound"][p] for f in fits)), "mean": float(est.mean()),
+                  "sd": float(est.std(ddof=1)) if n_fits > 1 else float("nan"),
+                  "median_stderr": float(np.nanmedian(se)) if np.isfinite(se).any() else float("nan")}
+        binom[p] = float(test.pvalue)
+    return {"model": model.name, "n_fits": n_fits, "truth": dict(truth), "counts": {f"{h:g}": int(c) for h, c in
+            counts.items()}, "seed": seed, "start": start, "per_parameter": per, "binom_p": binom, "fits": fits}
+
+
 def simulate_onsets(model: OnsetModel, values: dict, n_per_heading: int, headings_deg=(1.0, 2.0), seed: int = 0,
-                    early_cut_s: float | None = 0.150) -> OnsetData:
+                    early_cut_s: float | None = 0.150, lapse: float = LAPSE) -> OnsetData:
     """Draw frame-quantised onsets from a model's CDF (inverse-CDF sampling), with the early-response exclusion.
+
+    The draw follows the likelihood's observation model: with probability ``lapse`` a trial is a lapse, an onset
+    uniform on (c, 2 s] (c the truncation point of :func:`truncation_s`), otherwise a draw of the accumulator model.
 
     Parameters
     ----------
@@ -701,20 +875,27 @@ def simulate_onsets(model: OnsetModel, values: dict, n_per_heading: int, heading
         Random seed.
     early_cut_s : float or None, optional
         Drop (and count) onsets at or below this [s], like ``EarlyResponses``; None keeps all.
+    lapse : float, optional
+        Lapse probability ε (default :data:`LAPSE`, the value the likelihood assumes).
 
     Returns
     -------
     OnsetData
         The synthetic trials (no-onset draws are dropped).
     """
+    if not 0.0 <= lapse < 1.0:
+        raise ValueError(f"lapse must be in [0, 1), got {lapse!r}")
     rng = np.random.default_rng(seed)
     t = np.arange(0.0, T_DUR_S + 0.5, 0.0005)
+    c_s = 0.0 if early_cut_s is None else early_cut_s + FRAME_S / 2
     hs, ts = [], []
     for hl in headings_deg:
         F = np.maximum.accumulate(np.asarray(model.onset_cdf(values, hl)(t), float))
         u = rng.random(n_per_heading)
-        u = u[u < F[-1]]
-        x = np.interp(u, F, t)
+        is_lapse = rng.random(n_per_heading) < lapse
+        t_lapse = c_s + (T_DUR_S - c_s) * rng.random(n_per_heading)
+        keep = is_lapse | (u < F[-1])
+        x = np.where(is_lapse, t_lapse, np.interp(u, F, t))[keep]
         x = np.maximum(np.round(x / FRAME_S), 1) * FRAME_S
         hs.append(np.full(x.size, math.radians(hl)))
         ts.append(x)
