@@ -135,10 +135,10 @@ def test_continuous_interval_coverage_100_fits():
         assert 0.88 * n <= h <= n
 
 
-@pytest.mark.xfail(strict=True, reason="known bias of the default intermittent fit: the sensory noise scatters the "
-                   "evidence |S_j| at the crossings, and the threshold-unit timing residuals k|S_j| - 1 dilute k "
-                   "and pull K up, so k comes out ~15 % (4 s.e.) low and its interval misses the truth; "
-                   "timing='evidence' removes it (docs/lab_logs.md)")
+@pytest.mark.xfail(strict=True, reason="known bias of timing='threshold': the sensory noise scatters the evidence "
+                   "|S_j| at the crossings, and the threshold-unit timing residuals k|S_j| - 1 dilute k and pull K "
+                   "up, so k comes out ~15 % (4 s.e.) low and its interval misses the truth (1 of 100 covered); the "
+                   "default timing='evidence' covers it (docs/lab_logs.md §8)")
 def test_intermittent_intervals_cover_k():
     from vvsteer.identification.intermittent import fit_intermittent
 
@@ -147,15 +147,16 @@ def test_intermittent_intervals_cover_k():
     covered = 0
     for i in range(4):
         log = validate({c: res.timeseries[i][c] for c in COLS})
-        f = fit_intermittent(log, "K,c", config=SteeringConfig(driver="intermittent", alpha=0.6), ci="wald")
+        f = fit_intermittent(log, "K,c", config=SteeringConfig(driver="intermittent", alpha=0.6), ci="wald",
+                             timing="threshold")
         assert f.converged and np.isfinite(f.loglik) and f.n_params == 5
         covered += f.ci["k"][0] <= 250.0 <= f.ci["k"][1]
     assert covered >= 3
 
 
 def test_intermittent_evidence_residuals_cover_k():
-    """With the timing residual in evidence units (|S_j| − 1/k, where the sensory noise enters) the k intervals of
-    the same four logs as the expected failure above cover the truth in at least 3 of 4 (docs/lab_logs.md)."""
+    """With the default timing residuals in evidence units (where the sensory noise enters) the k intervals of the
+    same four logs as the expected failure above cover the truth in at least 3 of 4 (docs/lab_logs.md §8)."""
     from vvsteer.identification.intermittent import fit_intermittent
 
     cfg = SteeringConfig(driver="intermittent", K_s=2.3, k=250.0, W_vis=0.5, alpha=0.6)
@@ -164,10 +165,11 @@ def test_intermittent_evidence_residuals_cover_k():
     for i in range(4):
         log = validate({c: res.timeseries[i][c] for c in COLS})
         start = SteeringConfig(driver="intermittent", alpha=0.6)
-        f = fit_intermittent(log, "K,c", config=start, ci="wald", timing="evidence")
-        g = fit_intermittent(log, "K,c", config=start, ci="wald")
+        f = fit_intermittent(log, "K,c", config=start, ci="wald")
+        g = fit_intermittent(log, "K,c", config=start, ci="wald", timing="threshold")
         assert f.converged and np.isfinite(f.loglik) and f.n_params == 5
         assert set(f.likelihood.sigma) == {"amplitude_rad", "evidence"}
+        assert set(g.likelihood.sigma) == {"amplitude_rad", "threshold"}
         assert f.values["k"] > g.values["k"]  # the threshold-unit residuals dilute k
         covered += f.ci["k"][0] <= 250.0 <= f.ci["k"][1]
     assert covered >= 3
@@ -175,26 +177,42 @@ def test_intermittent_evidence_residuals_cover_k():
         fit_intermittent(log, "K,c", config=start, timing="nope")
 
 
-@pytest.mark.slow  # about a minute: 100 simulated intermittent logs, each fitted twice
+@pytest.mark.slow  # about 2.5 minutes: 100 simulated intermittent logs, each fitted with profile and Wald intervals
 def test_intermittent_interval_coverage_100_fits():
-    """Coverage of the 95 % Wald intervals of k over 100 simulated intermittent logs, for the two timing residuals
-    (docs/lab_logs.md): nominal with ``timing="evidence"``, near zero with the default threshold residuals."""
+    """Coverage of the 95 % intervals of K, c and k over 100 simulated intermittent logs (docs/lab_logs.md §8):
+    nominal for the default fit (timing="evidence"), profile and Wald intervals, for every parameter; near zero
+    for k with the threshold residuals."""
     from vvsteer.identification.intermittent import fit_intermittent
 
     cfg = SteeringConfig(driver="intermittent", K_s=2.3, k=250.0, W_vis=0.5, alpha=0.6)
+    truth = {"K_s": 2.3, "c": 0.8, "k": 250.0}
+    z = float(stats.norm.ppf(0.975))
     res = simulate(cfg, n_runs=100, seed=2024, record=True)
-    hits = {"threshold": 0, "evidence": 0}
+    profile = dict.fromkeys(truth, 0)
+    wald = dict.fromkeys(truth, 0)
+    threshold_k = 0
     n = 0
     for i in range(100):
         if res.diverged[i]:
             continue
         n += 1
         log = validate({c: res.timeseries[i][c] for c in COLS})
-        for timing in hits:
-            f = fit_intermittent(log, "K,c", config=SteeringConfig(driver="intermittent", alpha=0.6), ci="wald",
-                                 timing=timing)
-            hits[timing] += f.ci["k"][0] <= 250.0 <= f.ci["k"][1]
-    print("k coverage", {t: h / n for t, h in hits.items()})
+        start = SteeringConfig(driver="intermittent", alpha=0.6)
+        f = fit_intermittent(log, "K,c", config=start)  # the defaults: timing="evidence", ci="profile"
+        assert f.likelihood.ci_method == "profile" and set(f.likelihood.sigma) == {"amplitude_rad", "evidence"}
+        for name, v in truth.items():
+            profile[name] += f.ci[name][0] <= v <= f.ci[name][1]
+            est, se = f.values[name], f.stderr[name]
+            if name == "k":  # the Wald interval of log k, transformed
+                lo, hi = est * math.exp(-z * se / est), est * math.exp(z * se / est)
+            else:
+                lo, hi = est - z * se, est + z * se
+            wald[name] += lo <= v <= hi
+        g = fit_intermittent(log, "K,c", config=start, ci="wald", timing="threshold")
+        threshold_k += g.ci["k"][0] <= 250.0 <= g.ci["k"][1]
+    print("coverage: profile", {k: h / n for k, h in profile.items()}, "wald", {k: h / n for k, h in wald.items()},
+          "threshold k (wald)", threshold_k / n)
     assert n >= 90
-    assert 0.88 * n <= hits["evidence"] <= n
-    assert hits["threshold"] <= 0.2 * n
+    for h in list(profile.values()) + list(wald.values()):
+        assert 0.88 * n <= h <= n
+    assert threshold_k <= 0.2 * n

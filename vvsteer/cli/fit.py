@@ -48,9 +48,10 @@ def register(subparsers) -> None:
                         "setting; for measured steering about 5x the rate noise std)")
     p.add_argument("--adjust-window", type=int, default=4,
                    help="intermittent: samples used to place each adjustment (default 4; about 10 for noisy data)")
-    p.add_argument("--timing", choices=("threshold", "evidence"), default="threshold",
-                   help="intermittent: timing residual k|S_j| - 1 (threshold, default) or |S_j| - 1/k (evidence: "
-                        "removes most of the low bias of k; docs/lab_logs.md)")
+    p.add_argument("--timing", choices=("threshold", "evidence"), default="evidence",
+                   help="intermittent: timing residual in evidence units, the noise-free evidence before each onset "
+                        "plus half the last step minus 1/k, scaled by 1/sqrt(T_j) (evidence, default: where the "
+                        "sensory noise enters), or k|S_j| - 1 (threshold: k biased low; docs/lab_logs.md)")
     p.add_argument("--group-by", choices=("participant",), default=None,
                    help="fit every log and tabulate per participant (also the default with several logs)")
     p.add_argument("--participant-regex", default=None,
@@ -112,7 +113,7 @@ def _fit_kw(args) -> dict:
     return {"continuous": dict(common),
             "intermittent": dict(common, tol_rad_s=tol, window=args.adjust_window,
                                  min_amplitude_rad=1e-5 if tol is None else 1e-3,
-                                 timing=getattr(args, "timing", "threshold"))}
+                                 timing=getattr(args, "timing", "evidence"))}
 
 
 def _say(text):

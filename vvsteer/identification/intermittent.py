@@ -9,25 +9,43 @@
    ε_j = Δδ_j − P_p,j with Δδ = −K(c·r − ω*(T_P)) and P_p,j = Σ_{l<j} g_l H(t_j − t_l) (H: prediction primitive,
    paper §2.1.2, ``docs/model.md``). So g_j + P_p,j = −K(c·r_j − ω*_j) + motor noise, a nonlinear least-squares problem for K, c (and
    optionally T_P), solved with ``scipy.optimize.least_squares``.
-3. **Timing.** Between adjustments the accumulator integrates A_i = A_{i−1} + k ε_i Δt from 0 to |A| = 1, so the
-   reconstructed evidence S_j = Σ ε_i Δt over the interval before adjustment j satisfies k·|S_j| ≈ 1.
-   ε(t) = Δδ(t) − P_p(t) is a small difference of large terms, so the timing also pins down K: amplitudes
-   and timing are fitted jointly (``scipy.optimize.least_squares``, each block of residuals scaled to unit
-   variance by re-weighting). Observation model: both blocks Gaussian, each with its own fitted σ, so this is
-   the maximum-likelihood fit (``vvsteer.identification.likelihood``): log-likelihood, AIC/BIC, standard errors
-   of K, c (T_P) and log k from the ``numdifftools`` Hessian of −ℓ, profile or bootstrap intervals.
+3. **Timing.** Between adjustments the accumulator integrates A_i = A_{i−1} + k ε̃_i Δt from 0 to |A| = 1 (ε̃ the
+   error with the sensory noise), so the reconstructed (noise-free) evidence S_j = Σ ε_i Δt over the interval
+   before adjustment j satisfies k·|S_j| ≈ 1. ε(t) = Δδ(t) − P_p(t) is a small difference of large terms, so
+   the timing also pins down K: amplitudes and timing are fitted jointly (``scipy.optimize.least_squares``,
+   each block of residuals scaled to unit variance by re-weighting). Observation model: both blocks Gaussian,
+   each with its own fitted σ, so this is the maximum-likelihood fit (``vvsteer.identification.likelihood``):
+   log-likelihood, AIC/BIC, standard errors of K, c (T_P) and log k from the ``numdifftools`` Hessian of −ℓ,
+   profile or bootstrap intervals. The timing block (``timing``):
 
-Known biases (measured on vvsteer simulations, see ``docs/lab_logs.md``): adjustments are triggered when the
-sensory noise pushes the accumulator over the threshold, so the noise at onsets is not zero-mean; this biases
-K up by a few percent and k down by 10–20 %. Most of it comes from the timing residuals k·|S_j| − 1: the
-noise scatters |S_j| (the regressor), which dilutes k and lets the timing block pull K up; ``timing="evidence"``
-(residuals |S_j| − 1/k) leaves k about 2 % low with nominal interval coverage (``docs/lab_logs.md``).
+   - ``"evidence"`` (default). The sensory noise enters the accumulator, so the scatter is in the evidence, not
+     in k. The accumulator crosses the threshold within the last step, whose error ε̃_j is observed as the
+     adjustment (g_j = ε̃_j up to motor noise), and so is the direction of the crossing, s_j = sign g_j: the
+     evidence up to the sample before onset j plus half that step, s_j·S⁻_j + |g_j|Δt/2 = 1/k + e_j. Using the
+     observed last step keeps the onset sample's noise (which the crossing selects) out of the residual, and
+     the half step is the mean overshoot. The accumulated sensory noise is a random walk, Var(e_j) = σ_t²·T_j
+     (T_j the interval); onset errors of a noisy decomposition add a part that does not grow with T_j, so
+     Var(e_j) = σ_t²·(T_j + T_0), with T_0 ≥ 0 estimated by maximum likelihood between the re-weighting passes
+     and then held fixed (for a Gaussian model the variance parameters are information-orthogonal to K, c, k,
+     so the standard errors are unaffected to first order). Weighting by 1/T_j also removes the bias that the
+     noise-determined interval lengths put on K.
+   - ``"threshold"``: k·|S_j| − 1, in threshold units, unweighted: the scatter of |S_j| dilutes k (regression
+     dilution, k̂ ≈ (1/mean|S|)/(1 + CV²)) and lets the timing block pull K up.
+
+Measured over 100 simulated logs (``docs/lab_logs.md`` §8; K = 2.3 s, k = 250, c = 0.8): with ``"evidence"``
+the 95 % intervals (Wald and profile) cover K, c and k at the nominal rate (92–97 %); with ``"threshold"`` k is
+15 % low and covered once, K 2.4 % high (36 %). Remaining approximations: the amplitudes' onset-sample noise is
+selected by the crossing (the amplitude block alone puts K about 6 % high; the timing block carries most of
+the information on K), and the Gaussian timing model is not the exact first-passage distribution.
 
 4. **Accumulator noise** (when ``config.sigma_n > 0``). At each onset k·S_j + σ_n W_j + (sensory-noise
    evidence) = ±1 with W_j a Wiener increment over the interval T_j, so the threshold residuals
    u_j = k|S_j| − 1 (k = 1/mean|S|, threshold units) have variance ≈ (σ_n² + (kKσ_eff)²Δt)·T_j,
    σ_eff² = W_vis²σ_vis² + W_ves²σ_ves² (per-sample cue noise): σ̂_n² = Var(u)/mean(T) − (kKσ_eff)²Δt, a
-   moment estimate with a bootstrap standard error (``accumulator_noise``).
+   moment estimate with a bootstrap standard error (``accumulator_noise``). With accumulator noise the
+   crossings are partly noise-driven (in the noise's direction), which the Gaussian timing block does not
+   describe: k is biased high with ``"evidence"`` (at most +6 % at σ_n = 0.5, +27 to +130 % at σ_n = 1–2 per
+   √s) and low with ``"threshold"`` (−23 to −41 %); see ``docs/lab_logs.md`` §6.
 
 Supports ``k_acts_on="delta_error"`` and ``H_scaling="normalised"`` (the ``SteeringConfig`` defaults).
 """
@@ -224,6 +242,37 @@ def decompose_adjustments(rate_rad_s, dt_s: float, Gdot, min_amplitude_rad: floa
     return on, am, recon
 
 
+def _interval_variance_offset(residuals, T_s) -> float:
+    """Maximum-likelihood T_0 ≥ 0 of residuals e_j ~ N(0, σ²·(T_j + T_0)), σ² profiled out.
+
+    The timing residuals of :func:`fit_intermittent`: the sensory noise accumulated over an interval of length
+    T_j has variance ∝ T_j; errors of the decomposed onset times add a part that does not grow with T_j.
+
+    Parameters
+    ----------
+    residuals : array_like
+        Residuals e_j (any unit).
+    T_s : array_like
+        Interval lengths T_j [s], positive.
+
+    Returns
+    -------
+    float
+        T_0 [s], in [0, 100·max T_j] (the upper end: the variance does not grow with T_j).
+    """
+    e2 = np.asarray(residuals, float) ** 2
+    T = np.asarray(T_s, float)
+
+    def nll(T0):
+        v = T + T0
+        return 0.5 * (float(np.sum(np.log(v))) + e2.size * math.log(max(float(np.mean(e2 / v)), 1e-300)))
+
+    hi = 100.0 * float(np.max(T))
+    best = optimize.minimize_scalar(nll, bounds=(0.0, hi), method="bounded", options={"xatol": 1e-6})
+    cands = [(nll(0.0), 0.0), (nll(hi), hi)] + ([(float(best.fun), float(best.x))] if best.success else [])
+    return min(cands)[1]
+
+
 def _primitives(config):
     from vvsteer.model.primitives import motor_primitive_rate, prediction_primitive
     from vvsteer.model.vehicle import discretise, vehicle_from_config
@@ -265,18 +314,11 @@ def predicted_adjustment(onsets, amps, H, n: int) -> np.ndarray:
     return Pp[:n]
 
 
-def _timing_prediction(d, evidence, timing):
-    """Prediction of the timing block: k·|S_j| (residual 1 − k|S_j|) or 1/k − |S_j| against zeros."""
-    if timing == "evidence":
-        return 1.0 / d["k"] - evidence(d)
-    return d["k"] * evidence(d)
-
-
 def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | None = None,
                      path: str = "auto", omega_star_mode: str | None = None,
                      min_amplitude_rad: float = 1e-5, tol_rad_s: float | None = None,
                      window: int = 4, ci: str = "profile", level: float = 0.95, n_boot: int = 200,
-                     seed: int = 0, timing: str = "threshold") -> FitResult:
+                     seed: int = 0, timing: str = "evidence") -> FitResult:
     """Fit the intermittent driver (paper §2.1.2): K, c (and T_P) from adjustment amplitudes, k from timing.
 
     Parameters
@@ -304,11 +346,14 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
         Coverage of the intervals (default 0.95).
     n_boot, seed : int, optional
         Resamples and seed of ``ci="bootstrap"`` (default 200, 0).
-    timing : {"threshold", "evidence"}, optional
-        Residual of the timing block: ``"threshold"`` (default) k·|S_j| − 1, in threshold units; ``"evidence"``
-        |S_j| − 1/k, in evidence units [rad]. The sensory noise enters the accumulator, so the scatter is in |S_j|:
-        with ``"threshold"`` the least-squares k is (1/mean|S|)/(1 + CV²) (regression dilution, CV the
-        coefficient of variation of |S_j|), biased low; with ``"evidence"`` it is 1/mean|S| (docs/lab_logs.md).
+    timing : {"evidence", "threshold"}, optional
+        Residual of the timing block. ``"evidence"`` (default): s_j·S⁻_j + |g_j|Δt/2 − 1/k in evidence units
+        [rad·s] (the noise-free evidence up to the sample before the onset, in the direction s_j = sign g_j of
+        the crossing, plus half the observed last step), scaled by 1/√(T_j + T_0) (interval length T_j;
+        T_0 ≥ 0 fitted, reported as ``quality["timing_T0_s"]``): the sensory noise enters the accumulator, so
+        the scatter is in the evidence and grows with T_j.
+        ``"threshold"``: k·|S_j| − 1 in threshold units, which biases k low (regression dilution) and K up
+        (docs/lab_logs.md §8).
 
     Returns
     -------
@@ -382,35 +427,59 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
         om = omega_star_expr(np, X[i], Y[i], psi[i], y_t, v, d["T_P"], mode)
         return -d["K"] * (d["c"] * r[i] - om)
 
-    def evidence(d):
+    def cum_evidence(d):
         eps = model_dd(d, all_i) - Pp
-        S = np.concatenate(([0.0], np.cumsum(eps[1:] * dt)))  # no accumulation at i = 0 (the engine's step order, docs/model.md)
+        return np.concatenate(([0.0], np.cumsum(eps[1:] * dt)))  # no accumulation at i = 0 (the engine's step order, docs/model.md)
+
+    def evidence(d):
+        S = cum_evidence(d)
         return np.abs(S[bnd[1:]] - S[bnd[:-1]])[use]  # intervals ending at adjustments with valid preview
+
+    # timing="evidence": the noise-free evidence up to the sample before each onset, in the direction of the
+    # crossing (the adjustment's sign), plus half of the observed last step (the accumulator crosses within that
+    # step, and the error that made it cross is the adjustment, ε̃_j = g_j), against 1/k. The sensory noise integrated over the interval is a random walk, variance ∝ T_j;
+    # errors of the decomposed onsets add a part that does not grow with T_j: Var = σ_t²·(T_j + T_0), T_0 ≥ 0
+    # estimated by maximum likelihood between the passes below (docs/lab_logs.md §6, §8)
+    half_step = 0.5 * amps[use] * dt
+    T_int = (t[bnd[1:]] - t[bnd[:-1]])[use]
+    T_0 = [0.0]
+
+    def evidence_before(d):
+        """s_j·S⁻_j + |g_j|Δt/2, s_j = sign g_j the observed direction of the crossing."""
+        S = cum_evidence(d)
+        return np.sign(half_step) * (S[bnd[1:] - 1] - S[bnd[:-1]])[use] + np.abs(half_step)
+
+    def timing_prediction(d):
+        """The timing block's prediction against zeros (residual −prediction)."""
+        if timing == "evidence":
+            return (1.0 / d["k"] - evidence_before(d)) / np.sqrt(T_int + T_0[0])
+        return 1.0 - d["k"] * evidence(d)  # threshold units: the accumulator reaches 1 at each onset
 
     def resid(p, w_amp, w_time):
         d = unpack(p)
         r_amp = (model_dd(d, idx) - target) / w_amp
-        if timing == "evidence":  # |S_j| = 1/k + e, the scatter in the evidence
-            r_time = (evidence(d) - 1.0 / d["k"]) / w_time
-        else:
-            r_time = (d["k"] * evidence(d) - 1.0) / w_time  # accumulator reaches the threshold 1 at each onset
-        return np.concatenate((r_amp, r_time))
+        return np.concatenate((r_amp, -timing_prediction(d) / w_time))
 
     lb = {"K": 0.05, "c": 0.0, "T_P": 0.2}
     ub = {"K": 20.0, "c": 3.0, "T_P": 5.0}
     d0 = dict(fixed)
     d0.update({f: min(max(start[f], lb[f]), ub[f]) for f in free})
-    k0 = 1.0 / max(float(np.mean(evidence(d0))), 1e-12)
+    k0 = 1.0 / max(float(np.mean(evidence_before(d0) if timing == "evidence" else evidence(d0))), 1e-12)
     x0 = [d0[f] for f in free] + [math.log(start.get("k", k0))]
     lo_b = [lb[f] for f in free] + [math.log(1e-2)]
     hi_b = [ub[f] for f in free] + [math.log(1e6)]
-    w_amp, w_time = max(float(np.std(target)) * 0.3, 1e-6), 0.3 if timing == "threshold" else 0.3 / k0
-    for _ in range(2):  # second pass: weights = residual scales of the first (each block ~ unit variance)
+    w_amp = max(float(np.std(target)) * 0.3, 1e-6)
+    w_time = 0.3 if timing == "threshold" else 0.3 / k0 / math.sqrt(float(np.mean(T_int)))
+    for _ in range(2 if timing == "threshold" else 3):  # later passes: weights = residual scales of the first
         sol = optimize.least_squares(resid, x0, args=(w_amp, w_time), bounds=(lo_b, hi_b), x_scale="jac",
                                      xtol=1e-12, ftol=1e-12)
         na = idx.size
         w_amp = max(float(np.std(sol.fun[:na] * w_amp)), 1e-9)
-        w_time = max(float(np.std(sol.fun[na:] * w_time)), 1e-9)
+        if timing == "evidence":  # the residuals' variance model σ_t²(T_j + T_0), T_0 by maximum likelihood
+            T_0[0] = _interval_variance_offset(sol.fun[na:] * w_time * np.sqrt(T_int + T_0[0]), T_int)
+            w_time = max(float(np.std(-timing_prediction(unpack(sol.x)))), 1e-12)
+        else:
+            w_time = max(float(np.std(sol.fun[na:] * w_time)), 1e-9)
         x0 = sol.x
     # Observation model: two Gaussian blocks, amplitudes and threshold residuals, each with its own σ
     # (profiled out); the re-weighted least squares above is its maximum-likelihood fit (docs/lab_logs.md).
@@ -419,13 +488,14 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
     rep = {"K": "K_s", "c": "c", "T_P": "T_P_s"}
     blocks = GaussianBlocks(
         names=tuple(rep[f] for f in free) + ("log_k",), theta=np.array(sol.x, float), lower=np.array(lo_b, float),
-        upper=np.array(hi_b, float), predict=lambda th: [model_dd(unpack(th), idx),
-                                                         _timing_prediction(unpack(th), evidence, timing)],
-        observed=[target.copy(), np.ones(use.size) if timing == "threshold" else np.zeros(use.size)],
+        upper=np.array(hi_b, float), predict=lambda th: [model_dd(unpack(th), idx), timing_prediction(unpack(th))],
+        observed=[target.copy(), np.zeros(use.size)],
         block_names=("amplitude_rad", "threshold" if timing == "threshold" else "evidence"),
         description="adjustment amplitudes g_j + P_p,j [rad] = −K(c·r_j − ω*_j) + e_a, e_a iid N(0, σ_a²); " + (
             "threshold crossings k·|S_j| = 1 + e_t, e_t iid N(0, σ_t²); σ_a, σ_t fitted" if timing == "threshold"
-            else "evidence at crossings |S_j| = 1/k + e_t, e_t iid N(0, σ_t²); σ_a, σ_t fitted"))
+            else "evidence at crossings s_j·S⁻_j + |g_j|·Δt/2 = 1/k + √(T_j + T_0)·e_t (S⁻_j up to the sample "
+                 f"before onset j, s_j = sign g_j, T_j the interval, T_0 = {T_0[0]:.3g} s estimated and held fixed), e_t iid N(0, σ_t²) "
+                 "[rad·√s]; σ_a, σ_t fitted"))
     lik = analyse(blocks, ci=ci, level=level, n_boot=n_boot, seed=seed)
     x_hat = lik.theta
     se = lik.stderr
@@ -465,6 +535,8 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
                "n_adjustments": int(onsets.size), "adjustment_rate_per_min": onsets.size / (duration / 60),
                "evidence_cv": float(np.std(evid) / m), "alpha": alpha, "speed_m_s": v, "path_source": pm.source,
                "omega_star_mode": mode, "optimizer_status": str(sol.message)}
+    if timing == "evidence":
+        quality["timing_T0_s"] = T_0[0]
     cfg = config.to_dict() if hasattr(config, "to_dict") else dict(config)
     res = FitResult(model="intermittent", values=values, stderr=stderr, free=tuple(free) + ("k",),
                     vaf=quality["vaf_amplitudes"], n_samples=int(n), config=cfg, t_s=t[idx], measured=target,
