@@ -271,19 +271,22 @@ def test_fit_at_bound_is_flagged_for_exit_3(continuous_log):
 
 
 def test_fit_cli_intermittent_timing_evidence(intermittent_log, tmp_path, capsys):
-    """--timing evidence reaches the intermittent fit: the timing block in evidence units, k above the default's."""
+    """--timing reaches the intermittent fit; the default is evidence: the timing block in evidence units, k
+    above the threshold block's (docs/lab_logs.md §6)."""
     from vvsteer.cli import main
 
     path = intermittent_log[2]
     cfg = tmp_path / "cfg.json"
     cfg.write_text(json.dumps({"alpha": ALPHA}))
     ks = {}
-    for timing in ("threshold", "evidence"):
+    for timing in ("threshold", "evidence", None):
+        flag = [] if timing is None else ["--timing", timing]
         code = main(["fit", str(path), "--model", "intermittent", "--config", str(cfg), "--ci", "wald", "--json",
-                     "--timing", timing, "--out", str(tmp_path / timing)])
+                     *flag, "--out", str(tmp_path / str(timing))])
         doc = json.loads(capsys.readouterr().out)
         assert code in (0, 3), doc
         m = doc["models"][0] if "models" in doc else doc
-        assert ("evidence" in json.dumps(m["observation_model"])) == (timing == "evidence")
+        assert ("evidence" in json.dumps(m["observation_model"])) == (timing != "threshold")
         ks[timing] = m["parameters"]["k"]["value"]
     assert ks["evidence"] > ks["threshold"]
+    assert ks[None] == ks["evidence"]
