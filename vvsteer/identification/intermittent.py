@@ -441,7 +441,7 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
     # errors of the decomposed onsets add a part that does not grow with T_j: Var = σ_t²·(T_j + T_0), T_0 ≥ 0
     # estimated by maximum likelihood between the passes below (docs/lab_logs.md §6, §8)
     half_step = 0.5 * amps[use] * dt
-    T_int = (t[bnd[1:]] - t[bnd[:-1]])[use]
+    T_int = np.maximum((t[bnd[1:]] - t[bnd[:-1]])[use], dt)  # an interval holds at least one sample
     T_0 = [0.0]
 
     def evidence_before(d):
