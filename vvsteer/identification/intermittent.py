@@ -437,9 +437,10 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
 
     # timing="evidence": the noise-free evidence up to the sample before each onset, in the direction of the
     # crossing (the adjustment's sign), plus half of the observed last step (the accumulator crosses within that
-    # step, and the error that made it cross is the adjustment, ε̃_j = g_j), against 1/k. The sensory noise integrated over the interval is a random walk, variance ∝ T_j;
-    # errors of the decomposed onsets add a part that does not grow with T_j: Var = σ_t²·(T_j + T_0), T_0 ≥ 0
-    # estimated by maximum likelihood between the passes below (docs/lab_logs.md §6, §8)
+    # step, and the error that made it cross is the adjustment, ε̃_j = g_j), against 1/k. The sensory noise
+    # integrated over the interval is a random walk, variance ∝ T_j; errors of the decomposed onsets add a part
+    # that does not grow with T_j: Var = σ_t²·(T_j + T_0), T_0 ≥ 0 estimated by maximum likelihood between the
+    # passes below (docs/lab_logs.md §6, §8)
     half_step = 0.5 * amps[use] * dt
     T_int = np.maximum((t[bnd[1:]] - t[bnd[:-1]])[use], dt)  # an interval holds at least one sample
     T_0 = [0.0]
@@ -464,7 +465,8 @@ def fit_intermittent(log: LabLog, free=("K", "c"), config=None, initial: dict | 
     ub = {"K": 20.0, "c": 3.0, "T_P": 5.0}
     d0 = dict(fixed)
     d0.update({f: min(max(start[f], lb[f]), ub[f]) for f in free})
-    k0 = 1.0 / max(float(np.mean(evidence_before(d0) if timing == "evidence" else evidence(d0))), 1e-12)
+    k0 = 1.0 / max(float(np.mean(evidence_before(d0) if timing == "evidence" else evidence(d0))), 1e-6)
+    k0 = min(max(k0, 1e-2), 1e6)  # inside the search bounds of k
     x0 = [d0[f] for f in free] + [math.log(start.get("k", k0))]
     lo_b = [lb[f] for f in free] + [math.log(1e-2)]
     hi_b = [ub[f] for f in free] + [math.log(1e6)]
