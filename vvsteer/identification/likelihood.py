@@ -5,7 +5,9 @@ residuals e_b = y_b − ŷ_b(θ), each independent Gaussian with its own varianc
 
 - continuous: one block, the forward-difference steering rate δ̇ [rad/s] minus the model's g·Δδ(t − τ);
 - intermittent: two blocks, the adjustment amplitudes g_j + P_p,j [rad] minus −K(c·r_j − ω*_j), and the
-  threshold residuals k·|S_j| − 1 [-] of the accumulator at each adjustment onset.
+  timing residuals of the accumulator at each adjustment onset: by default in evidence units,
+  (s_j·S⁻_j + |g_j|Δt/2 − 1/k)/√(T_j + T_0) [s^½], or, with ``timing="threshold"``, k·|S_j| − 1 [-]
+  (:mod:`vvsteer.identification.intermittent`).
 
 The σ_b are profiled out (σ̂_b² = RSS_b/n_b), so the profile log-likelihood of θ is
 
