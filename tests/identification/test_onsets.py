@@ -208,10 +208,10 @@ def test_simulated_onsets_include_the_likelihoods_lapses():
         M.simulate_onsets(m, truth, 10, lapse=1.0)
 
 
-@pytest.mark.slow  # about a minute: two fits of a five-parameter PyDDM model
+@pytest.mark.slow  # about two minutes: four fits of a five-parameter PyDDM model
 def test_fits_from_different_starts_reach_the_same_optimum(tmp_path):
     """The whitened Nelder–Mead restarts follow the long k–σ–τ_b–t0 ridge of the best model's likelihood: fits from
-    the truth and from the default start end within 0.05 in log L (before them, 0.45 apart at k 31.5 / 37.7)."""
+    the truth and from the default start end within 0.05 in log L."""
     from vvsteer.identification import onset_models as M
 
     name = "collapsing_t0_spread"
@@ -221,6 +221,10 @@ def test_fits_from_different_starts_reach_the_same_optimum(tmp_path):
     a = M.fit_model(m, d, start=truth, _hessian=False)
     b = M.fit_model(m, d, _hessian=False)
     assert abs(a.loglik - b.loglik) < 0.05, (a.loglik, b.loglik, a.values, b.values)
+    # without the restarts the same two fits stop 0.6 apart (k 94.4 and 91.2 against 102.1–102.2 with them)
+    a0 = M.fit_model(m, d, start=truth, _hessian=False, polish=0)
+    b0 = M.fit_model(m, d, _hessian=False, polish=0)
+    assert abs(a0.loglik - b0.loglik) > 0.1 and max(a0.loglik, b0.loglik) < min(a.loglik, b.loglik)
 
 
 @pytest.mark.parametrize("ci", ["wald", pytest.param("profile", marks=pytest.mark.slow)])
