@@ -33,7 +33,9 @@ method back to the natural units); 95 % intervals are Wald intervals in the fitt
 units for log-coordinates) or, with ``ci="profile"``, profile-likelihood intervals (−2 Δlog L = 3.84), or, with
 ``ci="bootstrap"``, nonparametric bootstrap percentile intervals (:func:`bootstrap_ci`: trials resampled with
 replacement within each heading, each resample refitted from the estimate). Parameters within 10⁻³ (fitted
-coordinates) of a bound are flagged and get no standard error.
+coordinates) of a bound are flagged and get no standard error; at a lower bound 0 of the non-decision time, leak or
+gate, the others' errors come from the Hessian of the likelihood extended below the bound, and the bounded parameter
+gets a one-sided interval.
 """
 from __future__ import annotations
 
@@ -341,6 +343,10 @@ def truncation_s(data: OnsetData) -> float:
     return 0.150 + FRAME_S / 2
 
 
+#: Parameters whose lower bound 0 the models extend smoothly below (shifts and rates that stay computable), used for
+#: the standard errors of a fit on that bound (:func:`fit_model`).
+_EXTENDS_BELOW_ZERO = ("t0_s", "leak_per_s", "gate_rad")
+
 #: Fixed probability of a "lapse" trial, an onset uniform on (c, 2 s] unrelated to the accumulator (not fitted).
 #: It bounds the cost of single far-tail trials whose model probability is below the solvers' accuracy (~1e-6).
 LAPSE = 0.005
@@ -475,23 +481,37 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
     f_hat = nll(xhat)
     at = (xhat - lo < 1e-3) | (hi - xhat < 1e-3)
     free = np.flatnonzero(~at)
+    # A lower bound 0 of the (earliest) non-decision time, the leak or the gate is a limit of the parameter, not of
+    # the model, which extends smoothly below it. At such a bound the others' uncertainty is that of the extended
+    # likelihood (its Hessian over them and the bounded coordinate together): a Hessian with the bounded coordinate
+    # held fixed ignores the ridge along it and gives far too narrow intervals. The bounded parameter keeps no
+    # standard error and gets the one-sided Wald interval [bound, x̂ + 1.96 s].
+    ext = np.array([n in _EXTENDS_BELOW_ZERO and lo[i] == 0.0 for i, n in enumerate(names)]) & (xhat - lo < 1e-3)
+    lo_ext = np.where(ext, -np.inf, lo)
+
+    def nll_ext(x):
+        return -loglik(model, _values_of(model, np.clip(x, lo_ext, hi)), cells, c_s)
+    use = np.flatnonzero(~at | ext)
     values = _values_of(model, xhat)
     stderr = {n: float("nan") for n in names}
     cis = {n: None for n in names}
-    cov = _hessian_cov(nll, xhat, free, params, lo, hi) if free.size and _hessian else None
+    cov = _hessian_cov(nll_ext, xhat, use, params, lo_ext, hi) if use.size and _hessian else None
     if cov is not None:
-        J = _jacobian(model, xhat)[:, free]
+        J = _jacobian(model, xhat)[:, use]
         cov_nat = J @ cov @ J.T  # delta method, natural units
-        for a, i in enumerate(free):
+        for a, i in enumerate(use):
             p = params[i]
-            stderr[p.name] = math.sqrt(cov_nat[i, i])
+            if not at[i]:
+                stderr[p.name] = math.sqrt(cov_nat[i, i])
             if ci != "wald":
                 continue
             if sp and i == sp[0]:  # t0 = (t0 − s_t0/2) + s_t0/2, a linear combination: symmetric interval
-                cis[p.name] = [values[p.name] - 1.959964 * stderr[p.name], values[p.name] + 1.959964 * stderr[p.name]]
+                se = math.sqrt(cov_nat[i, i])
+                low = values["st0_s"] / 2 if at[i] else values[p.name] - 1.959964 * se
+                cis[p.name] = [low, values[p.name] + 1.959964 * se]
             else:
                 sx = math.sqrt(cov[a, a])
-                cis[p.name] = [p.from_x(xhat[i] - 1.959964 * sx), p.from_x(xhat[i] + 1.959964 * sx)]
+                cis[p.name] = [p.from_x(max(xhat[i] - 1.959964 * sx, lo[i])), p.from_x(xhat[i] + 1.959964 * sx)]
     if ci == "profile":
         for a, i in enumerate(free):
             sx = math.sqrt(cov[a, a]) if cov is not None else 0.05 * max(abs(xhat[i]), 0.1)
