@@ -324,8 +324,8 @@ REAL_COUNTS = {1.0: 3547, 2.0: 3496}
 # truths: the best model at its pooled real-data estimate (docs/real_data.md §2c); the others at interior values
 # near their real-data fits (leak and gate away from their bound 0, where a Wald interval cannot cover)
 COVERAGE_TRUTHS = {
-    "collapsing_t0_spread": {"k_per_rad_s": 37.76, "sigma_per_sqrt_s": 0.5099, "bound_tau_s": 0.2927, "t0_s": 0.1158,
-                             "st0_s": 0.19},
+    "collapsing_t0_spread": {"k_per_rad_s": 104.3, "sigma_per_sqrt_s": 1.189, "bound_tau_s": 0.5141, "t0_s": 0.2146,
+                             "st0_s": 0.2126},
     "t0_spread": {"k_per_rad_s": 110.0, "sigma_per_sqrt_s": 1.0, "t0_s": 0.13, "st0_s": 0.06},
     "collapsing": {"k_per_rad_s": 90.0, "sigma_per_sqrt_s": 1.0, "bound_tau_s": 1.0, "t0_s": 0.13},
     "ddm_egocentric": {"k_per_rad_s": 110.0, "sigma_per_sqrt_s": 1.0, "t0_s": 0.13},
