@@ -217,9 +217,13 @@ def _pyddm_G(kind, t_in, theta, headings, dx=0.01, dt=0.002):
     import pyddm
 
     inputs = {h: theta[h] for h in headings}
+    memo = {h: {} for h in headings}  # θ(t) at the solver's time steps, the same for every likelihood evaluation
 
     def ego(h, t):
-        return float(np.interp(t, t_in, inputs[h]))
+        known = memo[h]
+        if t not in known:
+            known[t] = float(np.interp(t, t_in, inputs[h]))
+        return known[t]
     drift = {"plain": lambda k, h, t: k * ego(h, t),
              "leaky": lambda k, lam, h, t, x: k * ego(h, t) - lam * x,
              "gated": lambda k, eps0, h, t: k * max(ego(h, t) - eps0, 0.0),
