@@ -27,7 +27,8 @@ has; the latest onset in the data is 1.75 s), mixed with a fixed 0.5 % of "lapse
 accuracy): log L = Σ_j log[(1 − ε)(F(t_j + b/2) − F(t_j − b/2)) / (F(∞) − F(c)) + ε b / (2 s − c)]. The predicted quantiles and means are
 those of the same truncated distribution, so they compare with the observed statistics after the exclusion.
 
-Estimates maximise log L (Nelder–Mead then L-BFGS-B, in log coordinates for the positive scale parameters);
+Estimates maximise log L (Nelder–Mead, then Nelder–Mead restarted in coordinates whitened by the local Hessian;
+log coordinates for the positive scale parameters, and t0 − s_t0/2 in place of t0 for a t0 spread);
 standard errors are those of the observed information (``numdifftools`` Hessian of −log L at the estimate, delta
 method back to the natural units); 95 % intervals are Wald intervals in the fitted coordinates (asymmetric in natural
 units for log-coordinates) or, with ``ci="profile"``, profile-likelihood intervals (−2 Δlog L = 3.84), or, with
@@ -49,8 +50,8 @@ from scipy import optimize, stats
 from .onsets import OnsetData, first_passage_cdf, load_tracksim
 
 __all__ = ["FRAME_S", "LAPSE", "MODEL_NAMES", "ModelFit", "OnsetModel", "Param", "bootstrap_ci", "build_models",
-           "comparison_table", "fit_model", "interval_coverage", "loglik", "meets_goal", "observed_summary", "predicted_summary", "simulate_onsets",
-           "truncation_s"]
+           "comparison_table", "fit_model", "interval_coverage", "loglik", "meets_goal", "observed_summary",
+           "predicted_summary", "simulate_onsets", "truncation_s"]
 
 #: Frame period of the onset data [s] (60 Hz).
 FRAME_S = 1.0 / 60.0
@@ -424,7 +425,7 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
     group : str, optional
         Label.
     maxiter : int, optional
-        Nelder–Mead iteration cap of the polishing step.
+        Nelder–Mead iteration cap of the first search (from ``start``).
     n_boot, seed, n_jobs : int, optional
         Resamples B, seed and parallel refits of ``ci="bootstrap"`` (:func:`bootstrap_ci`; default 200, 0, 1).
     polish : int, optional
@@ -482,7 +483,7 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
             xhat, f_best, converged = np.clip(xhat + T @ r.x, lo, hi), float(r.fun), converged or bool(r.success)
         if gain < 0.01:
             break
-    f_hat = nll(xhat)
+    f_hat = f_best  # −log L at x̂ (nll clips, so nll(clip(x)) is nll(x))
     at = (xhat - lo < 1e-3) | (hi - xhat < 1e-3)
     free = np.flatnonzero(~at)
     # A lower bound 0 of the (earliest) non-decision time, the leak or the gate is a limit of the parameter, not of
