@@ -147,6 +147,26 @@ def test_pyddm_first_passage_agrees_with_wald_and_the_discrete_reference():
     assert errs[2] < 0.015
 
 
+@pytest.mark.parametrize("kind", ["plain", "leaky", "gated", "collapsing"])
+def test_vectorised_pyddm_inputs_give_model_solve_s_density(kind):
+    """The drift and bound arrays computed vectorised and passed to PyDDM's compiled solver give the G of
+    ``pyddm.Model.solve`` (which computes them per time step), for every model kind and a time-varying input."""
+    from vvsteer.identification.onset_models import _pyddm_G
+
+    t_in = _t_in()
+    theta = {1.0: np.radians(1.0) * (1 - np.exp(-t_in / 0.3)), 2.0: np.radians(2.0) * (1 - np.exp(-t_in / 0.2))}
+    fast, ref = _pyddm_G(kind, t_in, theta, (1.0, 2.0)), _pyddm_G(kind, t_in, theta, (1.0, 2.0), via_model=True)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        v = {"k_per_rad_s": rng.uniform(30, 300), "sigma_per_sqrt_s": rng.uniform(0.3, 2.0),
+             "leak_per_s": rng.uniform(0.5, 5.0), "gate_rad": rng.uniform(0.001, 0.01),
+             "bound_tau_s": rng.uniform(0.2, 3.0)}
+        for h in (1.0, 2.0):
+            (ta, a), (tb, b) = fast(v, h), ref(v, h)
+            assert np.array_equal(ta, tb) and 0.01 < a[-1] <= 1.0
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+
+
 def test_model_family_builds_and_rejects_unknown_names(tmp_path):
     from vvsteer.identification.onset_models import MODEL_NAMES, build_models
 

@@ -154,6 +154,11 @@ class ModelFit:
         ``"wald"``, ``"profile"``, ``"bootstrap"`` or ``"none"``.
     group : str
         ``"pooled"`` or ``"participant N"``.
+    predicted : dict
+        :func:`predicted_summary` at the estimate.
+    profile_deviance : dict
+        Parameter -> profile deviance D at the values of ``fit_model(profile_at=…)`` (the value lies in the 95 %
+        profile interval when D ≤ 3.84).
     """
 
     name: str
@@ -168,6 +173,7 @@ class ModelFit:
     ci_method: str
     group: str = "pooled"
     predicted: dict = field(default_factory=dict)
+    profile_deviance: dict = field(default_factory=dict)
 
     @property
     def aic(self):
@@ -211,10 +217,15 @@ def _discrete_G(inputs, dt_s=0.01):
     return G
 
 
-def _pyddm_G(kind, t_in, theta, headings, dx=0.01, dt=0.002):
-    """G from PyDDM (Crank–Nicolson / implicit Fokker–Planck), two thresholds ±B(t), start 0; an onset is a passage
-    of either threshold (so G is the sum of both first-passage densities). With dt = 5 ms the log-likelihood of the
-    6,000 onsets is rough at the 1-unit level between nearby σ; 2 ms makes it smooth."""
+def _pyddm_G(kind, t_in, theta, headings, dx=0.01, dt=0.002, via_model=False):
+    """G from PyDDM (implicit Fokker–Planck on a grid, PyDDM's compiled solver), two thresholds ±B(t), start 0; an
+    onset is a passage of either threshold (so G is the sum of both first-passage densities). With dt = 5 ms the
+    log-likelihood of the 6,000 onsets is rough at the 1-unit level between nearby σ; 2 ms makes it smooth.
+
+    ``Model.solve`` evaluates the drift and the bound through Python calls per time step (about 90 % of its time
+    here); by default the same arrays are computed vectorised and passed to the solver PyDDM's ``solve`` calls
+    (``pyddm.csolve.implicit_time``), which gives the same G (tested) about ten times faster. ``via_model=True``
+    solves through ``Model.solve``."""
     import pyddm
 
     inputs = {h: theta[h] for h in headings}
@@ -245,11 +256,39 @@ def _pyddm_G(kind, t_in, theta, headings, dx=0.01, dt=0.002):
            "eps0": "gate_rad", "taub": "bound_tau_s"}
     tau = model.t_domain()
 
-    def G(values, h_deg):
+    def G_model(values, h_deg):
         model.set_model_parameters([values[key[n]] for n in order])
         sol = model.solve({"h": h_deg})
-        # the Crank–Nicolson density can dip below zero by ~1e-6 in the far tail: clip, so G is monotone
+        # the density can dip below zero by ~1e-6 in the far tail: clip, so G is monotone
         pdf = np.maximum(sol.pdf("correct") + sol.pdf("error"), 0.0)
+        return tau, np.clip(np.cumsum(pdf) * dt, 0.0, 1.0)
+    if via_model:
+        return G_model
+
+    from pyddm import csolve
+
+    th = {h: np.interp(tau, t_in, inputs[h]) for h in headings}  # = ego(h, t) at every t of the solver
+    B0 = 1.0  # B(0) = max B(t): the grid spans ±1 for every kind
+    x = np.arange(-B0, B0 + 0.1 * dx, dx)  # PyDDM's x domain
+    ic = np.zeros(x.size)
+    ic[x.size // 2] = 1.0  # point source at 0 (PyDDM's default initial condition)
+
+    def G(values, h_deg):
+        k, s = values["k_per_rad_s"], values["sigma_per_sqrt_s"]
+        if kind == "leaky":
+            mu, mutype = (k * th[h_deg][:, None] - values["leak_per_s"] * x[None, :]).ravel(), 3
+        elif kind == "gated":
+            mu, mutype = k * np.maximum(th[h_deg] - values["gate_rad"], 0.0), 1
+        else:
+            mu, mutype = k * th[h_deg], 1
+        if kind == "collapsing":
+            taub = values["bound_tau_s"]
+            b, btype = np.exp(-tau / taub), 1
+        else:
+            b, btype = np.array([1.0]), 0
+        res = csolve.implicit_time(mu, mutype, np.array([float(s)]), 0, b, btype, ic, T_DUR_S, dt, dx, tau.size)
+        up, lo = res[0] * dt, res[1] * dt
+        pdf = np.maximum(np.maximum(up, 0.0) / dt + np.maximum(lo, 0.0) / dt, 0.0)
         return tau, np.clip(np.cumsum(pdf) * dt, 0.0, 1.0)
     return G
 
@@ -409,7 +448,8 @@ def _jacobian(model, x):
 
 def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict | None = None,
               group: str = "pooled", maxiter: int = 400, n_boot: int = 200, seed: int = 0,
-              n_jobs: int | None = 1, polish: int = 3, _hessian: bool = True) -> ModelFit:
+              n_jobs: int | None = 1, polish: int = 3, profile_at: dict | None = None,
+              _hessian: bool = True) -> ModelFit:
     """Maximum-likelihood fit of ``model`` to the onsets, with standard errors and 95 % intervals.
 
     Parameters
@@ -431,6 +471,9 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
     polish : int, optional
         Maximum number of Nelder–Mead restarts in Hessian-whitened coordinates after the first search (default 3;
         they stop when one gains less than 0.01 in log L).
+    profile_at : dict, optional
+        Parameter -> value (natural units) at which to evaluate that parameter's profile deviance (stored in
+        ``profile_deviance``; :func:`interval_coverage` measures the profile intervals' coverage with it).
 
     Returns
     -------
@@ -465,22 +508,18 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
                           options={"xatol": 1e-4, "fatol": 1e-2, "maxiter": maxiter, "maxfev": 2 * maxiter,
                                    "initial_simplex": simplex})
     xhat, f_best, converged = np.clip(r.x, lo, hi), float(r.fun), bool(r.success)
-    # ... then restarted in coordinates whitened by the local Hessian (z = Λ^½ Vᵀ(x − x̂), |λ| floored), where the
-    # long, narrow ridges of these likelihoods (k, σ, τ_b and t0 trade off) are round: a simplex in the original
-    # coordinates collapses across such a ridge and stops short of the optimum. Gradient-based polishing does not
-    # help: finite-difference gradients of the solvers' slightly rough likelihoods are mostly noise.
+    # ... then restarted in coordinates whitened by the local Hessian, where the long, narrow ridges of these
+    # likelihoods (k, σ, τ_b and t0 trade off) are round: a simplex in the original coordinates collapses across
+    # such a ridge and stops short of the optimum. Gradient-based polishing does not help: finite-difference
+    # gradients of the solvers' slightly rough likelihoods are mostly noise.
     for _ in range(polish):
         Hm = _numerical_hessian(nll, xhat, np.arange(xhat.size), params, lo, hi)
         if Hm is None:
             break
-        lam, V = np.linalg.eigh(Hm)
-        T = V / np.sqrt(np.maximum(np.abs(lam), 1e-6 * max(np.abs(lam).max(), 1e-12)))
-        r = optimize.minimize(lambda z: nll(xhat + T @ z), np.zeros(xhat.size), method="Nelder-Mead",
-                              options={"xatol": 1e-2, "fatol": 1e-3, "maxfev": 100 * xhat.size,
-                                       "initial_simplex": np.vstack([np.zeros(xhat.size), np.eye(xhat.size)])})
-        gain = f_best - float(r.fun)
+        x_new, f_new, ok = _whitened_search(nll, xhat, Hm, lo, hi)
+        gain = f_best - f_new
         if gain > 0:
-            xhat, f_best, converged = np.clip(xhat + T @ r.x, lo, hi), float(r.fun), converged or bool(r.success)
+            xhat, f_best, converged = x_new, f_new, converged or ok
         if gain < 0.01:
             break
     f_hat = f_best  # −log L at x̂ (nll clips, so nll(clip(x)) is nll(x))
@@ -517,15 +556,23 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
             else:
                 sx = math.sqrt(cov[a, a])
                 cis[p.name] = [p.from_x(max(xhat[i] - 1.959964 * sx, lo[i])), p.from_x(xhat[i] + 1.959964 * sx)]
-    if ci == "profile":
-        for a, i in enumerate(free):
-            sx = math.sqrt(cov[a, a]) if cov is not None else 0.05 * max(abs(xhat[i]), 0.1)
-            cis[params[i].name] = _profile_ci(nll, xhat, f_hat, i, sx, lo, hi, params[i],
-                                              spread=sp if sp and i == sp[0] else None)
+    deviance_at = {}
+    if ci == "profile" or profile_at:
+        for i in free:
+            p = params[i]
+            a = np.zeros(xhat.size)
+            a[i] = 1.0
+            if sp and i == sp[0]:
+                a[sp[1]] = 0.5  # t0 = (t0 − s_t0/2) + s_t0/2
+            prof = _Profile(nll, xhat, f_hat, a, cov, use, lo, hi)
+            if ci == "profile":
+                cis[p.name] = [None if y is None else p.from_x(y) for y in prof.interval()]
+            if profile_at and p.name in profile_at:
+                deviance_at[p.name] = prof.deviance(p.to_x(profile_at[p.name]))
     fit = ModelFit(name=model.name, values=values, stderr=stderr, ci=cis,
                    at_bound={n: bool(at[i]) for i, n in enumerate(names)}, loglik=-f_hat, n_params=len(params),
                    n_trials=int(data.onset_s.size), converged=converged, ci_method=ci,
-                   group=group)
+                   group=group, profile_deviance=deviance_at)
     fit.predicted = predicted_summary(model, values, sorted(cells), c_s)
     if ci == "bootstrap":
         fit.ci = bootstrap_ci(model, data, values, n_boot=n_boot, seed=seed, n_jobs=n_jobs, maxiter=maxiter)
@@ -615,6 +662,17 @@ def _numerical_hessian(nll, xhat, idx, params, lo, hi, step=None):
     return Hm if np.all(np.isfinite(Hm)) else None
 
 
+def _whitened_search(nll, x, Hm, lo, hi):
+    """Nelder–Mead from ``x`` in coordinates z = Λ^½ Vᵀ(x' − x) whitened by the Hessian ``Hm`` = V Λ Vᵀ (|λ|
+    floored at 10⁻⁶ of the largest), a unit simplex, at most 100 evaluations per coordinate: (x̂, −log L, success)."""
+    lam, V = np.linalg.eigh(Hm)
+    T = V / np.sqrt(np.maximum(np.abs(lam), 1e-6 * max(np.abs(lam).max(), 1e-12)))
+    r = optimize.minimize(lambda z: nll(x + T @ z), np.zeros(x.size), method="Nelder-Mead",
+                          options={"xatol": 1e-2, "fatol": 1e-3, "maxfev": 100 * x.size,
+                                   "initial_simplex": np.vstack([np.zeros(x.size), np.eye(x.size)])})
+    return np.clip(x + T @ r.x, lo, hi), float(r.fun), bool(r.success)
+
+
 def _hessian_cov(nll, xhat, free, params, lo, hi):
     """Inverse of the numerical Hessian of −log L over the free coordinates, or None when no positive-definite
     Hessian is found.
@@ -623,15 +681,7 @@ def _hessian_cov(nll, xhat, free, params, lo, hi):
     error (never below the first steps, at most ten times them); a failed first pass is retried with steps three
     and nine times larger."""
     def cov_at(step):
-        Hm = _numerical_hessian(nll, xhat, free, params, lo, hi, step)
-        if Hm is None:
-            return None
-        try:
-            np.linalg.cholesky(Hm)
-            cov = np.linalg.inv(Hm)
-        except np.linalg.LinAlgError:
-            return None
-        return cov if np.all(np.isfinite(cov)) and np.all(np.diag(cov) > 0) else None
+        return _inverse(_numerical_hessian(nll, xhat, free, params, lo, hi, step))
 
     base = _base_steps(params, free)
     cov = cov_at(base)
@@ -648,44 +698,84 @@ def _hessian_cov(nll, xhat, free, params, lo, hi):
     return refined if refined is not None else cov
 
 
-def _profile_ci(nll, xhat, f_hat, i, sx, lo, hi, p, spread=None):
-    """Profile-likelihood 95 % interval of coordinate i: where min over the others of −log L rises by 1.92.
+def _inverse(Hm):
+    """Inverse of a positive-definite Hessian, or None (None given, not positive definite, or not finite)."""
+    if Hm is None:
+        return None
+    try:
+        np.linalg.cholesky(Hm)
+        cov = np.linalg.inv(Hm)
+    except np.linalg.LinAlgError:
+        return None
+    return cov if np.all(np.isfinite(cov)) and np.all(np.diag(cov) > 0) else None
 
-    With ``spread`` = (i, j), coordinate i is the earliest non-decision time and the profiled quantity is
-    t0 = x_i + x_j/2 (x_j = s_t0)."""
-    others = [j for j in range(xhat.size) if j != i]
-    js = spread[1] if spread else None
 
-    def x_at(y, z):
-        x = xhat.copy()
-        x[others] = z
-        x[i] = y - x[js] / 2 if spread else y
+class _Profile:
+    """Profile deviance of y = aᵀx (a = e_i, or e_i + e_j/2 for t0 = (t0 − s_t0/2) + s_t0/2 with a spread):
+    D(y) = 2 (min over the other directions of −log L − (−log L at x̂)).
+
+    The minimum is searched by Nelder–Mead from the ridge the Hessian predicts, x̂ + Σa(y − ŷ)/(aᵀΣa), in the other
+    directions whitened by the Hessian restricted to them (Σ = ``cov`` over the coordinates ``use``; others stay at
+    x̂), warm-started from the previous y's solution on the same side; points outside the bounds are penalised."""
+
+    def __init__(self, nll, xhat, f_hat, a, cov, use, lo, hi):
+        from scipy.linalg import null_space
+
+        self.nll, self.xhat, self.f_hat, self.lo, self.hi, self.use = nll, xhat, f_hat, lo, hi, use
+        au = a[use]
+        S = cov if cov is not None else np.diag((0.05 * np.maximum(np.abs(xhat[use]), 0.1)) ** 2)
+        self.yhat, self.sy = float(a @ xhat), float(math.sqrt(au @ S @ au))
+        self.d = S @ au / self.sy**2
+        N = null_space(au[None, :])
+        lam, V = np.linalg.eigh(N.T @ np.linalg.inv(S) @ N)
+        self.T = N @ (V / np.sqrt(np.maximum(lam, 1e-9 * lam.max())))
+        self.z = {-1: np.zeros(self.T.shape[1]), 1: np.zeros(self.T.shape[1])}
+        self.edges = (float(a @ lo), float(a @ hi))
+
+    def _x(self, y, z):
+        x = self.xhat.copy()
+        x[self.use] += self.d * (y - self.yhat) + self.T @ z
         return x
 
-    def prof(y):
-        def g(z):
-            x = x_at(y, z)
-            outside = float(np.sum(np.maximum(lo - x, 0.0) + np.maximum(x - hi, 0.0)))
-            return nll(x) + (1e3 + 1e6 * outside if outside > 0 else 0.0)
-        r = optimize.minimize(g, xhat[others], method="Nelder-Mead",
-                              options={"xatol": 1e-4, "fatol": 1e-3, "maxiter": 150})
-        return r.fun - f_hat - 1.920729
+    def deviance(self, y: float) -> float:
+        side = 1 if y >= self.yhat else -1
 
-    yhat = xhat[i] + xhat[js] / 2 if spread else xhat[i]
-    y_lo, y_hi = (lo[i], hi[i] + hi[js] / 2) if spread else (lo[i], hi[i])
-    out = []
-    for sgn in (-1, 1):
-        edge = y_hi if sgn > 0 else y_lo
-        b = yhat + sgn * 2.5 * sx
-        b = min(b, edge) if sgn > 0 else max(b, edge)
-        try:
-            if prof(b) < 0:
-                out.append(p.from_x(edge) if abs(b - edge) < 1e-12 else None)
-                continue
-            out.append(p.from_x(optimize.brentq(prof, min(yhat, b), max(yhat, b), xtol=1e-4 * max(sx, 1e-6))))
-        except ValueError:
-            out.append(None)
-    return out
+        def g(z):
+            x = self._x(y, z)
+            outside = float(np.sum(np.maximum(self.lo - x, 0.0) + np.maximum(x - self.hi, 0.0)))
+            return self.nll(x) + (1e3 + 1e6 * outside if outside > 0 else 0.0)
+        z0 = self.z[side]
+        if z0.size == 0:
+            return 2.0 * (g(z0) - self.f_hat)
+        r = optimize.minimize(g, z0, method="Nelder-Mead",
+                              options={"xatol": 1e-2, "fatol": 1e-3, "maxfev": 60 * z0.size,
+                                       "initial_simplex": np.vstack([z0, z0 + np.eye(z0.size)])})
+        if float(r.fun) < 1e3:
+            self.z[side] = r.x
+        return 2.0 * (float(r.fun) - self.f_hat)
+
+    def interval(self, level_deviance: float = 3.841459):
+        """[lower, upper] in y where D(y) = ``level_deviance`` (a bound when D stays below it up to the bound; None
+        when it does not reach it within 64 standard errors)."""
+        out = []
+        for sgn, edge in ((-1, self.edges[0]), (1, self.edges[1])):
+            inner, step = self.yhat, 2.0 * self.sy
+            while True:
+                b = self.yhat + sgn * step
+                b = max(b, edge) if sgn < 0 else min(b, edge)
+                if self.deviance(b) >= level_deviance:
+                    lo_, hi_ = sorted((inner, b))
+                    out.append(optimize.brentq(lambda y: self.deviance(y) - level_deviance, lo_, hi_,
+                                               xtol=1e-3 * self.sy))
+                    break
+                if b == edge:
+                    out.append(edge)
+                    break
+                if step > 64 * self.sy:
+                    out.append(None)
+                    break
+                inner, step = b, 2.0 * step
+        return out
 
 
 # ------------------------------------------------------------------------------------------- summaries
@@ -810,21 +900,25 @@ def _simulate_design(model, truth, counts, seed):
                      n_excluded_early=sum(p.n_excluded_early for p in parts), source="simulated")
 
 
-def _coverage_fit(model, truth, counts, seed, start):
+def _coverage_fit(model, truth, counts, seed, start, profile=False):
     d = _simulate_design(model, truth, counts, seed)
-    f = fit_model(model, d, start=start)
+    f = fit_model(model, d, start=start, profile_at=truth if profile else None)
     return {"values": f.values, "stderr": f.stderr, "ci": f.ci, "at_bound": f.at_bound, "loglik": f.loglik,
-            "converged": f.converged}
+            "converged": f.converged, "profile_deviance": f.profile_deviance}
 
 
 def interval_coverage(model: OnsetModel, truth: dict, counts: dict, n_fits: int = 50, seed: int = 2026,
-                      start: dict | None = None, n_jobs: int | None = 1, progress: bool = True) -> dict:
-    """How often the 95 % Wald intervals of :func:`fit_model` cover the truth, over simulated data sets.
+                      start: dict | None = None, n_jobs: int | None = 1, progress: bool = True,
+                      profile: bool = False) -> dict:
+    """How often the 95 % Wald (and profile-likelihood) intervals of :func:`fit_model` cover the truth, over
+    simulated data sets.
 
     Data set i has ``counts[h]`` trials per heading h (before the early-response exclusion), drawn by
     :func:`simulate_onsets` (lapses included) from seeds spawned from ``SeedSequence([seed, i])``, so the result
     does not depend on ``n_jobs``; each is fitted from ``start`` (default: the model's own starts, as for real data).
-    A fit without an interval for a parameter (at a bound, or no positive-definite Hessian) counts as a miss.
+    A fit without an interval for a parameter (at a bound, or no positive-definite Hessian) counts as a miss. With
+    ``profile``, the profile interval {θ : D(θ) ≤ 3.84} of each parameter covers the truth when the profile deviance
+    D at the true value is at most 3.84 (evaluated directly, without locating the interval's ends).
 
     Parameters
     ----------
@@ -844,13 +938,16 @@ def interval_coverage(model: OnsetModel, truth: dict, counts: dict, n_fits: int 
         Parallel fits (:func:`vvsteer.model.sweep.run_tasks`).
     progress : bool, optional
         Progress bar.
+    profile : bool, optional
+        Also measure the profile intervals' coverage (default False).
 
     Returns
     -------
     dict
         ``n_fits``, ``truth``, ``counts``, ``seed``, ``per_parameter`` {p: ``covered``, ``rate``, ``rate_ci95``
         (Clopper–Pearson), ``no_interval``, ``at_bound``, ``mean``, ``sd``, ``median_stderr``}, ``binom_p``
-        {p: two-sided binomial test of the count against 0.95} and ``fits`` (each fit's values, s.e., intervals).
+        {p: two-sided binomial test of the count against 0.95} and ``fits`` (each fit's values, s.e., intervals);
+        with ``profile`` also ``profile`` {p: ``covered``, ``rate``, ``rate_ci95``} and ``profile_binom_p``.
     """
     from vvsteer.model.sweep import run_tasks
 
@@ -859,8 +956,8 @@ def interval_coverage(model: OnsetModel, truth: dict, counts: dict, n_fits: int 
     missing = [p for p in model.names if p not in truth]
     if missing:
         raise ValueError(f"truth lacks parameter(s) {missing} of model {model.name!r}")
-    tasks = [{"model": model, "truth": dict(truth), "counts": dict(counts), "seed": [seed, i], "start": start}
-             for i in range(n_fits)]
+    tasks = [{"model": model, "truth": dict(truth), "counts": dict(counts), "seed": [seed, i], "start": start,
+              "profile": profile} for i in range(n_fits)]
     fits = run_tasks(_coverage_fit, tasks, n_jobs=n_jobs, progress=progress, desc=f"coverage {model.name}")
     per, binom = {}, {}
     for p in model.names:
@@ -875,8 +972,17 @@ def interval_coverage(model: OnsetModel, truth: dict, counts: dict, n_fits: int 
                   "sd": float(est.std(ddof=1)) if n_fits > 1 else float("nan"),
                   "median_stderr": float(np.nanmedian(se)) if np.isfinite(se).any() else float("nan")}
         binom[p] = float(test.pvalue)
-    return {"model": model.name, "n_fits": n_fits, "truth": dict(truth), "counts": {f"{h:g}": int(c) for h, c in
-            counts.items()}, "seed": seed, "start": start, "per_parameter": per, "binom_p": binom, "fits": fits}
+    out = {"model": model.name, "n_fits": n_fits, "truth": dict(truth), "counts": {f"{h:g}": int(c) for h, c in
+           counts.items()}, "seed": seed, "start": start, "per_parameter": per, "binom_p": binom, "fits": fits}
+    if profile:
+        out["profile"], out["profile_binom_p"] = {}, {}
+        for p in model.names:
+            n_cov = sum(f["profile_deviance"].get(p, math.inf) <= 3.841459 for f in fits)
+            test = stats.binomtest(int(n_cov), n_fits, 0.95)
+            ci95 = test.proportion_ci(0.95, method="exact")
+            out["profile"][p] = {"covered": int(n_cov), "rate": n_cov / n_fits, "rate_ci95": [ci95.low, ci95.high]}
+            out["profile_binom_p"][p] = float(test.pvalue)
+    return out
 
 
 def simulate_onsets(model: OnsetModel, values: dict, n_per_heading: int, headings_deg=(1.0, 2.0), seed: int = 0,
