@@ -339,6 +339,26 @@ def test_onsets_observed_equals_independent_computation(real_data, tmp_path):
         assert (tmp_path / f).is_file(), f
 
 
+def test_onsets_per_participant_fits_do_not_depend_on_jobs(real_data, tmp_path):
+    """Each participant's fit of the best model, in parallel or not, gives the same rows in participant order."""
+    import pandas as pd
+
+    from vvsteer.cli.onsets import run_onsets
+
+    frame = pd.read_csv(real_data / "steering_onsets" / "magnitudedata.csv")
+    csv = tmp_path / "three.csv"
+    frame[frame["pNum"].isin([3, 1, 2])].to_csv(csv, index=False)
+    one = run_onsets(csv, models=("wald",), per_participant="best", jobs=1)
+    two = run_onsets(csv, models=("wald",), per_participant="best", jobs=2)
+    rows = one["per_participant"]["wald"]
+    assert [r["group"] for r in rows] == ["participant 1", "participant 2", "participant 3"]
+    assert rows == two["per_participant"]["wald"]
+    assert one["goal"]["per_participant"]["wald"]["n_participants"] == 3
+    for r in rows:
+        assert r["n_trials"] == sum(r["observed"][h]["n"] for h in r["observed"])
+        assert isinstance(r["meets_goal"], bool)
+
+
 # the real design: trials per heading before the early-response exclusion, as in magnitudedata.csv
 REAL_COUNTS = {1.0: 3547, 2.0: 3496}
 # truths: the best model at its pooled real-data estimate (docs/real_data.md §2c); the others at interior values

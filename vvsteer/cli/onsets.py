@@ -41,7 +41,8 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _fit_one(path, name, data_dir, ci, group_pid=None, start=None, maxiter=300, n_boot=200, seed=0, boot_jobs=1):
+def _fit_one(path, name, data_dir, ci, group_pid=None, start=None, maxiter=300, n_boot=200, seed=0, boot_jobs=1,
+             progress=False):
     from vvsteer.identification import onset_models as M
     from vvsteer.identification.onsets import OnsetData, load_onsets
 
@@ -54,7 +55,7 @@ def _fit_one(path, name, data_dir, ci, group_pid=None, start=None, maxiter=300, 
     model = M.build_models([name], data_dir, headings)[name]
     group = "pooled" if group_pid is None else f"participant {int(group_pid)}"
     fit = M.fit_model(model, d, ci=ci, start=start, group=group, maxiter=maxiter, n_boot=n_boot, seed=seed,
-                      n_jobs=boot_jobs)
+                      n_jobs=boot_jobs, progress=progress)
     out = fit.to_dict()
     out["description"] = model.description
     out["engine"] = model.engine
@@ -65,7 +66,7 @@ def _fit_one(path, name, data_dir, ci, group_pid=None, start=None, maxiter=300, 
 
 
 def run_onsets(path, models=DEFAULT_MODELS, ci="wald", per_participant="best", jobs=2, out=None, n_boot=200,
-               seed=0) -> dict:
+               seed=0, progress=False) -> dict:
     """Fit the models (pooled, then per participant) and write the tables and figures.
 
     Parameters
@@ -85,15 +86,16 @@ def run_onsets(path, models=DEFAULT_MODELS, ci="wald", per_participant="best", j
     n_boot, seed : int, optional
         Resamples B and root seed of ``ci="bootstrap"`` (default 200, 0); with one model the B refits run on
         ``jobs`` workers, otherwise the models do.
+    progress : bool, optional
+        Progress bars of the pooled and per-participant fits.
 
     Returns
     -------
     dict
         ``models``, ``observed``, ``best``, ``comparison``, ``per_participant``, ``goal``, ``config``.
     """
-    from joblib import Parallel, delayed
-
     from vvsteer.identification import onset_models as M
+    from vvsteer.model.sweep import run_tasks
     from vvsteer.identification.onsets import load_onsets
 
     path = Path(path)
@@ -101,8 +103,10 @@ def run_onsets(path, models=DEFAULT_MODELS, ci="wald", per_participant="best", j
     M.build_models(models, path.parent)  # validates names and inputs before any work
     t_start = time.perf_counter()
     boot_jobs = jobs if len(models) == 1 else 1
-    fits = Parallel(n_jobs=jobs)(delayed(_fit_one)(str(path), n, str(path.parent), ci, n_boot=n_boot, seed=seed,
-                                                   boot_jobs=boot_jobs) for n in models)
+    common = {"path": str(path), "data_dir": str(path.parent)}
+    fits = run_tasks(_fit_one, [dict(common, name=n, ci=ci, n_boot=n_boot, seed=seed, boot_jobs=boot_jobs,
+                                     progress=progress and len(models) == 1)
+                                for n in models], n_jobs=jobs, progress=progress, desc="pooled fits")
     observed = M.observed_summary(data)
     for f in fits:
         f["meets_goal"] = M.meets_goal(f["predicted"], observed)
@@ -120,8 +124,9 @@ def run_onsets(path, models=DEFAULT_MODELS, ci="wald", per_participant="best", j
             st["t0_s"] = min(st["t0_s"], tmin - 0.03)
             tasks.append((name, pid, st))
     if tasks:
-        rows = Parallel(n_jobs=jobs)(delayed(_fit_one)(str(path), n, str(path.parent), "wald", pid, st, 200)
-                                     for n, pid, st in tasks)
+        rows = run_tasks(_fit_one, [dict(common, name=n, ci="wald", group_pid=pid, start=st, maxiter=200)
+                                    for n, pid, st in tasks], n_jobs=jobs, progress=progress,
+                         desc="per-participant fits")
         for (n, pid, _), r in zip(tasks, rows):
             per.setdefault(n, []).append(r)
     result = {
@@ -256,7 +261,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from .common import say
+    from .common import progress_enabled, say
 
     models = tuple(m.strip() for m in args.models.split(",") if m.strip())
     if not models:
@@ -265,7 +270,8 @@ def _run(args: argparse.Namespace) -> int:
         raise ValueError(f"--jobs must be at least 1, got {args.jobs}")
     if args.n_boot < 2:
         raise ValueError(f"--n-boot must be at least 2, got {args.n_boot}")
-    res = run_onsets(args.file, models, args.ci, args.per_participant, args.jobs, args.out, args.n_boot, args.seed)
+    res = run_onsets(args.file, models, args.ci, args.per_participant, args.jobs, args.out, args.n_boot, args.seed,
+                     progress=progress_enabled(args))
     if args.json:
         print(json.dumps(res, indent=1))
     else:

@@ -448,7 +448,7 @@ def _jacobian(model, x):
 
 def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict | None = None,
               group: str = "pooled", maxiter: int = 400, n_boot: int = 200, seed: int = 0,
-              n_jobs: int | None = 1, polish: int = 3, profile_at: dict | None = None,
+              n_jobs: int | None = 1, polish: int = 3, profile_at: dict | None = None, progress: bool = True,
               _hessian: bool = True) -> ModelFit:
     """Maximum-likelihood fit of ``model`` to the onsets, with standard errors and 95 % intervals.
 
@@ -474,6 +474,8 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
     profile_at : dict, optional
         Parameter -> value (natural units) at which to evaluate that parameter's profile deviance (stored in
         ``profile_deviance``; :func:`interval_coverage` measures the profile intervals' coverage with it).
+    progress : bool, optional
+        Progress bar of the bootstrap refits (default True).
 
     Returns
     -------
@@ -575,7 +577,8 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
                    group=group, profile_deviance=deviance_at)
     fit.predicted = predicted_summary(model, values, sorted(cells), c_s)
     if ci == "bootstrap":
-        fit.ci = bootstrap_ci(model, data, values, n_boot=n_boot, seed=seed, n_jobs=n_jobs, maxiter=maxiter)
+        fit.ci = bootstrap_ci(model, data, values, n_boot=n_boot, seed=seed, n_jobs=n_jobs, maxiter=maxiter,
+                              progress=progress)
     return fit
 
 
@@ -593,7 +596,7 @@ def _boot_refit(model, data, start, seed, maxiter):
 
 
 def bootstrap_ci(model: OnsetModel, data: OnsetData, values: dict, n_boot: int = 200, seed: int = 0,
-                 n_jobs: int | None = 1, level: float = 0.95, maxiter: int = 400) -> dict:
+                 n_jobs: int | None = 1, level: float = 0.95, maxiter: int = 400, progress: bool = True) -> dict:
     """Nonparametric bootstrap percentile intervals: trials resampled within heading, each resample refitted.
 
     Replicate b draws, for each heading, as many trials as the data have at that heading (with replacement),
@@ -619,6 +622,8 @@ def bootstrap_ci(model: OnsetModel, data: OnsetData, values: dict, n_boot: int =
         Interval coverage (default 0.95): the (1 − level)/2 and (1 + level)/2 percentiles.
     maxiter : int, optional
         Nelder–Mead iteration cap of each refit.
+    progress : bool, optional
+        Progress bar (default True).
 
     Returns
     -------
@@ -631,7 +636,8 @@ def bootstrap_ci(model: OnsetModel, data: OnsetData, values: dict, n_boot: int =
         raise ValueError(f"n_boot must be at least 2, got {n_boot}")
     seeds = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(n_boot)]
     tasks = [{"model": model, "data": data, "start": dict(values), "seed": s, "maxiter": maxiter} for s in seeds]
-    reps = np.asarray(run_tasks(_boot_refit, tasks, n_jobs=n_jobs, desc=f"bootstrap {model.name}"), float)
+    reps = np.asarray(run_tasks(_boot_refit, tasks, n_jobs=n_jobs, progress=progress, desc=f"bootstrap {model.name}"),
+                      float)
     q = np.quantile(reps, [(1 - level) / 2, (1 + level) / 2], axis=0)
     return {n: [float(q[0, i]), float(q[1, i])] for i, n in enumerate(model.names)}
 
