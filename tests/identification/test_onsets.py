@@ -83,6 +83,35 @@ def test_discrete_accumulator_first_passage_approaches_wald():
         assert np.mean(t_cross <= i * dt + 1e-12) == pytest.approx(cdf[i], abs=0.015)
 
 
+def test_first_passage_solver_equals_a_direct_convolution():
+    """The FFT propagation of the density equals the same absorbing recursion written with np.convolve."""
+    from scipy import stats
+
+    from vvsteer.identification.onsets import first_passage_cdf
+
+    dt, s, n_grid, lower = 0.01, 0.8, 512, -4.0
+    mu = 150.0 * np.radians(1.0) * (1 - np.exp(-np.arange(60) * dt / 0.2))
+    got = first_passage_cdf(mu, s, dt, n_grid=n_grid, lower=lower)
+    sd = s * math.sqrt(dt)
+    upper = 1.0 + max(1.0, 6 * sd + mu.max() * dt)
+    da = (upper - lower) / (n_grid - 1)
+    a = lower + da * np.arange(n_grid)
+    half = int(math.ceil((upper - 1.0) / da)) + 1
+    offs = da * np.arange(-half, half + 1)
+    p = np.zeros(n_grid)
+    p[np.argmin(np.abs(a))] = 1.0
+    want, absorbed = [0.0], 0.0
+    for m in mu:
+        ker = stats.norm.pdf(offs, m * dt, sd)
+        p = np.convolve(p, ker / ker.sum())[half:half + n_grid]
+        absorbed += p[a >= 1.0 - 1e-12].sum()
+        p[a >= 1.0 - 1e-12] = 0.0
+        p = np.maximum(p, 0.0)
+        want.append(absorbed)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)
+    assert 0.2 < got[-1] < 1.0
+
+
 @pytest.mark.slow  # about half a minute: ~200 likelihood evaluations of the numerical first-passage model
 def test_time_varying_accumulator_recovers_parameters():
     from vvsteer.identification.onsets import OnsetData, fit_accumulator

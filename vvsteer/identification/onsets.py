@@ -447,7 +447,7 @@ def first_passage_cdf(drift_per_s, sigma: float, dt_s: float, threshold: float =
     numpy.ndarray
         CDF at t_0 = 0, ..., t_n, shape (len(drift_per_s) + 1,).
     """
-    from scipy.signal import fftconvolve
+    from scipy import fft
 
     mu = np.asarray(drift_per_s, float)
     sd = sigma * math.sqrt(dt_s)
@@ -460,17 +460,21 @@ def first_passage_cdf(drift_per_s, sigma: float, dt_s: float, threshold: float =
     p[int(np.argmin(np.abs(a)))] = 1.0
     half = int(math.ceil((upper - threshold) / da)) + 1
     offs = da * np.arange(-half, half + 1)
+    # exact step kernel of every step (no quantisation of the drift: the likelihood stays smooth), normalised on
+    # the grid, and its spectrum: the linear convolution of each step is one real FFT pair of length nfft
+    m_u, inv = np.unique(mu, return_inverse=True)
+    if sd > 0:
+        ker = np.exp(-0.5 * ((offs[None, :] - m_u[:, None] * dt_s) / sd) ** 2)
+    else:
+        ker = (np.abs(offs[None, :] - m_u[:, None] * dt_s) < da / 2) * 1.0
+    ker /= ker.sum(axis=1, keepdims=True)
+    nfft = fft.next_fast_len(n_grid + offs.size - 1, real=True)
+    K = fft.rfft(ker, nfft, axis=1)
+    over = a >= threshold - 1e-12
     cdf = np.zeros(mu.size + 1)
     absorbed = 0.0
-    cache = {}
-    for i, m in enumerate(mu, start=1):
-        ker = cache.get(m)
-        if ker is None:  # exact step kernel for this drift (no quantisation: the likelihood stays smooth)
-            ker = stats.norm.pdf(offs, m * dt_s, sd) if sd > 0 else (np.abs(offs - m * dt_s) < da / 2) * 1.0
-            ker = ker / ker.sum()
-            cache[m] = ker
-        p = fftconvolve(p, ker, mode="same")
-        over = a >= threshold - 1e-12
+    for i, j in enumerate(inv.ravel(), start=1):
+        p = fft.irfft(fft.rfft(p, nfft) * K[j], nfft)[half:half + n_grid]  # the "same" part of the convolution
         absorbed += float(p[over].sum())
         p[over] = 0.0
         np.maximum(p, 0.0, out=p)
