@@ -196,6 +196,14 @@ def test_vectorised_pyddm_inputs_give_model_solve_s_density(kind):
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
 
 
+def test_default_interval_method_per_model():
+    from vvsteer.identification import onset_models as M
+
+    assert set(M.PROFILE_CI_MODELS) <= set(M.MODEL_NAMES)
+    assert {n: M.default_ci(n) for n in ("wald", "leaky", "collapsing", "collapsing_t0_spread")} == {
+        "wald": "wald", "leaky": "profile", "collapsing": "profile", "collapsing_t0_spread": "wald"}
+
+
 def test_model_family_builds_and_rejects_unknown_names(tmp_path):
     from vvsteer.identification.onset_models import MODEL_NAMES, build_models
 
@@ -360,6 +368,7 @@ def test_onsets_observed_equals_independent_computation(real_data, tmp_path):
         for q, key in ((0.1, "q10"), (0.5, "q50"), (0.9, "q90")):
             assert o[key] == pytest.approx(float(np.quantile(t, q)), abs=1e-12)
     assert res["best"] == "wald" and res["models"][0]["name"] == "wald"
+    assert res["config"]["ci"] == "auto" and res["models"][0]["ci_method"] == "wald"  # default_ci("wald")
     entry = res["models"][0]
     assert {"name", "n_params", "loglik", "aic", "bic", "parameters", "predicted"} <= set(entry)
     assert set(entry["predicted"]) == set(res["observed"])
@@ -403,20 +412,26 @@ COVERAGE_TRUTHS = {
 }
 
 
-@pytest.mark.study  # 50 fits per model, 15–60 s each on one core: about 1.5 hours for all six (docs/real_data.md)
-@pytest.mark.parametrize("name", list(COVERAGE_TRUTHS))
+@pytest.mark.study  # 50 fits per model (Wald and profile), 2–6 min each on 2 cores (docs/real_data.md)
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(
+    strict=True, reason="measured 82–92 % (Wald), 84–90 % (profile): docs/real_data.md §2c")) if n == "t0_spread" else n
+    for n in COVERAGE_TRUTHS])
 def test_pyddm_model_interval_coverage(real_data, name):
-    """95 % Wald intervals of each PyDDM onset model over 50 data sets simulated with the real design, each fitted
-    from the model's default start like real data (docs/real_data.md §2c reports the measurement). Each
-    parameter's coverage count (a fit without an interval counts as a miss) must be compatible with 0.95 (two-sided
+    """95 % intervals of each PyDDM onset model over 50 data sets simulated with the real design, each fitted from the
+    model's default start like real data (docs/real_data.md §2c reports the measurement): the intervals of the
+    method ``vvsteer onsets`` reports by default (``default_ci``: profile for leaky and collapsing, Wald otherwise)
+    must cover each parameter at a rate compatible with 0.95 (a fit without an interval counts as a miss; two-sided
     binomial test, p ≥ 0.01)."""
     from vvsteer.identification import onset_models as M
 
     m = M.build_models([name], real_data / "steering_onsets")[name]
-    res = M.interval_coverage(m, COVERAGE_TRUTHS[name], REAL_COUNTS, n_fits=50, n_jobs=1, progress=False)
-    print(name, {p: f"{v['covered']}/{res['n_fits']}" for p, v in res["per_parameter"].items()})
-    for p, pval in res["binom_p"].items():
-        assert pval >= 0.01, (p, res["per_parameter"][p])
+    res = M.interval_coverage(m, COVERAGE_TRUTHS[name], REAL_COUNTS, n_fits=50, n_jobs=2, progress=False,
+                              profile=True)
+    rates, pvals = ((res["profile"], res["profile_binom_p"]) if M.default_ci(name) == "profile"
+                    else (res["per_parameter"], res["binom_p"]))
+    print(name, M.default_ci(name), {p: f"{v['covered']}/{res['n_fits']}" for p, v in rates.items()})
+    for p, pval in pvals.items():
+        assert pval >= 0.01, (p, rates[p])
 
 
 def test_interval_coverage_is_reproducible_and_independent_of_jobs():

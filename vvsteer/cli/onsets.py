@@ -29,8 +29,10 @@ def register(subparsers) -> None:
     p.add_argument("file", help="onset CSV (heading, FirstSteeringTime, pNum, EarlyResponses)")
     p.add_argument("--models", default=",".join(DEFAULT_MODELS),
                    help=f"comma-separated models (default {','.join(DEFAULT_MODELS)})")
-    p.add_argument("--ci", choices=("wald", "profile", "bootstrap", "none"), default="wald",
-                   help="95%% interval method of the pooled fits (bootstrap: trials resampled within heading)")
+    p.add_argument("--ci", choices=("auto", "wald", "profile", "bootstrap", "none"), default="auto",
+                   help="95%% interval method of the pooled fits: auto (default) is each model's method whose coverage "
+                        "was measured nominal (profile for leaky and collapsing, Wald otherwise); bootstrap resamples "
+                        "trials within heading")
     p.add_argument("--n-boot", type=int, default=200, help="bootstrap resamples B (--ci bootstrap; default 200)")
     p.add_argument("--seed", type=int, default=0, help="root seed of the bootstrap (default 0)")
     p.add_argument("--per-participant", choices=("best", "none", "all"), default="best",
@@ -54,7 +56,7 @@ def _fit_one(path, name, data_dir, ci, group_pid=None, start=None, maxiter=300, 
     headings = sorted(set(np.round(np.degrees(d.heading_rad), 6).tolist()))
     model = M.build_models([name], data_dir, headings)[name]
     group = "pooled" if group_pid is None else f"participant {int(group_pid)}"
-    fit = M.fit_model(model, d, ci=ci, start=start, group=group, maxiter=maxiter, n_boot=n_boot, seed=seed,
+    fit = M.fit_model(model, d, ci=M.default_ci(name) if ci == "auto" else ci, start=start, group=group, maxiter=maxiter, n_boot=n_boot, seed=seed,
                       n_jobs=boot_jobs, progress=progress)
     out = fit.to_dict()
     out["description"] = model.description
@@ -65,7 +67,7 @@ def _fit_one(path, name, data_dir, ci, group_pid=None, start=None, maxiter=300, 
     return out
 
 
-def run_onsets(path, models=DEFAULT_MODELS, ci="wald", per_participant="best", jobs=2, out=None, n_boot=200,
+def run_onsets(path, models=DEFAULT_MODELS, ci="auto", per_participant="best", jobs=2, out=None, n_boot=200,
                seed=0, progress=False) -> dict:
     """Fit the models (pooled, then per participant) and write the tables and figures.
 
@@ -75,8 +77,9 @@ def run_onsets(path, models=DEFAULT_MODELS, ci="wald", per_participant="best", j
         The onset CSV.
     models : sequence of str, optional
         Model names (:data:`vvsteer.identification.onset_models.MODEL_NAMES`).
-    ci : {"wald", "profile", "bootstrap", "none"}, optional
-        Interval method of the pooled fits (the per-participant fits use Wald intervals).
+    ci : {"auto", "wald", "profile", "bootstrap", "none"}, optional
+        Interval method of the pooled fits (the per-participant fits use Wald intervals); ``"auto"`` (default) is
+        :func:`vvsteer.identification.onset_models.default_ci` of each model.
     per_participant : {"best", "none", "all"}, optional
         Which models to fit per participant.
     jobs : int, optional

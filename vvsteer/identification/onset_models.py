@@ -49,8 +49,8 @@ from scipy import optimize, stats
 
 from .onsets import OnsetData, first_passage_cdf, load_tracksim
 
-__all__ = ["FRAME_S", "LAPSE", "MODEL_NAMES", "ModelFit", "OnsetModel", "Param", "bootstrap_ci", "build_models",
-           "comparison_table", "fit_model", "interval_coverage", "loglik", "meets_goal", "observed_summary",
+__all__ = ["FRAME_S", "LAPSE", "MODEL_NAMES", "PROFILE_CI_MODELS", "ModelFit", "OnsetModel", "Param", "bootstrap_ci",
+           "build_models", "comparison_table", "default_ci", "fit_model", "interval_coverage", "loglik", "meets_goal", "observed_summary",
            "predicted_summary", "simulate_onsets", "truncation_s"]
 
 #: Frame period of the onset data [s] (60 Hz).
@@ -222,10 +222,10 @@ def _pyddm_G(kind, t_in, theta, headings, dx=0.01, dt=0.002, via_model=False):
     onset is a passage of either threshold (so G is the sum of both first-passage densities). With dt = 5 ms the
     log-likelihood of the 6,000 onsets is rough at the 1-unit level between nearby σ; 2 ms makes it smooth.
 
-    ``Model.solve`` evaluates the drift and the bound through Python calls per time step (about 90 % of its time
-    here); by default the same arrays are computed vectorised and passed to the solver PyDDM's ``solve`` calls
-    (``pyddm.csolve.implicit_time``), which gives the same G (tested) about ten times faster. ``via_model=True``
-    solves through ``Model.solve``."""
+    ``Model.solve`` evaluates the drift and the bound through Python calls per time step (60–70 % of its time
+    here); by default the same arrays are computed vectorised and passed to the compiled solver that ``solve`` calls
+    (``pyddm.csolve.implicit_time``), which gives the same G (tested) 2.4–3 times faster. ``via_model=True`` solves
+    through ``Model.solve``."""
     import pyddm
 
     inputs = {h: theta[h] for h in headings}
@@ -390,6 +390,18 @@ def truncation_s(data: OnsetData) -> float:
 #: Parameters whose lower bound 0 the models extend smoothly below (shifts and rates that stay computable), used for
 #: the standard errors of a fit on that bound (:func:`fit_model`).
 _EXTENDS_BELOW_ZERO = ("t0_s", "leak_per_s", "gate_rad")
+
+#: Interval method per model whose 95 % intervals covered the truth at about the nominal rate in the coverage
+#: measurement of docs/real_data.md §2c (50 simulated data sets with the real design): Wald intervals unless listed.
+#: The Wald intervals of these models covered 54–82 % there, their profile-likelihood intervals 92–100 %.
+PROFILE_CI_MODELS = ("leaky", "collapsing")
+
+
+def default_ci(name: str) -> str:
+    """The interval method of model ``name`` whose coverage was measured nominal: ``"profile"`` for
+    :data:`PROFILE_CI_MODELS`, ``"wald"`` otherwise (``vvsteer onsets --ci auto``)."""
+    return "profile" if name in PROFILE_CI_MODELS else "wald"
+
 
 #: Fixed probability of a "lapse" trial, an onset uniform on (c, 2 s] unrelated to the accumulator (not fitted).
 #: It bounds the cost of single far-tail trials whose model probability is below the solvers' accuracy (~1e-6).
