@@ -284,7 +284,7 @@ def test_fits_from_different_starts_reach_the_same_optimum(tmp_path):
     assert abs(a0.loglik - b0.loglik) > 0.1 and max(a0.loglik, b0.loglik) < min(a.loglik, b.loglik)
 
 
-@pytest.mark.parametrize("ci", ["wald", pytest.param("profile", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("ci", ["wald", "profile"])
 def test_wald_recovery_with_truncation_and_intervals(ci):
     from vvsteer.identification import onset_models as M
 
@@ -304,6 +304,26 @@ def test_wald_recovery_with_truncation_and_intervals(ci):
         # one standard error at 3,000 trials; test_wald_interval_coverage measures what that does to coverage)
         half = (hi - lo) / 2
         assert lo - half / 2 <= truth[p] <= hi + half / 2, (p, fit.values, fit.ci)
+    if ci == "profile":  # the profile deviance at each end is the 95 % level, and 0 at the estimate
+        for k in (0, 1):
+            ends = M.fit_model(m, d, profile_at={p: fit.ci[p][k] for p in truth}).profile_deviance
+            assert all(abs(v - 3.8415) < 0.05 for v in ends.values()), ends
+        at_hat = M.fit_model(m, d, profile_at=fit.values).profile_deviance
+        assert all(abs(v) < 0.01 for v in at_hat.values()), at_hat
+
+
+def test_profile_interval_at_a_lower_bound_is_one_sided():
+    """t0 estimated on its bound 0: its profile interval runs from the bound to where the deviance reaches 3.84 (the
+    other parameters profiled over the likelihood extended below the bound do not apply: it is the real one)."""
+    from vvsteer.identification import onset_models as M
+
+    m = M.build_models(["wald"])["wald"]
+    d = M.simulate_onsets(m, {"k_per_rad_s": 120.0, "sigma_per_sqrt_s": 0.9, "t0_s": 0.0}, 1500, seed=2)
+    f = M.fit_model(m, d, ci="profile")
+    assert f.at_bound["t0_s"] and f.ci["t0_s"][0] == 0.0 and 0.005 < f.ci["t0_s"][1] < 0.05
+    end = M.fit_model(m, d, profile_at={"t0_s": f.ci["t0_s"][1]}).profile_deviance["t0_s"]
+    assert abs(end - 3.8415) < 0.05
+    assert all(f.ci[p][0] < f.values[p] < f.ci[p][1] for p in ("k_per_rad_s", "sigma_per_sqrt_s"))
 
 
 @pytest.mark.slow  # about a minute per model: PyDDM solves ~300 likelihoods per fit

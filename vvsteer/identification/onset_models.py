@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 from scipy import optimize, stats
 
-from .onsets import OnsetData, first_passage_cdf, load_tracksim
+from .onsets import OnsetData, _smooth_cdf, first_passage_cdf, load_tracksim
 
 __all__ = ["FRAME_S", "LAPSE", "MODEL_NAMES", "PROFILE_CI_MODELS", "ModelFit", "OnsetModel", "Param", "bootstrap_ci",
            "build_models", "comparison_table", "default_ci", "fit_model", "interval_coverage", "loglik", "meets_goal", "observed_summary",
@@ -100,6 +100,10 @@ class OnsetModel:
         ``(values: dict, heading_deg: float) -> (tau_s, G)``: the first-passage CDF on a grid τ (s) from 0.
     engine : str
         What computes G (``scipy.stats.invgauss``, ``first_passage_cdf``, ``pyddm``).
+    smooth : bool, optional
+        Interpolate G between its grid points by a monotone cubic (PCHIP) instead of linearly (default False):
+        for the discrete accumulator's 10-ms grid, where linear interpolation puts a kink in the likelihood at
+        every grid crossing of a frame edge − t0.
     """
 
     name: str
@@ -107,6 +111,7 @@ class OnsetModel:
     params: tuple
     decision_cdf: object
     engine: str
+    smooth: bool = False
 
     @property
     def names(self):
@@ -117,6 +122,9 @@ class OnsetModel:
         tau, G = self.decision_cdf(values, heading_deg)
         t0 = values["t0_s"]
         st0 = values.get("st0_s", 0.0)
+        if st0 <= 1e-9 and self.smooth:
+            F = _smooth_cdf(G, float(tau[1] - tau[0]))
+            return lambda t: F(np.asarray(t, float) - t0)
         if st0 <= 1e-9:
             return lambda t: np.interp(np.asarray(t, float) - t0, tau, G, left=0.0, right=G[-1])
         # uniform spread of t0 on [t0 − s/2, t0 + s/2]: F(t) = (H(t − t0 + s/2) − H(t − t0 − s/2)) / s, H = ∫G
@@ -347,7 +355,7 @@ def build_models(names=None, data_dir: str | Path | None = None, headings_deg=(1
                      "corrected": "θ = corrected visual angle"}[src]
             kk = Param("k_per_rad_s", 1.0, 5000.0, 500.0 if src == "corrected" else 120.0, log=True)
             out[n] = OnsetModel(n, f"discrete accumulator A_i = A_(i−1) + kθ_iΔt + σ√Δt n_i, Δt = 0.01 s, {label}",
-                                (kk, s, t0), _discrete_G(inp), "vvsteer first_passage_cdf")
+                                (kk, s, t0), _discrete_G(inp), "vvsteer first_passage_cdf", smooth=True)
         else:
             t_in, theta = inputs["egocentric"]
             kind = {"ddm_egocentric": "plain", "leaky": "leaky", "gated": "gated", "collapsing": "collapsing",
@@ -538,7 +546,6 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
             break
     f_hat = f_best  # −log L at x̂ (nll clips, so nll(clip(x)) is nll(x))
     at = (xhat - lo < 1e-3) | (hi - xhat < 1e-3)
-    free = np.flatnonzero(~at)
     # A lower bound 0 of the (earliest) non-decision time, the leak or the gate is a limit of the parameter, not of
     # the model, which extends smoothly below it. At such a bound the others' uncertainty is that of the extended
     # likelihood (its Hessian over them and the bounded coordinate together): a Hessian with the bounded coordinate
@@ -572,7 +579,7 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
                 cis[p.name] = [p.from_x(max(xhat[i] - 1.959964 * sx, lo[i])), p.from_x(xhat[i] + 1.959964 * sx)]
     deviance_at = {}
     if ci == "profile" or profile_at:
-        for i in free:
+        for i in use:  # free, and at a lower bound 0 of t0, leak or gate (then one-sided: [bound, upper end])
             p = params[i]
             a = np.zeros(xhat.size)
             a[i] = 1.0
