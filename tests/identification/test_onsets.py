@@ -429,15 +429,18 @@ COVERAGE_TRUTHS = {
     "ddm_egocentric": {"k_per_rad_s": 110.0, "sigma_per_sqrt_s": 1.0, "t0_s": 0.13},
     "leaky": {"k_per_rad_s": 110.0, "sigma_per_sqrt_s": 1.0, "leak_per_s": 2.0, "t0_s": 0.13},
     "gated": {"k_per_rad_s": 110.0, "sigma_per_sqrt_s": 1.0, "gate_rad": 0.005, "t0_s": 0.13},
+    "discrete_egocentric": {"k_per_rad_s": 115.5981, "sigma_per_sqrt_s": 1.0009, "t0_s": 0.1294},
 }
 
 
-@pytest.mark.study  # 50 fits per model (Wald and profile), 2–6 min each on 2 cores (docs/real_data.md)
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(
-    strict=True, reason="measured 82–92 % (Wald), 84–90 % (profile): docs/real_data.md §2c")) if n == "t0_spread" else n
-    for n in COVERAGE_TRUTHS])
-def test_pyddm_model_interval_coverage(real_data, name):
-    """95 % intervals of each PyDDM onset model over 50 data sets simulated with the real design, each fitted from the
+_T0_SPREAD_FAILS = pytest.mark.xfail(strict=True, reason="82–92 % (Wald), 84–90 % (profile): docs/real_data.md §2c")
+
+
+@pytest.mark.study  # 50 fits per model (Wald and profile), 2–8 min each on 2 cores (docs/real_data.md)
+@pytest.mark.parametrize("name", [pytest.param(n, marks=_T0_SPREAD_FAILS) if n == "t0_spread" else n
+                                  for n in COVERAGE_TRUTHS])
+def test_onset_model_interval_coverage(real_data, name):
+    """95 % intervals of each onset model over 50 data sets simulated with the real design, each fitted from the
     model's default start like real data (docs/real_data.md §2c reports the measurement): the intervals of the
     method ``vvsteer onsets`` reports by default (``default_ci``: profile for leaky and collapsing, Wald otherwise)
     must cover each parameter at a rate compatible with 0.95 (a fit without an interval counts as a miss; two-sided

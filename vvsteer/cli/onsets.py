@@ -56,8 +56,8 @@ def _fit_one(path, name, data_dir, ci, group_pid=None, start=None, maxiter=300, 
     headings = sorted(set(np.round(np.degrees(d.heading_rad), 6).tolist()))
     model = M.build_models([name], data_dir, headings)[name]
     group = "pooled" if group_pid is None else f"participant {int(group_pid)}"
-    fit = M.fit_model(model, d, ci=M.default_ci(name) if ci == "auto" else ci, start=start, group=group, maxiter=maxiter, n_boot=n_boot, seed=seed,
-                      n_jobs=boot_jobs, progress=progress)
+    fit = M.fit_model(model, d, ci=M.default_ci(name) if ci == "auto" else ci, start=start, group=group,
+                      maxiter=maxiter, n_boot=n_boot, seed=seed, n_jobs=boot_jobs, progress=progress)
     out = fit.to_dict()
     out["description"] = model.description
     out["engine"] = model.engine
@@ -98,8 +98,8 @@ def run_onsets(path, models=DEFAULT_MODELS, ci="auto", per_participant="best", j
         ``models``, ``observed``, ``best``, ``comparison``, ``per_participant``, ``goal``, ``config``.
     """
     from vvsteer.identification import onset_models as M
-    from vvsteer.model.sweep import run_tasks
     from vvsteer.identification.onsets import load_onsets
+    from vvsteer.model.sweep import run_tasks
 
     path = Path(path)
     data = load_onsets(path)

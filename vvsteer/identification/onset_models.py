@@ -50,8 +50,8 @@ from scipy import optimize, stats
 from .onsets import OnsetData, _smooth_cdf, first_passage_cdf, load_tracksim
 
 __all__ = ["FRAME_S", "LAPSE", "MODEL_NAMES", "PROFILE_CI_MODELS", "ModelFit", "OnsetModel", "Param", "bootstrap_ci",
-           "build_models", "comparison_table", "default_ci", "fit_model", "interval_coverage", "loglik", "meets_goal", "observed_summary",
-           "predicted_summary", "simulate_onsets", "truncation_s"]
+           "build_models", "comparison_table", "default_ci", "fit_model", "interval_coverage", "loglik", "meets_goal",
+           "observed_summary", "predicted_summary", "simulate_onsets", "truncation_s"]
 
 #: Frame period of the onset data [s] (60 Hz).
 FRAME_S = 1.0 / 60.0
