@@ -200,8 +200,8 @@ def test_default_interval_method_per_model():
     from vvsteer.identification import onset_models as M
 
     assert set(M.PROFILE_CI_MODELS) <= set(M.MODEL_NAMES)
-    assert {n: M.default_ci(n) for n in ("wald", "leaky", "collapsing", "collapsing_t0_spread")} == {
-        "wald": "wald", "leaky": "profile", "collapsing": "profile", "collapsing_t0_spread": "wald"}
+    names = ("wald", "leaky", "collapsing", "discrete_corrected", "collapsing_t0_spread")
+    assert [M.default_ci(n) for n in names] == ["wald", "profile", "profile", "profile", "wald"]
 
 
 def test_model_family_builds_and_rejects_unknown_names(tmp_path):
@@ -442,7 +442,8 @@ _T0_SPREAD_FAILS = pytest.mark.xfail(strict=True, reason="82–92 % (Wald), 84�
 def test_onset_model_interval_coverage(real_data, name):
     """95 % intervals of each onset model over 50 data sets simulated with the real design, each fitted from the
     model's default start like real data (docs/real_data.md §2c reports the measurement): the intervals of the
-    method ``vvsteer onsets`` reports by default (``default_ci``: profile for leaky and collapsing, Wald otherwise)
+    method ``vvsteer onsets`` reports by default (``default_ci``: profile for leaky, collapsing and discrete_corrected,
+    Wald otherwise)
     must cover each parameter at a rate compatible with 0.95 (a fit without an interval counts as a miss; two-sided
     binomial test, p ≥ 0.01)."""
     from vvsteer.identification import onset_models as M

@@ -401,8 +401,8 @@ _EXTENDS_BELOW_ZERO = ("t0_s", "leak_per_s", "gate_rad")
 
 #: Interval method per model whose 95 % intervals covered the truth at about the nominal rate in the coverage
 #: measurement of docs/real_data.md §2c (50 simulated data sets with the real design): Wald intervals unless listed.
-#: The Wald intervals of these models covered 54–82 % there, their profile-likelihood intervals 92–100 %.
-PROFILE_CI_MODELS = ("leaky", "collapsing")
+#: The Wald intervals of these models covered 54–82 % there, their profile-likelihood intervals 88–100 %.
+PROFILE_CI_MODELS = ("discrete_corrected", "leaky", "collapsing")
 
 
 def default_ci(name: str) -> str:
