@@ -32,8 +32,7 @@ def register(subparsers) -> None:
     p.add_argument("--ci", choices=("auto", "wald", "profile", "bootstrap", "none"), default="auto",
                    help="95%% interval method of the pooled fits: auto (default) is each model's method whose coverage "
                         "was measured nominal (profile for leaky, collapsing and discrete_corrected, Wald otherwise); "
-                        "bootstrap resamples "
-                        "trials within heading")
+                        "bootstrap resamples trials within heading")
     p.add_argument("--n-boot", type=int, default=200, help="bootstrap resamples B (--ci bootstrap; default 200)")
     p.add_argument("--seed", type=int, default=0, help="root seed of the bootstrap (default 0)")
     p.add_argument("--per-participant", choices=("best", "none", "all"), default="best",

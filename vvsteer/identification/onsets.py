@@ -424,7 +424,7 @@ def first_passage_cdf(drift_per_s, sigma: float, dt_s: float, threshold: float =
 
     The model's own discrete accumulator (paper §2.1.2, upper threshold; the lower one at −1 is ignored, which is
     exact while the drift is positive and the lower crossings are negligible). The density of A is propagated on a
-    grid by FFT convolution with the Gaussian step kernel (``scipy.signal.fftconvolve``); mass at or above the
+    grid by FFT convolution with the Gaussian step kernel (``scipy.fft``); mass at or above the
     threshold is absorbed each step.
 
     Parameters
