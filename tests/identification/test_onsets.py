@@ -196,6 +196,24 @@ def test_vectorised_pyddm_inputs_give_model_solve_s_density(kind):
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
 
 
+def test_a_compiled_solver_that_disagrees_falls_back_to_model_solve(monkeypatch):
+    """If PyDDM's internal solver call ever changes, the models warn and solve through ``Model.solve``."""
+    import types
+
+    import pyddm
+
+    from vvsteer.identification.onset_models import _pyddm_G
+
+    real = pyddm.csolve.implicit_time  # Model.solve keeps its own reference to the real module
+    monkeypatch.setattr(pyddm, "csolve", types.SimpleNamespace(implicit_time=lambda *a: [r * 1.01 for r in real(*a)]))
+    t_in = _t_in()
+    theta = {1.0: np.full(t_in.size, np.radians(1.0))}
+    with pytest.warns(RuntimeWarning, match="does not match Model.solve"):
+        G = _pyddm_G("plain", t_in, theta, (1.0,))
+    v = {"k_per_rad_s": 100.0, "sigma_per_sqrt_s": 1.0}
+    np.testing.assert_array_equal(G(v, 1.0)[1], _pyddm_G("plain", t_in, theta, (1.0,), via_model=True)(v, 1.0)[1])
+
+
 def test_default_interval_method_per_model():
     from vvsteer.identification import onset_models as M
 

@@ -41,6 +41,7 @@ gets a one-sided interval.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -273,7 +274,10 @@ def _pyddm_G(kind, t_in, theta, headings, dx=0.01, dt=0.002, via_model=False):
     if via_model:
         return G_model
 
-    from pyddm import csolve
+    try:
+        from pyddm import csolve
+    except ImportError:  # a PyDDM without its compiled solver
+        return G_model
 
     th = {h: np.interp(tau, t_in, inputs[h]) for h in headings}  # = ego(h, t) at every t of the solver
     B0 = 1.0  # B(0) = max B(t): the grid spans ±1 for every kind
@@ -298,6 +302,17 @@ def _pyddm_G(kind, t_in, theta, headings, dx=0.01, dt=0.002, via_model=False):
         up, lo = res[0] * dt, res[1] * dt
         pdf = np.maximum(np.maximum(up, 0.0) / dt + np.maximum(lo, 0.0) / dt, 0.0)
         return tau, np.clip(np.cumsum(pdf) * dt, 0.0, 1.0)
+
+    # the compiled solver's calling convention is PyDDM's internal one: check it against Model.solve once
+    probe = {"k_per_rad_s": 120.0, "sigma_per_sqrt_s": 0.9, "leak_per_s": 0.5, "gate_rad": 0.002, "bound_tau_s": 1.0}
+    try:
+        same = np.allclose(G(probe, headings[0])[1], G_model(probe, headings[0])[1], rtol=0, atol=1e-10)
+    except (TypeError, ValueError, IndexError):
+        same = False
+    if not same:
+        warnings.warn(f"this PyDDM's compiled solver does not match Model.solve for the {kind!r} onset model; "
+                      "solving through Model.solve (slower)", RuntimeWarning, stacklevel=2)
+        return G_model
     return G
 
 
