@@ -451,6 +451,7 @@ COVERAGE_TRUTHS = {
 }
 
 
+# at ~6,000 trials σ and t0 of t0_spread are biased (finite sample: at four times the trials the intervals cover 98–100 %)
 _T0_SPREAD_FAILS = pytest.mark.xfail(strict=True, reason="82–92 % (Wald), 84–90 % (profile): docs/real_data.md §2c")
 
 
