@@ -999,29 +999,28 @@ def interval_coverage(model: OnsetModel, truth: dict, counts: dict, n_fits: int 
     tasks = [{"model": model, "truth": dict(truth), "counts": dict(counts), "seed": [seed, i], "start": start,
               "profile": profile} for i in range(n_fits)]
     fits = run_tasks(_coverage_fit, tasks, n_jobs=n_jobs, progress=progress, desc=f"coverage {model.name}")
+    def rate(covered):  # count, rate, Clopper–Pearson interval and the binomial test against 0.95
+        n_cov = int(sum(covered))
+        test = stats.binomtest(n_cov, n_fits, 0.95)
+        ci95 = test.proportion_ci(0.95, method="exact")
+        return {"covered": n_cov, "rate": n_cov / n_fits, "rate_ci95": [ci95.low, ci95.high]}, float(test.pvalue)
+
     per, binom = {}, {}
     for p in model.names:
-        cov = [f["ci"][p] is not None and f["ci"][p][0] <= truth[p] <= f["ci"][p][1] for f in fits]
         est = np.array([f["values"][p] for f in fits])
         se = np.array([f["stderr"][p] for f in fits], float)
-        test = stats.binomtest(int(sum(cov)), n_fits, 0.95)
-        ci95 = test.proportion_ci(0.95, method="exact")
-        per[p] = {"covered": int(sum(cov)), "rate": float(np.mean(cov)), "rate_ci95": [ci95.low, ci95.high],
-                  "no_interval": int(sum(f["ci"][p] is None for f in fits)),
-                  "at_bound": int(sum(f["at_bound"][p] for f in fits)), "mean": float(est.mean()),
-                  "sd": float(est.std(ddof=1)) if n_fits > 1 else float("nan"),
-                  "median_stderr": float(np.nanmedian(se)) if np.isfinite(se).any() else float("nan")}
-        binom[p] = float(test.pvalue)
+        per[p], binom[p] = rate(f["ci"][p] is not None and f["ci"][p][0] <= truth[p] <= f["ci"][p][1] for f in fits)
+        per[p].update({"no_interval": int(sum(f["ci"][p] is None for f in fits)),
+                       "at_bound": int(sum(f["at_bound"][p] for f in fits)), "mean": float(est.mean()),
+                       "sd": float(est.std(ddof=1)) if n_fits > 1 else float("nan"),
+                       "median_stderr": float(np.nanmedian(se)) if np.isfinite(se).any() else float("nan")})
     out = {"model": model.name, "n_fits": n_fits, "truth": dict(truth), "counts": {f"{h:g}": int(c) for h, c in
            counts.items()}, "seed": seed, "start": start, "per_parameter": per, "binom_p": binom, "fits": fits}
     if profile:
         out["profile"], out["profile_binom_p"] = {}, {}
         for p in model.names:
-            n_cov = sum(f["profile_deviance"].get(p, math.inf) <= 3.841459 for f in fits)
-            test = stats.binomtest(int(n_cov), n_fits, 0.95)
-            ci95 = test.proportion_ci(0.95, method="exact")
-            out["profile"][p] = {"covered": int(n_cov), "rate": n_cov / n_fits, "rate_ci95": [ci95.low, ci95.high]}
-            out["profile_binom_p"][p] = float(test.pvalue)
+            out["profile"][p], out["profile_binom_p"][p] = rate(
+                f["profile_deviance"].get(p, math.inf) <= 3.841459 for f in fits)
     return out
 
 
