@@ -265,6 +265,22 @@ def test_t0_spread_coordinates_make_the_earliest_non_decision_time_a_bound(tmp_p
     assert M._values_of(plain, M._x_of(plain, w)) == pytest.approx(w)
 
 
+def test_t0_spread_fit_is_not_trapped_at_the_earliest_onset(real_data):
+    """The earliest non-decision time has t0's own bounds, not one at the data's earliest onset, where the search was
+    trapped (the clipped likelihood is flat beyond a bound): on this data set, simulated at t0_spread's real-data
+    estimate, the fit from the default start stopped there, 27 log-L units below the optimum a fit from the truth
+    finds."""
+    from vvsteer.identification import onset_models as M
+
+    m = M.build_models(["t0_spread"], real_data / "steering_onsets")["t0_spread"]
+    truth = {"k_per_rad_s": 221.0672, "sigma_per_sqrt_s": 2.0458, "t0_s": 0.2705, "st0_s": 0.253}
+    d = M._simulate_design(m, truth, REAL_COUNTS, [2026, 5])
+    fit = M.fit_model(m, d, ci="none")
+    ref = M.fit_model(m, d, ci="none", start=truth)
+    assert not fit.at_bound["t0_s"] and fit.loglik == pytest.approx(ref.loglik, abs=0.5)
+    assert fit.values["t0_s"] - fit.values["st0_s"] / 2 < float(d.onset_s.min()) - M.FRAME_S / 2 - 0.005
+
+
 def test_simulated_onsets_include_the_likelihoods_lapses():
     """simulate_onsets draws from the stated observation model: a fraction ε of lapses uniform on (c, 2 s]."""
     from vvsteer.identification import onset_models as M
@@ -451,25 +467,27 @@ COVERAGE_TRUTHS = {
 }
 
 
-# at ~6,000 trials σ and t0 of t0_spread are biased (finite sample: at four times the trials the intervals cover 98–100 %)
-_T0_SPREAD_FAILS = pytest.mark.xfail(strict=True, reason="82–92 % (Wald), 84–90 % (profile): docs/real_data.md §2c")
+# t0_spread: 150 data sets at two truths, the one above and its real-data estimate (where fits used to be trapped at a
+# bound: docs/real_data.md §2c). Its first 50 sets at k = 110 (the seeds [2026, i] every model uses) covered 82–92 %,
+# the next 100 90–98 %; 150 measure the rate to about ±4 %.
+COVERAGE_CASES = [pytest.param(n, t, 150 if n == "t0_spread" else 50, id=n) for n, t in COVERAGE_TRUTHS.items()] + [
+    pytest.param("t0_spread", {"k_per_rad_s": 221.0672, "sigma_per_sqrt_s": 2.0458, "t0_s": 0.2705, "st0_s": 0.253},
+                 150, id="t0_spread-real_data_estimate")]
 
 
-@pytest.mark.study  # 50 fits per model (Wald and profile), 2–8 min each on 2 cores (docs/real_data.md)
-@pytest.mark.parametrize("name", [pytest.param(n, marks=_T0_SPREAD_FAILS) if n == "t0_spread" else n
-                                  for n in COVERAGE_TRUTHS])
-def test_onset_model_interval_coverage(real_data, name):
-    """95 % intervals of each onset model over 50 data sets simulated with the real design, each fitted from the
-    model's default start like real data (docs/real_data.md §2c reports the measurement): the intervals of the
-    method ``vvsteer onsets`` reports by default (``default_ci``: profile for leaky, collapsing and discrete_corrected,
-    Wald otherwise)
+@pytest.mark.study  # 50 fits per model (150 for t0_spread), Wald and profile, 2–8 min each on 2 cores
+@pytest.mark.parametrize("name, truth, n_fits", COVERAGE_CASES)
+def test_onset_model_interval_coverage(real_data, name, truth, n_fits):
+    """95 % intervals of each onset model over 50 data sets (150 for t0_spread) simulated with the real design, each
+    fitted from the model's default start like real data (docs/real_data.md §2c reports the measurement): the
+    intervals of the method ``vvsteer onsets`` reports by default (``default_ci``: profile for leaky, collapsing and
+    discrete_corrected, Wald otherwise)
     must cover each parameter at a rate compatible with 0.95 (a fit without an interval counts as a miss; two-sided
     binomial test, p ≥ 0.01)."""
     from vvsteer.identification import onset_models as M
 
     m = M.build_models([name], real_data / "steering_onsets")[name]
-    res = M.interval_coverage(m, COVERAGE_TRUTHS[name], REAL_COUNTS, n_fits=50, n_jobs=2, progress=False,
-                              profile=True)
+    res = M.interval_coverage(m, truth, REAL_COUNTS, n_fits=n_fits, n_jobs=2, progress=False, profile=True)
     rates, pvals = ((res["profile"], res["profile_binom_p"]) if M.default_ci(name) == "profile"
                     else (res["per_parameter"], res["binom_p"]))
     print(name, M.default_ci(name), {p: f"{v['covered']}/{res['n_fits']}" for p, v in rates.items()})

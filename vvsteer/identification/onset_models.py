@@ -348,7 +348,7 @@ def build_models(names=None, data_dir: str | Path | None = None, headings_deg=(1
     for key, fname in _INPUT_FILES.items():
         if data_dir is not None and (Path(data_dir) / fname).is_file():
             inputs[key] = load_tracksim(Path(data_dir) / fname)
-    t0 = Param("t0_s", 0.0, 0.158, 0.10)
+    t0 = Param("t0_s", 0.0, 0.5, 0.10)
     k = Param("k_per_rad_s", 1.0, 5000.0, 120.0, log=True)
     s = Param("sigma_per_sqrt_s", 0.05, 20.0, 0.9, log=True)
     st0 = Param("st0_s", 0.0, 0.3, 0.08)
@@ -521,14 +521,13 @@ def fit_model(model: OnsetModel, data: OnsetData, ci: str = "wald", start: dict 
         raise ValueError(f"ci must be 'wald', 'profile', 'bootstrap' or 'none', got {ci!r}")
     cells = _cells(data)
     c_s = truncation_s(data)
-    t_min = float(np.min(data.onset_s)) - FRAME_S / 2
     params = list(model.params)
     names = model.names
     sp = _spread_index(model)
-    # the earliest non-decision time (t0, or t0 − s_t0/2 with a spread) lies in [0, earliest onset bin)
+    # The earliest non-decision time (t0, or t0 − s_t0/2 with a spread) keeps t0's own bounds [0, 0.5 s]. A bound at
+    # the data's earliest onset trapped the search: beyond a bound the clipped likelihood is flat, and for t0_spread
+    # at its real-data estimate 14 of 150 simulated fits stopped there, 19–38 log-L units below the optimum inside.
     xb = [p.x_bounds for p in params]
-    it0 = names.index("t0_s")
-    xb[it0] = (0.0, t_min - 1e-3 if sp else min(xb[it0][1], t_min - 1e-3))
     lo, hi = np.array([b[0] for b in xb]), np.array([b[1] for b in xb])
     vals0 = {p.name: p.start for p in params}
     vals0.update(start or {})
