@@ -449,6 +449,14 @@ def test_onsets_per_participant_fits_do_not_depend_on_jobs(real_data, tmp_path):
     for r in rows:
         assert r["n_trials"] == sum(r["observed"][h]["n"] for h in r["observed"])
         assert isinstance(r["meets_goal"], bool)
+    prof = run_onsets(csv, models=("wald",), per_participant="best", jobs=2, participant_ci="profile")
+    assert prof["config"]["participant_ci"] == "profile" and one["config"]["participant_ci"] == "wald"
+    for r, w in zip(prof["per_participant"]["wald"], rows):
+        assert r["ci_method"] == "profile" and r["loglik"] == w["loglik"]
+        for p, v in r["parameters"].items():
+            assert v["ci"][0] < v["value"] < v["ci"][1], (r["group"], p, v)
+    with pytest.raises(ValueError, match="participant_ci"):
+        run_onsets(csv, models=("wald",), participant_ci="bootstrap")
 
 
 # the real design: trials per heading before the early-response exclusion, as in magnitudedata.csv

@@ -37,6 +37,9 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="root seed of the bootstrap (default 0)")
     p.add_argument("--per-participant", choices=("best", "none", "all"), default="best",
                    help="per-participant fits of the best model (default), none, or every model")
+    p.add_argument("--participant-ci", choices=("wald", "profile"), default="wald",
+                   help="95%% intervals of the per-participant fits: wald (default; at about 350 trials they cover "
+                        "80-92 %% for collapsing_t0_spread) or profile (92-98 %%, about 30 s more per participant)")
     p.add_argument("--jobs", type=int, default=2, help="parallel fits (default 2)")
     p.add_argument("--out", default=None, help="folder for onsets.json, the comparison table and figures")
     p.add_argument("--json", action="store_true", help="print the result JSON")
@@ -68,7 +71,7 @@ def _fit_one(path, name, data_dir, ci, group_pid=None, start=None, maxiter=300, 
 
 
 def run_onsets(path, models=DEFAULT_MODELS, ci="auto", per_participant="best", jobs=2, out=None, n_boot=200,
-               seed=0, progress=False) -> dict:
+               seed=0, progress=False, participant_ci="wald") -> dict:
     """Fit the models (pooled, then per participant) and write the tables and figures.
 
     Parameters
@@ -91,6 +94,10 @@ def run_onsets(path, models=DEFAULT_MODELS, ci="auto", per_participant="best", j
         ``jobs`` workers, otherwise the models do.
     progress : bool, optional
         Progress bars of the pooled and per-participant fits.
+    participant_ci : {"wald", "profile"}, optional
+        Interval method of the per-participant fits (default ``"wald"``; docs/real_data.md §2c: at a participant's
+        ~350 trials the Wald intervals of ``collapsing_t0_spread`` cover 80–92 %, the profile intervals 92–98 %, at
+        about 30 s more per participant).
 
     Returns
     -------
@@ -101,6 +108,8 @@ def run_onsets(path, models=DEFAULT_MODELS, ci="auto", per_participant="best", j
     from vvsteer.identification.onsets import load_onsets
     from vvsteer.model.sweep import run_tasks
 
+    if participant_ci not in ("wald", "profile"):
+        raise ValueError(f"participant_ci must be 'wald' or 'profile', got {participant_ci!r}")
     path = Path(path)
     data = load_onsets(path)
     M.build_models(models, path.parent)  # validates names and inputs before any work
@@ -127,7 +136,7 @@ def run_onsets(path, models=DEFAULT_MODELS, ci="auto", per_participant="best", j
             st["t0_s"] = min(st["t0_s"], tmin - 0.03)
             tasks.append((name, pid, st))
     if tasks:
-        rows = run_tasks(_fit_one, [dict(common, name=n, ci="wald", group_pid=pid, start=st, maxiter=200)
+        rows = run_tasks(_fit_one, [dict(common, name=n, ci=participant_ci, group_pid=pid, start=st, maxiter=200)
                                     for n, pid, st in tasks], n_jobs=jobs, progress=progress,
                          desc="per-participant fits")
         for (n, pid, _), r in zip(tasks, rows):
@@ -142,7 +151,8 @@ def run_onsets(path, models=DEFAULT_MODELS, ci="auto", per_participant="best", j
                  "per_participant": {n: {"n_meet": int(sum(r["meets_goal"] for r in rows_)),
                                          "n_participants": len(rows_)} for n, rows_ in per.items()}},
         "per_participant": per,
-        "config": {"models": list(models), "ci": ci, "per_participant": per_participant, "jobs": jobs,
+        "config": {"models": list(models), "ci": ci, "per_participant": per_participant,
+                   "participant_ci": participant_ci, "jobs": jobs,
                    "frame_s": M.FRAME_S, "solver_window_s": M.T_DUR_S, "seed": None,
                    "note": "deterministic (no random numbers); Nelder–Mead from fixed starts",
                    "wall_time_s": None, "cpu_count": os.cpu_count()},
@@ -274,7 +284,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.n_boot < 2:
         raise ValueError(f"--n-boot must be at least 2, got {args.n_boot}")
     res = run_onsets(args.file, models, args.ci, args.per_participant, args.jobs, args.out, args.n_boot, args.seed,
-                     progress=progress_enabled(args))
+                     progress=progress_enabled(args), participant_ci=args.participant_ci)
     if args.json:
         print(json.dumps(res, indent=1))
     else:

@@ -798,14 +798,18 @@ class _Profile:
         when it does not reach it within 64 standard errors)."""
         out = []
         for sgn, edge in ((-1, self.edges[0]), (1, self.edges[1])):
-            inner, step = self.yhat, 2.0 * self.sy
+            inner, d_inner, step = self.yhat, 0.0, 2.0 * self.sy
             while True:
                 b = self.yhat + sgn * step
                 b = max(b, edge) if sgn < 0 else min(b, edge)
-                if self.deviance(b) >= level_deviance:
+                d_b = self.deviance(b)
+                if d_b >= level_deviance:
+                    # the bracket's ends keep the deviances found for them: a warm-started inner search need not
+                    # return the same value twice, and a re-evaluated end could lose the sign change
+                    ends = {inner: d_inner - level_deviance, b: d_b - level_deviance}
                     lo_, hi_ = sorted((inner, b))
-                    out.append(optimize.brentq(lambda y: self.deviance(y) - level_deviance, lo_, hi_,
-                                               xtol=1e-3 * self.sy))
+                    out.append(optimize.brentq(lambda y: ends[y] if y in ends else self.deviance(y) - level_deviance,
+                                               lo_, hi_, xtol=1e-3 * self.sy))
                     break
                 if b == edge:
                     out.append(edge)
@@ -813,7 +817,7 @@ class _Profile:
                 if step > 64 * self.sy:
                     out.append(None)
                     break
-                inner, step = b, 2.0 * step
+                inner, d_inner, step = b, d_b, 2.0 * step
         return out
 
 
