@@ -39,7 +39,7 @@ def register(subparsers) -> None:
                    help="per-participant fits of the best model (default), none, or every model")
     p.add_argument("--participant-ci", choices=("wald", "profile"), default="wald",
                    help="95%% intervals of the per-participant fits: wald (default; at about 350 trials they cover "
-                        "80-92 %% for collapsing_t0_spread) or profile (92-98 %%, about 30 s more per participant)")
+                        "80-92 %% for collapsing_t0_spread) or profile (92-98 %%, 25-41 s per participant instead of 2 s)")
     p.add_argument("--jobs", type=int, default=2, help="parallel fits (default 2)")
     p.add_argument("--out", default=None, help="folder for onsets.json, the comparison table and figures")
     p.add_argument("--json", action="store_true", help="print the result JSON")
