@@ -81,7 +81,7 @@ def run_onsets(path, models=DEFAULT_MODELS, ci="auto", per_participant="best", j
     models : sequence of str, optional
         Model names (:data:`vvsteer.identification.onset_models.MODEL_NAMES`).
     ci : {"auto", "wald", "profile", "bootstrap", "none"}, optional
-        Interval method of the pooled fits (the per-participant fits use Wald intervals); ``"auto"`` (default) is
+        Interval method of the pooled fits (the per-participant fits use ``participant_ci``); ``"auto"`` (default) is
         :func:`vvsteer.identification.onset_models.default_ci` of each model.
     per_participant : {"best", "none", "all"}, optional
         Which models to fit per participant.
@@ -97,7 +97,7 @@ def run_onsets(path, models=DEFAULT_MODELS, ci="auto", per_participant="best", j
     participant_ci : {"wald", "profile"}, optional
         Interval method of the per-participant fits (default ``"wald"``; docs/real_data.md §2c: at a participant's
         ~350 trials the Wald intervals of ``collapsing_t0_spread`` cover 80–92 %, the profile intervals 92–98 %, at
-        about 30 s more per participant).
+        25–41 s per participant instead of about 2 s).
 
     Returns
     -------

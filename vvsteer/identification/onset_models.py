@@ -123,10 +123,10 @@ class OnsetModel:
         tau, G = self.decision_cdf(values, heading_deg)
         t0 = values["t0_s"]
         st0 = values.get("st0_s", 0.0)
-        if st0 <= 1e-9 and self.smooth:
-            F = _smooth_cdf(G, float(tau[1] - tau[0]))
-            return lambda t: F(np.asarray(t, float) - t0)
         if st0 <= 1e-9:
+            if self.smooth:
+                F = _smooth_cdf(G, float(tau[1] - tau[0]))
+                return lambda t: F(np.asarray(t, float) - t0)
             return lambda t: np.interp(np.asarray(t, float) - t0, tau, G, left=0.0, right=G[-1])
         # uniform spread of t0 on [t0 − s/2, t0 + s/2]: F(t) = (H(t − t0 + s/2) − H(t − t0 − s/2)) / s, H = ∫G
         dtau = np.diff(tau)
@@ -1002,6 +1002,7 @@ def interval_coverage(model: OnsetModel, truth: dict, counts: dict, n_fits: int 
     tasks = [{"model": model, "truth": dict(truth), "counts": dict(counts), "seed": [seed, i], "start": start,
               "profile": profile} for i in range(n_fits)]
     fits = run_tasks(_coverage_fit, tasks, n_jobs=n_jobs, progress=progress, desc=f"coverage {model.name}")
+
     def rate(covered):  # count, rate, Clopper–Pearson interval and the binomial test against 0.95
         n_cov = int(sum(covered))
         test = stats.binomtest(n_cov, n_fits, 0.95)
