@@ -19,6 +19,10 @@ BATCHES = {
     "intermittent_kalman": "b9ac063116f46a7a",
     "continuous_kalman": "e2e474c00ad4458a",
     "lqg": "6951886c4c024b5f",
+    # recorded 2026-12-18, when arc_small_angle took ψ itself instead of atan2(sin ψ, cos ψ) of the
+    # kernel's rotated cos/sin (docs/benchmarks.md, fifth session)
+    "intermittent_small_angle": "1ee1276130523a97",
+    "continuous_small_angle": "2ac2869aed4d6049",
 }
 #: sha256 of the numeric content of the quick reproduction's results.json and claims.
 REPRODUCE_QUICK = "1d2144c29ae331cb"
@@ -47,8 +51,11 @@ def batch(name):
         from vvsteer.model.lqg import LQGDriver
 
         return LQGDriver(SteeringConfig(perception="kalman")).simulate(N, seed=11, alpha=ALPHAS, record=2)
-    driver, _, perception = name.partition("_")
-    cfg = SteeringConfig(driver=driver, perception=perception or "cue_integration")
+    driver, _, rest = name.partition("_")
+    if rest == "small_angle":
+        cfg = SteeringConfig(driver=driver, kinematics="small_angle", omega_star_mode="arc_small_angle")
+    else:
+        cfg = SteeringConfig(driver=driver, perception=rest or "cue_integration")
     return model.simulate(cfg, N, seed=11, alpha=ALPHAS, record=2)
 
 

@@ -116,3 +116,18 @@ def test_driver_functions():
         simulate_intermittent_numpy(seeds, SteeringConfig(driver="continuous"))
     with pytest.raises(ValueError, match="continuous"):
         simulate_continuous_numpy(seeds, SteeringConfig())
+
+
+def test_python_control_peer_equals_engine():
+    """The benchmark's python-control peer (``forced_response`` of the discrete closed loop) is the engine's
+    small-angle continuous driver, run by run on the same noise."""
+    from vvsteer.bench import SMALL_ANGLE, control_run
+
+    cfg = SteeringConfig(driver="continuous", alpha=0.7, **SMALL_ANGLE)
+    r = simulate(cfg, n_runs=6, seed=21)
+    got = [control_run(cfg, s) for s in run_seeds(21, 6)]
+    assert [g["n_samples"] for g in got] == list(r.n_samples)
+    for key in ("J_path", "J_steer", "J_tot"):
+        np.testing.assert_allclose([g[key] for g in got], getattr(r, key), rtol=1e-12)
+    with pytest.raises(ValueError, match="kinematics='small_angle'"):
+        control_run(SteeringConfig(driver="continuous"), run_seeds(21, 1)[0])

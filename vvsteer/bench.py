@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from .model import SteeringConfig, prepare, run_prepared, run_seeds, per_run_values
+from .model import SteeringConfig, per_run_values, prepare, run_prepared, run_seeds, simulate
 from .model.drivers import ENGINE_DRIVERS
 from .model.engine.dispatch import CHUNK, ChunkBuffers, fill_chunk, noise_block_sizes, noise_block_tiers
 from .model.engine.lockstep import run_lockstep
@@ -25,7 +25,7 @@ from .model.engine.streams import RunStreams, draw_noise
 from .model.primitives import motor_primitive_rate, prediction_primitive
 from .model.vehicle import discretise, steady_state_yaw_gain, vehicle_from_config
 
-__all__ = ["DRIVERS", "SPEED_ROUNDS", "benchmark", "engine_breakdown", "format_benchmark", "plain_run"]
+__all__ = ["DRIVERS", "SMALL_ANGLE", "SPEED_ROUNDS", "benchmark", "control_run", "engine_breakdown", "format_benchmark", "plain_run"]
 
 
 def plain_run(config: SteeringConfig, seed_sequence) -> dict:
@@ -116,6 +116,49 @@ def plain_run(config: SteeringConfig, seed_sequence) -> dict:
             "predicted": np.array(Pp_log)}
 
 
+def control_run(config: SteeringConfig, seed_sequence, loop_system=None) -> dict:
+    """One continuous-driver run as python-control's ``forced_response`` of the discrete closed loop.
+
+    The peer a control engineer would write: ``linear.continuous_loop(config).state_space()`` (the
+    small-angle loop of the continuous driver, so ``kinematics="small_angle"`` and
+    ``omega_star_mode="arc_small_angle"``) driven by the preview target y*(X_i + vT_P) and the cue noise on
+    Δδ_i, w_i = −K(W_vis σ_vis ν_vis,i + W_ves σ_ves ν_ves,i), with the engine's noise numbers. Step 0, which
+    the state-space form (state z_{i−1}) does not reach, is written out. ``loop_system`` reuses a
+    prebuilt ``(ContinuousLoop, StateSpace)`` pair.
+    """
+    import control as ct
+
+    from .model.linear import continuous_loop, small_angle_positions
+
+    c = config
+    if (c.driver, c.kinematics, c.omega_star_mode) != ("continuous", "small_angle", "arc_small_angle"):
+        raise ValueError("control_run needs driver='continuous', kinematics='small_angle' and "
+                         f"omega_star_mode='arc_small_angle', not {c.driver!r}, {c.kinematics!r}, "
+                         f"{c.omega_star_mode!r}")
+    loop, sys = loop_system if loop_system is not None else (lambda m: (m, m.state_space()))(continuous_loop(c))
+    n_sense, n_motor = noise_block_sizes(prepare(config))
+    sense, _ = draw_noise(seed_sequence, n_sense, n_motor)
+    v, T_P, A_p, D, dt = c.speed_m_s, c.T_P_s, c.path_amplitude_m, c.cone_spacing_m, c.dt_s
+    X = small_angle_positions(c.n_cones * D, v, dt)
+    n = X.size
+    y_star = A_p * np.sin(np.pi * X / D)
+    y_target = A_p * np.sin(np.pi * (X + v * T_P) / D)
+    sig = loop.noise_factor
+    w = -loop.K_s * sig * (c.W_vis * c.sigma_vis_rad_s * sense[0:2 * n:2]
+                           + (1.0 - c.W_vis) * c.sigma_ves_rad_s * sense[1:2 * n:2])
+    z0 = np.zeros(loop.n_states)
+    z0[0], z0[1] = 0.0, math.atan(A_p * math.pi / D)  # start_state "tangent"
+    om_star0 = loop.preview_gain * ((y_target[0] - z0[0]) - v * T_P * z0[1]) / (v * T_P ** 2)
+    z0[loop.index_delta_error] = loop.K_s * om_star0 + w[0]
+    resp = ct.forced_response(sys, U=np.vstack([y_target[1:], w[1:]]), X0=z0)
+    Y = np.concatenate([[z0[0]], resp.outputs[0]])
+    ddot = np.concatenate([[0.0], resp.outputs[1]])
+    J_path = float(np.mean((Y - y_star) ** 2))
+    J_steer = float(np.sum(ddot ** 2) * loop.steer_cost_factor / (n * dt))
+    return {"J_path": J_path, "J_steer": J_steer, "J_tot": c.k_path * J_path + c.k_steer_effective * J_steer,
+            "n_samples": n}
+
+
 def _best_times(fns, repeat: int = 3, after_round=None) -> list[float]:
     """Best wall time of each function over ``repeat`` rounds, the functions taking turns in each round
     (so a change in the machine's load affects them alike)."""
@@ -189,35 +232,63 @@ def engine_breakdown(config: SteeringConfig, n_runs: int = 256, repeat: int = 3)
     return {"noise_us_per_run": 1e6 * best[0] / n_runs, "loop_us_per_run": 1e6 * best[1] / n_runs}
 
 
-#: Rounds of the engine/plain-loop comparison; in each, both drivers' engine batch and plain loop run
-#: in turn, so the rounds spread over several seconds and a slow phase of a shared host is unlikely to
-#: cover all of them.
+#: Rounds of the engine/peer comparison; in each, every case's engine batch and peers run in turn, so the
+#: rounds spread over several seconds and a slow phase of a shared host is unlikely to cover all of them.
 SPEED_ROUNDS = 5
 DRIVERS = ENGINE_DRIVERS
+#: The small-angle options (linearised kinematics and ω̂*) of the frequency and OCP views.
+SMALL_ANGLE = {"kinematics": "small_angle", "omega_star_mode": "arc_small_angle"}
+
+
+def _cases() -> dict:
+    """Benchmark cases: each driver with the default options, and with the small-angle ones."""
+    cases = {drv: SteeringConfig(driver=drv) for drv in DRIVERS}
+    cases.update({f"{drv}_small_angle": SteeringConfig(driver=drv, **SMALL_ANGLE) for drv in DRIVERS})
+    return cases
+
+
+def _control_batch(config: SteeringConfig, n_runs: int):
+    """A function simulating ``n_runs`` continuous runs with python-control (``control_run``, one call a run)."""
+    from .model.linear import continuous_loop
+
+    loop = continuous_loop(config)
+    pair = (loop, loop.state_space())
+    seeds = run_seeds(12345, n_runs)
+    return lambda: [control_run(config, s, pair) for s in seeds]
 
 
 def benchmark(n_runs: int = 1000, n_plain: int = 10, scaling=(1, 4, 16), progress: bool = True) -> dict:
-    """Runs per second of the engine, the plain loop and the numpy peer, both drivers, in this process (best
-    round); ``numpy_{driver}_noise_us_per_run`` is the part of a numpy-peer run spent drawing its numbers.
+    """Runs per second of the engine and of its peers, in this process (best round of ``SPEED_ROUNDS``).
 
-    ``scaling`` reports the engine's wall time for ``n × 100`` runs to check linear cost.
+    Cases: each driver with the default options (engine, plain loop ``plain_run``, numpy peer) and with the
+    small-angle options (engine, numpy peer; for the continuous driver also python-control's
+    ``forced_response``, ``control_run``, over ``n_plain`` runs). ``speedup_<case>`` is against the plain
+    loop, ``speedup_vs_numpy_<case>`` against the numpy peer, ``speedup_vs_control_continuous_small_angle``
+    against python-control. ``<driver>_noise_us_per_run`` / ``_loop_us_per_run`` split the engine's time
+    per run (``engine_breakdown``); ``numpy_<driver>_noise_us_per_run`` is the numpy peer's time drawing
+    its numbers. ``scaling`` reports the engine's wall time for ``m × 100`` runs
+    (``<driver>_scaling_wall_s``) and for runs ``m`` times as long (``m × 5`` cones, 100 runs;
+    ``<driver>_step_scaling_wall_s``, with the steps per run in ``<driver>_step_scaling_steps``), to check
+    that the cost is linear in runs and in steps.
     """
     from tqdm import tqdm
 
-    out: dict = {"n_runs": n_runs, "n_plain_runs": n_plain, "n_numpy_runs": n_runs, "speed_rounds": SPEED_ROUNDS,
-                 "noise_fast_path": RunStreams().fast, "noise_path": RunStreams().path}
+    out: dict = {"n_runs": n_runs, "n_plain_runs": n_plain, "n_numpy_runs": n_runs, "n_control_runs": n_plain,
+                 "speed_rounds": SPEED_ROUNDS, "noise_fast_path": RunStreams().fast, "noise_path": RunStreams().path}
     plain_seeds = run_seeds(12345, n_plain)
-    fns = []
-    for drv in DRIVERS:
-        cfg = SteeringConfig(driver=drv)
-        fns += [_engine_batch(cfg, n_runs), lambda cfg=cfg: [plain_run(cfg, s) for s in plain_seeds],
-                _numpy_batch(cfg, n_runs)]
+    fns = {}
+    for name, cfg in _cases().items():
+        fns[name] = _engine_batch(cfg, n_runs)
+        fns[f"numpy_{name}"] = _numpy_batch(cfg, n_runs)
+        if name in DRIVERS:
+            fns[f"plain_{name}"] = lambda cfg=cfg: [plain_run(cfg, s) for s in plain_seeds]
+    fns["control_continuous_small_angle"] = _control_batch(_cases()["continuous_small_angle"], n_plain)
+    keys = list(fns)
     with tqdm(total=SPEED_ROUNDS + 2 * len(DRIVERS), desc="bench", disable=not progress) as bar:
-        times = _best_times(fns, SPEED_ROUNDS, after_round=bar.update)
-        for q, drv in enumerate(DRIVERS):
-            out[f"{drv}_runs_per_s"] = n_runs / times[3 * q]
-            out[f"plain_{drv}_runs_per_s"] = n_plain / times[3 * q + 1]
-            out[f"numpy_{drv}_runs_per_s"] = n_runs / times[3 * q + 2]
+        times = dict(zip(keys, _best_times([fns[k] for k in keys], SPEED_ROUNDS, after_round=bar.update)))
+        for k, t in times.items():
+            n = n_plain if k.startswith(("plain_", "control_")) else n_runs
+            out[f"{k}_runs_per_s"] = n / t
         for drv in DRIVERS:
             cfg = SteeringConfig(driver=drv)
             for key, us in engine_breakdown(cfg, min(n_runs, 256)).items():
@@ -227,33 +298,51 @@ def benchmark(n_runs: int = 1000, n_plain: int = 10, scaling=(1, 4, 16), progres
             sizes = [100 * m for m in scaling]
             wall = _best_times([_engine_batch(cfg, n) for n in sizes], repeat=2)
             out[f"{drv}_scaling_wall_s"] = {str(n): t for n, t in zip(sizes, wall)}
+            longer = [cfg.replace(n_cones=5 * m) for m in scaling]
+            wall = _best_times([_engine_batch(c, 100) for c in longer], repeat=2)
+            out[f"{drv}_step_scaling_wall_s"] = {str(m): t for m, t in zip(scaling, wall)}
+            out[f"{drv}_step_scaling_steps"] = {str(m): int(simulate(c, n_runs=1, seed=0).n_samples[0])
+                                                for m, c in zip(scaling, longer)}
             bar.update()
-    for drv in DRIVERS:
-        out[f"speedup_{drv}"] = out[f"{drv}_runs_per_s"] / out[f"plain_{drv}_runs_per_s"]
-        out[f"speedup_vs_numpy_{drv}"] = out[f"{drv}_runs_per_s"] / out[f"numpy_{drv}_runs_per_s"]
+    for name in _cases():
+        if name in DRIVERS:
+            out[f"speedup_{name}"] = out[f"{name}_runs_per_s"] / out[f"plain_{name}_runs_per_s"]
+        out[f"speedup_vs_numpy_{name}"] = out[f"{name}_runs_per_s"] / out[f"numpy_{name}_runs_per_s"]
+    out["speedup_vs_control_continuous_small_angle"] = (out["continuous_small_angle_runs_per_s"]
+                                                        / out["control_continuous_small_angle_runs_per_s"])
     return out
 
 
 def format_benchmark(b: dict) -> str:
-    lines = [f"{'driver':<14}{'engine runs/s':>15}{'plain runs/s':>14}{'speed-up':>10}"]
-    for drv in DRIVERS:
-        lines.append(f"{drv:<14}{b[f'{drv}_runs_per_s']:>15.0f}{b[f'plain_{drv}_runs_per_s']:>14.1f}"
-                     f"{b[f'speedup_{drv}']:>9.0f}x")
-    for drv in DRIVERS:
-        lines.append(f"numpy peer ({b['n_numpy_runs']} runs as arrays), {drv}: {b[f'numpy_{drv}_runs_per_s']:.0f} "
-                     f"runs/s ({1e6 / b[f'numpy_{drv}_runs_per_s']:.0f} us per run, of which drawing the numbers "
-                     f"{b[f'numpy_{drv}_noise_us_per_run']:.0f}); the engine is "
-                     f"{b[f'speedup_vs_numpy_{drv}']:.1f}x faster")
+    """The benchmark as text: one row per case and peer, then where an engine run's time goes."""
+    lines = [f"{'case':<28}{'engine runs/s':>14}{'numpy peer':>12}{'engine/numpy':>14}{'plain loop':>12}"
+             f"{'engine/plain':>14}"]
+    for name in _cases():
+        plain = (f"{b[f'plain_{name}_runs_per_s']:>12.1f}{b[f'speedup_{name}']:>13.0f}x" if name in DRIVERS
+                 else f"{'':>12}{'':>14}")
+        lines.append(f"{name:<28}{b[f'{name}_runs_per_s']:>14.0f}{b[f'numpy_{name}_runs_per_s']:>12.0f}"
+                     f"{b[f'speedup_vs_numpy_{name}']:>13.1f}x{plain}")
+    lines.append(f"python-control forced_response, continuous_small_angle: "
+                 f"{b['control_continuous_small_angle_runs_per_s']:.1f} runs/s; the engine is "
+                 f"{b['speedup_vs_control_continuous_small_angle']:.0f}x faster")
     for drv in DRIVERS:
         total = 1e6 / b[f"{drv}_runs_per_s"]
         noise, loop = b[f"{drv}_noise_us_per_run"], b[f"{drv}_loop_us_per_run"]
         lines.append(f"per {drv} run: {total:.0f} us = noise and inputs {noise:.0f} + compiled loop {loop:.0f} "
-                     f"+ rest {total - noise - loop:.0f}")
+                     f"+ rest {total - noise - loop:.0f}; the numpy peer draws its numbers in "
+                     f"{b[f'numpy_{drv}_noise_us_per_run']:.0f} us per run")
     for drv in DRIVERS:
         sc = b[f"{drv}_scaling_wall_s"]
         base_t = next(iter(sc.values()))
         ratios = ", ".join(f"{n} runs: {t:.3f} s ({t / base_t:.1f}x)" for n, t in sc.items())
-        lines.append(f"linear cost, {drv}: {ratios}")
+        lines.append(f"linear cost in runs, {drv}: {ratios}")
+        sc, steps = b[f"{drv}_step_scaling_wall_s"], b[f"{drv}_step_scaling_steps"]
+        base_t = next(iter(sc.values()))
+        ratios = ", ".join(f"{steps[m]} steps: {t:.3f} s ({t / base_t:.1f}x)" for m, t in sc.items())
+        lines.append(f"linear cost in steps (100 runs), {drv}: {ratios}")
+    for key in ("cpu_model", "load_average_1min"):
+        if key in b:
+            lines.append(f"{key}: {b[key]}")
     if not b["noise_fast_path"]:
         lines.append("noise: numpy's PCG64 seeding or state layout was not recognised; each run used the "
                      "public (slower) state setter")

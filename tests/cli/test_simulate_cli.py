@@ -45,8 +45,16 @@ def test_bench_smoke(capsys):
                 "plain_continuous_runs_per_s", "speedup_intermittent", "speedup_continuous",
                 "intermittent_noise_us_per_run", "intermittent_loop_us_per_run",
                 "continuous_noise_us_per_run", "continuous_loop_us_per_run", "numpy_intermittent_runs_per_s",
-                "numpy_continuous_runs_per_s", "speedup_vs_numpy_intermittent", "speedup_vs_numpy_continuous"):
+                "numpy_continuous_runs_per_s", "speedup_vs_numpy_intermittent", "speedup_vs_numpy_continuous",
+                "intermittent_small_angle_runs_per_s", "numpy_continuous_small_angle_runs_per_s",
+                "speedup_vs_numpy_intermittent_small_angle", "speedup_vs_numpy_continuous_small_angle",
+                "control_continuous_small_angle_runs_per_s", "speedup_vs_control_continuous_small_angle"):
         assert out[key] > 0
+    for drv in ("intermittent", "continuous"):  # steps per run 1×, 4×, 16×
+        steps = out[f"{drv}_step_scaling_steps"]
+        assert list(steps) == ["1", "4", "16"] and 15 < steps["16"] / steps["1"] < 17
+        assert all(t > 0 for t in out[f"{drv}_step_scaling_wall_s"].values())
+    assert len(out["load_average_1min"]) == 2
     assert out["n_numpy_runs"] == 8 and isinstance(out["cpu_model"], str) and out["cpu_model"]
 
 

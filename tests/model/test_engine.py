@@ -75,9 +75,9 @@ def test_slalom_path_and_start():
 def test_desired_yaw_rate_forms_agree_for_small_angles():
     v, T_P = 19.444, 1.8
     X, Y, psi, y_t = 0.0, 0.1, 0.01, 0.4
-    arc = desired_yaw_rate(X, Y, math.cos(psi), math.sin(psi), y_t, v, T_P, 0)
-    small = desired_yaw_rate(X, Y, math.cos(psi), math.sin(psi), y_t, v, T_P, 1)
-    bearing = desired_yaw_rate(X, Y, math.cos(psi), math.sin(psi), y_t, v, T_P, 2)
+    arc = desired_yaw_rate(X, Y, psi, math.cos(psi), math.sin(psi), y_t, v, T_P, 0)
+    small = desired_yaw_rate(X, Y, psi, math.cos(psi), math.sin(psi), y_t, v, T_P, 1)
+    bearing = desired_yaw_rate(X, Y, psi, math.cos(psi), math.sin(psi), y_t, v, T_P, 2)
     assert arc == pytest.approx(small, rel=1e-3)
     assert bearing == pytest.approx(arc / 2, rel=1e-2)  # the bearing form is half as aggressive
 
@@ -94,7 +94,7 @@ def test_compiled_divisions_follow_numpy_semantics():
 
     with np.errstate(all="ignore"):
         assert math.isnan(arc_yaw_rate(0.0, 0.0, 19.4))
-        assert math.isnan(desired_yaw_rate(0.0, 0.0, 1.0, 0.0, 0.0, 19.4, 0.0, 1))
+        assert math.isnan(desired_yaw_rate(0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 19.4, 0.0, 1))
         assert math.isinf(continuous_rate(1.0, 0.0))
         assert vestibular_cue(1.0, 0.0, 0.0, True) == 0.0
     few = simulate(SteeringConfig(), n_runs=17, seed=3)  # lock-step kernel with 15 unused rows

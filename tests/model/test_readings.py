@@ -9,7 +9,7 @@ from vvsteer.model import SteeringConfig, prepare, run_seeds, simulate
 from vvsteer.model import engine as E
 from vvsteer.model.primitives import prediction_primitive
 from vvsteer.model.simulator import LOCKSTEP_MIN_RUNS
-from vvsteer.model.task import OMEGA_STAR_MODES, course_direction, desired_yaw_rate, table_path
+from vvsteer.model.task import OMEGA_STAR_MODES, course_angle, course_direction, desired_yaw_rate, table_path
 
 # ----------------------------------------------------------------------------- runs past the step limit
 #: configurations whose runs oscillate (heading swinging towards ±90°) without leaving the 10 m band, so
@@ -89,8 +89,9 @@ def test_course_omega_star_is_heading_omega_star_at_course_angle(mode):
             chi = psi + math.atan2(v_y, v)
             cc, sc = course_direction(c, s, v, v_y)
             assert (cc, sc) == pytest.approx((math.cos(chi), math.sin(chi)), abs=1e-15)
-            assert desired_yaw_rate(X, Y, cc, sc, y_t, v, T_P, m) == pytest.approx(
-                desired_yaw_rate(X, Y, math.cos(chi), math.sin(chi), y_t, v, T_P, m), rel=1e-12)
+            assert course_angle(psi, v, v_y) == chi
+            assert desired_yaw_rate(X, Y, course_angle(psi, v, v_y), cc, sc, y_t, v, T_P, m) == pytest.approx(
+                desired_yaw_rate(X, Y, chi, math.cos(chi), math.sin(chi), y_t, v, T_P, m), rel=1e-12)
 
 
 def test_course_reference_in_a_run():

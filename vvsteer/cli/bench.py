@@ -41,10 +41,11 @@ def run(args) -> int:
         raise ValueError("--runs and --plain-runs must be >= 1")
     if args.out:
         check_out_file(args.out)
+    load_before = os.getloadavg()[0]
     b = benchmark(args.runs, args.plain_runs, progress=progress_enabled(args))
     b["cpu_count"] = os.cpu_count()
     b["cpu_model"] = cpu_model()
-    b["load_average_1min"] = os.getloadavg()[0]
+    b["load_average_1min"] = [load_before, os.getloadavg()[0]]  # before and after
     if args.out:
         atomic_write_json(args.out, b)
     if args.json:

@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["DesiredPath", "OMEGA_STAR_MODES", "PATH_SINE", "PATH_TABLE", "START_STATES", "arc_small_angle_yaw_rate",
-           "arc_yaw_rate", "course_direction", "desired_yaw_rate", "path_y", "preview_offset", "slalom_path",
+           "arc_yaw_rate", "course_angle", "course_direction", "desired_yaw_rate", "path_y", "preview_offset", "slalom_path",
            "slalom_with_lead_in", "table_path"]
 
 PATH_SINE, PATH_TABLE = 0, 1
@@ -110,19 +110,21 @@ def path_y(x, kind, amplitude, half_wavelength, dx, table):
 
 
 @njit(cache=True, error_model="numpy")
-def desired_yaw_rate(X, Y, cos_psi, sin_psi, y_target, v, T_P, mode):
+def desired_yaw_rate(X, Y, psi, cos_psi, sin_psi, y_target, v, T_P, mode):
     """ω̂* (rad/s): the yaw rate that takes the vehicle back to the path in preview time T_P.
 
     ``y_target`` = y*(X + vT_P).  mode 0 "arc": the circular arc tangent to the heading through
     the target, ω* = 2vΔy/(Δx²+Δy²); 1 "arc_small_angle": 2[(y_t − Y) − vT_P ψ]/(vT_P²);
-    2 "bearing": atan2(Δy, Δx)/T_P (paper §2.1.1). (cos_psi, sin_psi) are those of the heading ψ, or of the
-    course χ (``course_direction``) under ``omega_star_reference="course"``, which puts χ for ψ in all three.
+    2 "bearing": atan2(Δy, Δx)/T_P (paper §2.1.1). ``psi`` (rad) is the heading ψ and (cos_psi, sin_psi)
+    its cos and sin, or all three the course χ's (``course_direction``, ``course_angle``) under
+    ``omega_star_reference="course"``, which puts χ for ψ in all three forms. Mode 1 uses the angle,
+    the others its cos and sin.
     """
     if mode == 0:
         dx, dy = preview_offset(Y, cos_psi, sin_psi, y_target, v, T_P)
         return arc_yaw_rate(dx, dy, v)
     if mode == 1:
-        return arc_small_angle_yaw_rate(Y, math.atan2(sin_psi, cos_psi), y_target, v, T_P)
+        return arc_small_angle_yaw_rate(Y, psi, y_target, v, T_P)
     dx, dy = preview_offset(Y, cos_psi, sin_psi, y_target, v, T_P)
     return math.atan2(dy, dx) / T_P
 
@@ -133,6 +135,12 @@ def arc_small_angle_yaw_rate(Y, psi, y_target, v, T_P):
     dxw = v * T_P
     dyw = y_target - Y
     return 2.0 * (dyw - dxw * psi) / (v * T_P * T_P)
+
+
+@njit(cache=True)
+def course_angle(psi, v, v_y):
+    """The course χ = ψ + β (rad), β = atan2(v_y, v): the angle of ``course_direction``."""
+    return psi + math.atan2(v_y, v)
 
 
 @njit(cache=True)

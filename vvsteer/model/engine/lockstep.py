@@ -26,8 +26,8 @@ from numba import njit
 
 from ..controllers import accumulator_step, continuous_rate, needed_adjustment
 from ..perception import integrate_cues, vestibular_cue
-from ..task import (PATH_SINE, arc_small_angle_yaw_rate, arc_yaw_rate, course_direction, desired_yaw_rate, path_y,
-                    preview_offset)
+from ..task import (PATH_SINE, arc_small_angle_yaw_rate, arc_yaw_rate, course_angle, course_direction,
+                    desired_yaw_rate, path_y, preview_offset)
 from ..vehicle import kinematics_step, vehicle_step
 from .scalar import ROTATE_SERIES_MAX, _rotate, _rotate_series, run_flags, write_run_outputs
 from .slots import *  # noqa: F401,F403  the slot constants (P_*, I_*, O_*), N_STEP_MAX, KERNEL_CACHE
@@ -37,7 +37,7 @@ __all__ = ["CHUNK", "run_lockstep"]
 #: Runs per chunk (per kernel call). A compile-time constant here, in the module that compiles the
 #: loops over it: numba's cache does not see changes to globals imported from other modules.
 CHUNK = 32
-_N_ROWS = 58  # rows of W named in run_lockstep
+_N_ROWS = 57  # rows of W named in run_lockstep
 
 
 @njit(cache=KERNEL_CACHE)
@@ -86,7 +86,7 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
     (X, Y, psi, cps, sps, cX, sX, cX_old, sX_old, cps_old, sps_old, h_X, h_psi, vy, r, delta, ddot_prev, A,
      eps_now, Pp_now, nu_vis, nu_ves, nu_star, nu_acc, last_adj, km, fire, alive, n_end, diverged, diverged_at,
      exhausted, sum_e2, steer, ssq_vis, ssq_ves, sum_r2, peak_r, alpha, W_vis, W_ves, K, k, K_code, T_P, sig_vis,
-     sig_ves, rescale, cP, sP, y_star, y_t, om_star, om_vis, om_ves, P_now, R_res, psi_ref) = W[:_N_ROWS]
+     sig_ves, rescale, cP, sP, y_star, y_t, om_star, om_vis, om_ves, P_now, R_res) = W[:_N_ROWS]
     for j in range(L):
         alpha[j], W_vis[j], W_ves[j] = prm[j, P_ALPHA], prm[j, P_WVIS], prm[j, P_WVES]
         K[j], k[j], K_code[j], T_P[j] = prm[j, P_K], prm[j, P_KACC], prm[j, P_KCODE], prm[j, P_TP]
@@ -233,20 +233,18 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
         if course:  # ω̂* with the course χ = ψ + atan2(v_y, v) for ψ
             for j in range(L):
                 c_ref, s_ref = course_direction(cps[j], sps[j], v, vy[j])
-                om_star[j] = desired_yaw_rate(X[j], Y[j], c_ref, s_ref, y_t[j], v, T_P[j], omode)
+                om_star[j] = desired_yaw_rate(X[j], Y[j], course_angle(psi[j], v, vy[j]), c_ref, s_ref, y_t[j], v,
+                                              T_P[j], omode)
         elif omode == 0:
             for j in range(L):
                 dx, dy = preview_offset(Y[j], cps[j], sps[j], y_t[j], v, T_P[j])
                 om_star[j] = arc_yaw_rate(dx, dy, v)
-        elif omode == 1:  # the heading atan2(sin ψ, cos ψ) in a loop of its own (a libm call per run, and only
-            # for running runs), so that the rest vectorises
+        elif omode == 1:
             for j in range(L):
-                psi_ref[j] = math.atan2(sps[j], cps[j]) if alive[j] != 0.0 else 0.0
-            for j in range(L):
-                om_star[j] = arc_small_angle_yaw_rate(Y[j], psi_ref[j], y_t[j], v, T_P[j])
+                om_star[j] = arc_small_angle_yaw_rate(Y[j], psi[j], y_t[j], v, T_P[j])
         else:
             for j in range(L):
-                om_star[j] = desired_yaw_rate(X[j], Y[j], cps[j], sps[j], y_t[j], v, T_P[j], omode)
+                om_star[j] = desired_yaw_rate(X[j], Y[j], psi[j], cps[j], sps[j], y_t[j], v, T_P[j], omode)
         if star_noise:
             for j in range(L):
                 om_star[j] += sig_star * nu_star[j]

@@ -20,7 +20,7 @@ from numba import njit
 
 from ..controllers import accumulator_step, continuous_rate, needed_adjustment
 from ..perception import integrate_cues, vestibular_cue
-from ..task import PATH_SINE, course_direction, desired_yaw_rate, path_y
+from ..task import PATH_SINE, course_angle, course_direction, desired_yaw_rate, path_y
 from ..vehicle import kinematics_step, vehicle_step
 from .slots import *  # noqa: F401,F403  the slot constants (P_*, I_*, L_*, O_*), N_STEP_MAX, KERNEL_CACHE
 
@@ -331,9 +331,9 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
         # --- task: desired yaw rate ----------------------------------------------------------------
         if course:  # ω̂* with the course χ = ψ + atan2(v_y, v) for ψ
             c_ref, s_ref = course_direction(cps, sps, v, vy)
-            om_star = desired_yaw_rate(X, Y, c_ref, s_ref, y_t, v, T_P, omode)
+            om_star = desired_yaw_rate(X, Y, course_angle(psi, v, vy), c_ref, s_ref, y_t, v, T_P, omode)
         else:
-            om_star = desired_yaw_rate(X, Y, cps, sps, y_t, v, T_P, omode)
+            om_star = desired_yaw_rate(X, Y, psi, cps, sps, y_t, v, T_P, omode)
         # --- perception ----------------------------------------------------------------------------
         nu_vis = sig_vis * noise_sense[ks]
         nu_ves = sig_ves * noise_sense[ks + 1]
