@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from vvsteer.model import SteeringConfig, prepare, simulate
-from vvsteer.model.simulator import LOCKSTEP_MIN_RUNS, MOTOR_BLOCK, MOTOR_FIRST
+from vvsteer.model.simulator import CHUNK, LOCKSTEP_MIN_RUNS, MOTOR_BLOCK, MOTOR_FIRST, noise_block_tiers
 
 CASES = [
     {},
@@ -71,6 +71,36 @@ def test_first_motor_draw_does_not_change_results(monkeypatch):
     whole = simulate(c, k.size, seed=4, k=k)
     for name in ("J_tot", "n_adjustments", "n_samples", "ssq_vis"):
         np.testing.assert_array_equal(getattr(staged, name), getattr(whole, name), err_msg=name)
+
+
+def test_batch_that_needs_the_whole_motor_block_skips_the_first_draw(monkeypatch):
+    """When most runs of the first chunks need more than MOTOR_FIRST motor numbers, the batch's other
+    runs go straight to the whole block: fewer runs simulated twice, the same numbers."""
+    import vvsteer.model.engine.dispatch as S
+
+    c = SteeringConfig(k=1500.0)  # about 350 adjustments per run
+    tried = []
+    run_chunk = S.run_chunk
+    monkeypatch.setattr(S, "run_chunk", lambda *a: (tried.append((a[5][1], len(a[3]))), run_chunk(*a))[1])
+    staged = simulate(c, 4 * CHUNK, seed=9)
+    first = sum(n for m, n in tried if m == MOTOR_FIRST)
+    assert first == CHUNK and (staged.n_adjustments > MOTOR_FIRST).all()  # one chunk, then the whole block
+    monkeypatch.setattr(S, "MOTOR_FIRST", MOTOR_BLOCK)
+    whole = simulate(c, 4 * CHUNK, seed=9)
+    for name in ("J_tot", "n_adjustments", "n_samples", "ssq_vis"):
+        np.testing.assert_array_equal(getattr(staged, name), getattr(whole, name), err_msg=name)
+
+
+def test_motor_block_grows_with_the_run_length():
+    """A run n times as long gets n motor blocks (and n first draws), so a long run is simulated once."""
+    from vvsteer.model.engine.dispatch import MOTOR_BLOCK_STEPS, motor_block_size
+
+    assert motor_block_size(3290) == MOTOR_BLOCK and motor_block_size(MOTOR_BLOCK_STEPS + 1) == 2 * MOTOR_BLOCK
+    tiers = noise_block_tiers(prepare(SteeringConfig(n_cones=40)))
+    assert tiers[0][1] == 4 * MOTOR_FIRST and tiers[1][1] == 4 * MOTOR_BLOCK
+    assert noise_block_tiers(prepare(SteeringConfig(driver="continuous")))[0][1] == 1  # no motor noise
+    r = simulate(SteeringConfig(n_cones=60), 12, seed=5)  # about 730 adjustments per run
+    assert (r.n_adjustments > MOTOR_BLOCK).any() and not r.diverged.any()
 
 
 def test_configurations_outside_lockstep_use_scalar_kernel():

@@ -33,8 +33,9 @@ from .packing import NO_ESTIMATOR, Prepared, batch_params, estimator_for, scaled
 from .scalar import row_prefixes, run_kernel
 from .streams import RunStreams
 
-__all__ = ["CHUNK", "LOCKSTEP_MIN_RUNS", "MOTOR_BLOCK", "MOTOR_FIRST", "ChunkBuffers", "fill_chunk",
-           "noise_block_sizes", "noise_block_tiers", "run_chunk", "run_prepared", "seed_record", "with_motion"]
+__all__ = ["CHUNK", "LOCKSTEP_MIN_RUNS", "MOTOR_BLOCK", "MOTOR_BLOCK_STEPS", "MOTOR_FIRST", "ChunkBuffers",
+           "fill_chunk", "motor_block_size", "noise_block_sizes", "noise_block_tiers", "run_chunk", "run_prepared",
+           "seed_record", "with_motion"]
 
 
 def seed_record(ss: SeedSequence) -> dict:
@@ -43,14 +44,22 @@ def seed_record(ss: SeedSequence) -> dict:
             "spawn_key": list(ss.spawn_key)}
 
 
-#: Motor numbers per intermittent run (one per adjustment): the default driver makes about 120
-#: adjustments on the 10-cone slalom, 180 at k = 500 and 280 at k = 1000 (the reproduction's grids
-#: reach k = 2000). A run that needs more is repeated with the large blocks
-#: (``noise_block_sizes(..., extra=True)``).
+#: Motor numbers per intermittent run (one per adjustment) for each started MOTOR_BLOCK_STEPS steps of
+#: its nominal length: the default driver makes about 120 adjustments on the 10-cone slalom (3 290 steps),
+#: 180 at k = 500, 260 at k = 1000 and 470 at k = 2000. A run that needs more is repeated with the
+#: large blocks (``noise_block_sizes(..., extra=True)``).
 MOTOR_BLOCK = 512
-#: Motor numbers drawn at first: the first ones of the run's MOTOR_BLOCK. A run that makes more
-#: adjustments is repeated with the whole block, which gives it the same numbers it would have had.
+MOTOR_BLOCK_STEPS = 4096
+#: Motor numbers drawn at first (per MOTOR_BLOCK_STEPS steps, as MOTOR_BLOCK): the first ones of the run's
+#: motor block. A run that makes more adjustments is repeated with the whole block, which gives it the
+#: same numbers it would have had; so does a batch that sends its runs to the whole block at once
+#: (``run_prepared``, when most runs of its first chunks need it).
 MOTOR_FIRST = 256
+
+
+def motor_block_size(n_steps: int) -> int:
+    """Motor numbers of a run of ``n_steps`` nominal steps: MOTOR_BLOCK per started MOTOR_BLOCK_STEPS."""
+    return MOTOR_BLOCK * max(1, -(-n_steps // MOTOR_BLOCK_STEPS))
 
 
 def noise_block_sizes(prep, extra: bool = False) -> tuple[int, int]:
@@ -63,7 +72,7 @@ def noise_block_sizes(prep, extra: bool = False) -> tuple[int, int]:
     n_steps = int(prep.iprm[E.I_NMAX]) if extra else prep.n_nominal + 64
     if c.driver == "continuous":
         return per_step * n_steps, 1
-    return per_step * n_steps, (n_steps if extra else MOTOR_BLOCK)
+    return per_step * n_steps, (n_steps if extra else motor_block_size(n_steps))
 
 
 def noise_block_tiers(prep) -> list[tuple[int, int]]:
@@ -75,7 +84,8 @@ def noise_block_tiers(prep) -> list[tuple[int, int]]:
     drawn nor read, so that the kernels' check for the next step's numbers passes up to n_max).
     """
     s, m = noise_block_sizes(prep)
-    tiers = [(s, MOTOR_FIRST), (s, m)] if m > MOTOR_FIRST else [(s, m)]
+    first = MOTOR_FIRST * (m // MOTOR_BLOCK)
+    tiers = [(s, first), (s, m)] if 0 < first < m else [(s, m)]
     return tiers + [noise_block_sizes(prep, extra=True)]
 
 
@@ -273,7 +283,12 @@ def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False
             continue
         n = len(queue[tier])  # a batch too small for the lock-step kernel needs only n rows
         buf = ChunkBuffers(prep, blocks, CHUNK if n >= LOCKSTEP_MIN_RUNS else n)
+        n_motor_only = 0  # runs of this tier that need the next tier's longer motor block
         for start in range(0, n, CHUNK):
+            if tier == 0 and len(tiers) > 2 and 2 * n_motor_only > start:
+                # most runs so far needed the whole motor block: the rest go straight to it (same numbers)
+                queue[1] += queue[0][start:]
+                break
             idx = queue[tier][start:start + CHUNK]
             out, adj, ts = run_chunk(prep, seeds, values, idx, n_rec, blocks, buf, batch)
             done = out[:, E.O_EXHAUSTED] == 0
@@ -289,6 +304,7 @@ def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False
                     timeseries[idx[j]] = ts[j]
             for j in np.flatnonzero(~done):
                 motor_only = out[j, E.O_NADJ] >= blocks[1] and tiers[tier + 1][0] == blocks[0]
+                n_motor_only += motor_only
                 queue[tier + 1 if motor_only else -1].append(idx[j])
         buf.release()
     ended = np.flatnonzero(outs[:, E.O_MOTION_ENDED] > 0)
