@@ -103,6 +103,22 @@ def test_motor_block_grows_with_the_run_length():
     assert (r.n_adjustments > MOTOR_BLOCK).any() and not r.diverged.any()
 
 
+@pytest.mark.parametrize("driver", ["intermittent", "continuous"])
+def test_long_runs_are_simulated_once(monkeypatch, driver):
+    """A run longer than its nominal steps by the mean of 1 − cos ψ (83 steps over 80 cones, more than the
+    old slack of 64) still fits its nominal blocks (slack 1.5 %), so it is not simulated a second time."""
+    import vvsteer.model.engine.dispatch as S
+
+    tried = []
+    run_chunk = S.run_chunk
+    monkeypatch.setattr(S, "run_chunk", lambda *a: (tried.append(len(a[3])), run_chunk(*a))[1])
+    cfg = SteeringConfig(driver=driver, n_cones=80)
+    r = simulate(cfg, LOCKSTEP_MIN_RUNS, seed=3)
+    assert sum(tried) == LOCKSTEP_MIN_RUNS and not r.diverged.any()
+    assert (r.n_samples > prepare(cfg).n_nominal + 64).all()
+    assert S.block_steps(3215) == 3215 + 64 and S.block_steps(25715) == 25715 + 386
+
+
 def test_configurations_outside_lockstep_use_scalar_kernel():
     assert not prepare(SteeringConfig(perception="kalman")).lockstep
     assert not prepare(SteeringConfig(cueing={"washout_break_hz": 0.1, "washout_order": 1})).lockstep

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.random import SeedSequence
 
 from .config import SteeringConfig
-from .engine.dispatch import (CHUNK, LOCKSTEP_MIN_RUNS, MOTOR_BLOCK, MOTOR_FIRST, motor_block_size,
+from .engine.dispatch import (CHUNK, LOCKSTEP_MIN_RUNS, MOTOR_BLOCK, MOTOR_FIRST, block_steps, motor_block_size,
                               noise_block_sizes, noise_block_tiers, run_prepared, seed_record)
 from .engine.packing import PER_RUN, Prepared, batch_params, per_run_values, prepare
 from .result import RUN_ARRAYS, SimulationResult, concat_results
@@ -155,7 +155,8 @@ def estimate_memory_bytes(config: SteeringConfig | None, n_runs: int, record: bo
     chunk = min(n_runs, CHUNK)
     # sensory numbers per step: two cues, ω̂* noise, accumulator noise, one for a lateral channel
     per_step = 3 + int(config.omega_star_noise) + int(config.sigma_n > 0)
-    buffers = 8 * chunk * (per_step * (n_steps + 64) + motor_block_size(n_steps + 64) + 2 * n_max + E.N_PRM + E.N_IPRM + n_max)
+    blocks = block_steps(n_steps)
+    buffers = 8 * chunk * (per_step * blocks + motor_block_size(blocks) + 2 * n_max + E.N_PRM + E.N_IPRM + n_max)
     # a chunk that records any run holds the series of all its rows while it runs
     series = 8 * E.N_SIG * (n_rec * n_steps + (min(n_runs, CHUNK) * n_max if n_rec else 0))
     setup = 0

@@ -19,6 +19,7 @@ A recording shorter than the nominal run is refused before any run; a run that g
 from __future__ import annotations
 
 import dataclasses
+import math
 import threading
 from functools import lru_cache
 
@@ -34,7 +35,7 @@ from .scalar import row_prefixes, run_kernel
 from .streams import RunStreams
 
 __all__ = ["CHUNK", "LOCKSTEP_MIN_RUNS", "MOTOR_BLOCK", "MOTOR_BLOCK_STEPS", "MOTOR_FIRST", "ChunkBuffers",
-           "fill_chunk", "motor_block_size", "noise_block_sizes", "noise_block_tiers", "run_chunk", "run_prepared",
+           "block_steps", "fill_chunk", "motor_block_size", "noise_block_sizes", "noise_block_tiers", "run_chunk", "run_prepared",
            "seed_record", "with_motion"]
 
 
@@ -62,6 +63,18 @@ def motor_block_size(n_steps: int) -> int:
     return MOTOR_BLOCK * max(1, -(-n_steps // MOTOR_BLOCK_STEPS))
 
 
+#: Steps a run's blocks hold beyond its nominal length n_nominal (the steps at full speed straight along
+#: the track): at least 64, and 1.5 % of n_nominal. A run takes longer than n_nominal by about the mean
+#: of 1 − cos ψ along it, 0.33 % on the default slalom (11 steps of 3 215; 83 over 80 cones), so a long run
+#: would otherwise outlast its blocks and be simulated again with the large ones.
+BLOCK_SLACK_STEPS, BLOCK_SLACK_FRACTION = 64, 0.015
+
+
+def block_steps(n_nominal: int) -> int:
+    """Steps of a run's nominal noise blocks: n_nominal + max(BLOCK_SLACK_STEPS, ⌈1.5 % n_nominal⌉)."""
+    return n_nominal + max(BLOCK_SLACK_STEPS, math.ceil(BLOCK_SLACK_FRACTION * n_nominal))
+
+
 def noise_block_sizes(prep, extra: bool = False) -> tuple[int, int]:
     """(sensory, motor) numbers of a run's stream: enough for a nominal run, or (``extra``) for the longest.
 
@@ -69,7 +82,7 @@ def noise_block_sizes(prep, extra: bool = False) -> tuple[int, int]:
     """
     c = prep.config
     per_step = 2 + int(c.omega_star_noise) + int(c.sigma_n > 0) + int(prep.lat_prm[E.L_ON] != 0)
-    n_steps = int(prep.iprm[E.I_NMAX]) if extra else prep.n_nominal + 64
+    n_steps = int(prep.iprm[E.I_NMAX]) if extra else block_steps(prep.n_nominal)
     if c.driver == "continuous":
         return per_step * n_steps, 1
     return per_step * n_steps, (n_steps if extra else motor_block_size(n_steps))
