@@ -73,18 +73,20 @@ def test_first_motor_draw_does_not_change_results(monkeypatch):
         np.testing.assert_array_equal(getattr(staged, name), getattr(whole, name), err_msg=name)
 
 
-def test_batch_that_needs_the_whole_motor_block_skips_the_first_draw(monkeypatch):
-    """When most runs of the first chunks need more than MOTOR_FIRST motor numbers, the batch's other
-    runs go straight to the whole block: fewer runs simulated twice, the same numbers."""
+@pytest.mark.parametrize("changes, first_runs", [({"k": 1500.0}, 0), ({"threshold": 0.25}, CHUNK)])
+def test_runs_that_need_the_whole_motor_block_skip_the_first_draw(monkeypatch, changes, first_runs):
+    """Runs expected to need more than the first MOTOR_FIRST motor numbers (k = 1500: about 350 adjustments)
+    take the whole block at once; so do a batch's other runs when most runs of its first chunks needed it
+    (threshold 0.25 at k = 300: about 300). Fewer runs are simulated twice, and the numbers are the same."""
     import vvsteer.model.engine.dispatch as S
 
-    c = SteeringConfig(k=1500.0)  # about 350 adjustments per run
+    c = SteeringConfig(**changes)
     tried = []
     run_chunk = S.run_chunk
     monkeypatch.setattr(S, "run_chunk", lambda *a: (tried.append((a[5][1], len(a[3]))), run_chunk(*a))[1])
     staged = simulate(c, 4 * CHUNK, seed=9)
-    first = sum(n for m, n in tried if m == MOTOR_FIRST)
-    assert first == CHUNK and (staged.n_adjustments > MOTOR_FIRST).all()  # one chunk, then the whole block
+    assert sum(n for m, n in tried if m == MOTOR_FIRST) == first_runs
+    assert (staged.n_adjustments > MOTOR_FIRST).all()
     monkeypatch.setattr(S, "MOTOR_FIRST", MOTOR_BLOCK)
     whole = simulate(c, 4 * CHUNK, seed=9)
     for name in ("J_tot", "n_adjustments", "n_samples", "ssq_vis"):

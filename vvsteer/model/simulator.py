@@ -14,8 +14,8 @@ import numpy as np
 from numpy.random import SeedSequence
 
 from .config import SteeringConfig
-from .engine.dispatch import (CHUNK, LOCKSTEP_MIN_RUNS, MOTOR_BLOCK, MOTOR_FIRST, block_steps, motor_block_size,
-                              noise_block_sizes, noise_block_tiers, run_prepared, seed_record)
+from .engine.dispatch import (CHUNK, LOCKSTEP_MIN_RUNS, MOTOR_BLOCK, MOTOR_FIRST, block_steps, expected_adjustments,
+                              motor_block_size, noise_block_sizes, noise_block_tiers, run_prepared, seed_record)
 from .engine.packing import PER_RUN, Prepared, batch_params, per_run_values, prepare
 from .result import RUN_ARRAYS, SimulationResult, concat_results
 
@@ -57,8 +57,6 @@ ADJ_ENTRY_BYTES = 280
 #: ``vvsteer.io.LARGE_RUNS`` runs; above, the lists and the columns of the run table (no JSON lists).
 JSON_RUN_BYTES = 1800
 TABLE_RUN_BYTES = 1000
-#: Steps per intermittent adjustment of the default driver on the slalom (about 120 in 3215 steps).
-STEPS_PER_ADJUSTMENT = 26.0
 
 
 def _check_seed(seed) -> None:
@@ -145,7 +143,7 @@ def estimate_memory_bytes(config: SteeringConfig | None, n_runs: int, record: bo
     n_rec = validate_record(record, n_runs)
     n_steps, n_max = _steps(config)
     if config.driver == "intermittent":
-        n_adj = min(n_max, n_steps / STEPS_PER_ADJUSTMENT * max(1.0, config.k / 300.0) ** 0.7)
+        n_adj = min(n_max, float(expected_adjustments(n_steps, config.k)))
     else:
         n_adj = 0.0
     row = 8 * (E.N_OUT + E.N_PRM + E.N_IPRM + len(PER_RUN) + len(RUN_ARRAYS) + 8)

@@ -35,7 +35,7 @@ from .scalar import row_prefixes, run_kernel
 from .streams import RunStreams
 
 __all__ = ["CHUNK", "LOCKSTEP_MIN_RUNS", "MOTOR_BLOCK", "MOTOR_BLOCK_STEPS", "MOTOR_FIRST", "ChunkBuffers",
-           "block_steps", "fill_chunk", "motor_block_size", "noise_block_sizes", "noise_block_tiers", "run_chunk", "run_prepared",
+           "STEPS_PER_ADJUSTMENT", "block_steps", "expected_adjustments", "fill_chunk", "motor_block_size", "noise_block_sizes", "noise_block_tiers", "run_chunk", "run_prepared",
            "seed_record", "with_motion"]
 
 
@@ -56,6 +56,16 @@ MOTOR_BLOCK_STEPS = 4096
 #: same numbers it would have had; so does a batch that sends its runs to the whole block at once
 #: (``run_prepared``, when most runs of its first chunks need it).
 MOTOR_FIRST = 256
+
+
+#: Steps per intermittent adjustment of the default driver on the slalom (about 120 in 3215 steps at k = 300).
+STEPS_PER_ADJUSTMENT = 26.0
+
+
+def expected_adjustments(n_steps, k):
+    """Rough adjustments of an intermittent run of ``n_steps`` steps at accumulator gain k (1/s):
+    n_steps/26 · max(1, k/300)^0.7 (measured 122, 258 and 473 at k = 300, 1000 and 2000 on the slalom)."""
+    return n_steps / STEPS_PER_ADJUSTMENT * np.maximum(1.0, np.asarray(k, float) / 300.0) ** 0.7
 
 
 def motor_block_size(n_steps: int) -> int:
@@ -289,6 +299,9 @@ def run_prepared(prep: Prepared, seeds, values: dict, record: bool | int = False
     timeseries: list = [None] * n_rec
     tiers = noise_block_tiers(prep)
     queue = [list(range(n_runs))] + [[] for _ in tiers[1:]]  # runs to simulate with each tier's blocks
+    if len(tiers) > 2:  # runs likely to need more than the first motor numbers take the whole block at once
+        likely = expected_adjustments(prep.n_nominal, np.asarray(values["k"], float)) > 0.75 * tiers[0][1]
+        queue[:2] = [np.flatnonzero(~likely).tolist(), np.flatnonzero(likely).tolist()]
     batch = batch_params(prep, values)
     W_vis_used = batch[2]
     for tier, blocks in enumerate(tiers):
