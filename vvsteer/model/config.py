@@ -539,7 +539,10 @@ def per_run_values(config: SteeringConfig, n_runs: int, overrides: dict) -> dict
     values = {}
     for name in PER_RUN:
         o = OPTIONS[name]
-        arr = _per_run_array(o, overrides.get(name, getattr(config, name)), n_runs)
+        if name not in overrides:  # the config's own value, checked when the config was built
+            values[name] = np.full(n_runs, getattr(config, name), bool if o.kind == "bool" else float)
+            continue
+        arr = _per_run_array(o, overrides[name], n_runs)
         if o.kind != "bool":
             arr = arr.astype(float)
             if not np.all(np.isfinite(arr)):

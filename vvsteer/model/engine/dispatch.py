@@ -262,7 +262,8 @@ def run_chunk(prep: Prepared, seeds, values: dict, idx: list, n_rec: int, blocks
     ts = [None] * m
     for j in np.flatnonzero(record_rows):
         n = int(out[j, E.O_N])
-        ts[j] = {name: rec[j, :n, q].copy() for q, name in enumerate(E.SIGNALS)}
+        series = rec[j, :n].T.copy()  # one copy, a contiguous row per signal
+        ts[j] = dict(zip(E.SIGNALS, series))
     return out[:m].copy(), adj, ts
 
 
