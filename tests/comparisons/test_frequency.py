@@ -81,14 +81,28 @@ def test_continuous_analytic_response_agrees_with_empirical_estimate():
     assert np.max(np.abs(emp.closed_loop[band][low] / Tc[low] - 1.0)) < 0.08
 
 
+def _driver_relative_error(r):
+    """Normalised random error of Ĉ = Ĝ(y_t, δ)/Ĝ(y_t, Δδ) per line: each H1 estimate's
+    √(1 − γ²)/(|γ|√(2 n_d)) (Bendat & Piersol, Random Data), combined as independent."""
+    n_d = r.n_used_runs * (int(r.multisine.n_periods) - 1)  # segments averaged (the first period is dropped)
+    eps = lambda g2: np.sqrt((1.0 - g2) / (2.0 * n_d * g2))
+    return np.hypot(eps(r.coherence["d"]), eps(r.coherence["dd"]))
+
+
 def test_intermittent_describing_function_is_reproducible_across_seeds():
-    """Two independent seed sets give the same describing function (a consistent estimate)."""
+    """Two independent seed sets give the same describing function (a consistent estimate): at every line
+    of the band the two estimates differ by less than 4 of their combined standard errors.
+
+    (A fixed 15 % bound, used before, is about one standard error at 0.6 rad/s with 4 runs: 8 of 16 other
+    seed pairs exceeded it, the largest difference among them 3.2 standard errors.)"""
     cfg = SteeringConfig(driver="intermittent")
     a = fr.empirical_response(cfg, SMALL, n_runs=4, seed=11)
     b = fr.empirical_response(cfg, SMALL, n_runs=4, seed=12)
     band = (a.omega_rad_s >= 0.6) & (a.omega_rad_s <= 6.0)
     assert np.all(a.coherence["dd"][band] > 0.8)
-    assert np.max(np.abs(a.driver[band] / b.driver[band] - 1.0)) < 0.15
+    se = np.hypot(_driver_relative_error(a), _driver_relative_error(b))[band]
+    assert np.all(se < 0.15)  # a precise enough estimate for the comparison to mean something
+    assert np.max(np.abs(a.driver[band] / b.driver[band] - 1.0) / se) < 4.0
     assert a.driver_fit["delay_s"] == pytest.approx(b.driver_fit["delay_s"], abs=0.03)
     assert a.driver_fit["gain_1_s"] == pytest.approx(b.driver_fit["gain_1_s"], rel=0.08)
     # the same seed reproduces the estimate exactly
