@@ -129,5 +129,6 @@ def test_python_control_peer_equals_engine():
     assert [g["n_samples"] for g in got] == list(r.n_samples)
     for key in ("J_path", "J_steer", "J_tot"):
         np.testing.assert_allclose([g[key] for g in got], getattr(r, key), rtol=1e-12)
-    with pytest.raises(ValueError, match="kinematics='small_angle'"):
-        control_run(SteeringConfig(driver="continuous"), run_seeds(21, 1)[0])
+    for bad in ({"kinematics": "exact"}, {"start_state": "apex"}, {"vestibular_rescaling": True}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            control_run(cfg.replace(**bad), run_seeds(21, 1)[0])

@@ -25,7 +25,8 @@ from .model.engine.streams import RunStreams, draw_noise
 from .model.primitives import motor_primitive_rate, prediction_primitive
 from .model.vehicle import discretise, steady_state_yaw_gain, vehicle_from_config
 
-__all__ = ["DRIVERS", "SMALL_ANGLE", "SPEED_ROUNDS", "benchmark", "control_run", "engine_breakdown", "format_benchmark", "plain_run"]
+__all__ = ["DRIVERS", "SMALL_ANGLE", "SPEED_ROUNDS", "benchmark", "control_run", "engine_breakdown", "format_benchmark",
+           "plain_run"]
 
 
 def plain_run(config: SteeringConfig, seed_sequence) -> dict:
@@ -131,11 +132,18 @@ def control_run(config: SteeringConfig, seed_sequence, loop_system=None) -> dict
     from .model.linear import continuous_loop, small_angle_positions
 
     c = config
-    if (c.driver, c.kinematics, c.omega_star_mode) != ("continuous", "small_angle", "arc_small_angle"):
-        raise ValueError("control_run needs driver='continuous', kinematics='small_angle' and "
-                         f"omega_star_mode='arc_small_angle', not {c.driver!r}, {c.kinematics!r}, "
-                         f"{c.omega_star_mode!r}")
-    loop, sys = loop_system if loop_system is not None else (lambda m: (m, m.state_space()))(continuous_loop(c))
+    needed = {"driver": "continuous", "kinematics": "small_angle", "omega_star_mode": "arc_small_angle",
+              "manoeuvre": "slalom", "start_state": "tangent", "vestibular_rescaling": False,
+              "omega_star_noise": False}
+    wrong = {k: getattr(c, k) for k, v in needed.items() if getattr(c, k) != v}
+    if c.cueing.yaw_filter:
+        wrong["cueing"] = c.cueing.kind
+    if wrong:
+        raise ValueError(f"control_run covers {needed} without a yaw washout; got {wrong}")
+    if loop_system is None:
+        loop = continuous_loop(c)
+        loop_system = (loop, loop.state_space())
+    loop, sys = loop_system
     n_sense, n_motor = noise_block_sizes(prepare(config))
     sense, _ = draw_noise(seed_sequence, n_sense, n_motor)
     v, T_P, A_p, D, dt = c.speed_m_s, c.T_P_s, c.path_amplitude_m, c.cone_spacing_m, c.dt_s

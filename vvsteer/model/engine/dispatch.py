@@ -35,8 +35,8 @@ from .scalar import row_prefixes, run_kernel
 from .streams import RunStreams
 
 __all__ = ["CHUNK", "LOCKSTEP_MIN_RUNS", "MOTOR_BLOCK", "MOTOR_BLOCK_STEPS", "MOTOR_FIRST", "ChunkBuffers",
-           "STEPS_PER_ADJUSTMENT", "block_steps", "expected_adjustments", "fill_chunk", "motor_block_size", "noise_block_sizes", "noise_block_tiers", "run_chunk", "run_prepared",
-           "seed_record", "with_motion"]
+           "STEPS_PER_ADJUSTMENT", "block_steps", "expected_adjustments", "fill_chunk", "motor_block_size",
+           "noise_block_sizes", "noise_block_tiers", "run_chunk", "run_prepared", "seed_record", "with_motion"]
 
 
 def seed_record(ss: SeedSequence) -> dict:
@@ -53,8 +53,9 @@ MOTOR_BLOCK = 512
 MOTOR_BLOCK_STEPS = 4096
 #: Motor numbers drawn at first (per MOTOR_BLOCK_STEPS steps, as MOTOR_BLOCK): the first ones of the run's
 #: motor block. A run that makes more adjustments is repeated with the whole block, which gives it the
-#: same numbers it would have had; so does a batch that sends its runs to the whole block at once
-#: (``run_prepared``, when most runs of its first chunks need it).
+#: same numbers it would have had; so does drawing the whole block at once, which ``run_prepared`` does for
+#: runs expected to need it (``expected_adjustments``) and for the rest of a batch whose first chunks
+#: mostly needed it.
 MOTOR_FIRST = 256
 
 
