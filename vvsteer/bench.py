@@ -299,7 +299,7 @@ def benchmark(n_runs: int = 1000, n_plain: int = 10, scaling=(1, 4, 16), progres
             out[f"{k}_runs_per_s"] = n / t
         for drv in DRIVERS:
             cfg = SteeringConfig(driver=drv)
-            for key, us in engine_breakdown(cfg, min(n_runs, 256)).items():
+            for key, us in engine_breakdown(cfg, min(n_runs, 256), repeat=SPEED_ROUNDS).items():
                 out[f"{drv}_{key}"] = us
             out[f"numpy_{drv}_noise_us_per_run"] = 1e6 / n_runs * _best_times([_numpy_noise(cfg, n_runs)])[0]
             bar.update()
