@@ -13,8 +13,8 @@ import numpy as np
 from numba import njit
 
 __all__ = ["DesiredPath", "OMEGA_STAR_MODES", "PATH_SINE", "PATH_TABLE", "START_STATES", "arc_small_angle_yaw_rate",
-           "arc_yaw_rate", "course_angle", "course_direction", "desired_yaw_rate", "path_y", "preview_offset", "slalom_path",
-           "slalom_with_lead_in", "table_path"]
+           "arc_yaw_rate", "course_angle", "course_direction", "desired_yaw_rate", "path_y", "preview_offset",
+           "slalom_path", "slalom_with_lead_in", "table_path"]
 
 PATH_SINE, PATH_TABLE = 0, 1
 OMEGA_STAR_MODES = {"arc": 0, "arc_small_angle": 1, "bearing": 2}

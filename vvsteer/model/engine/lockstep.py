@@ -230,11 +230,11 @@ def run_lockstep(prm, iprm, n_active, noise_sense, noise_motor, Gdot, H, table, 
                     Rp_ring[j, (i - 1) & (RH - 1)] = 0.0
                     Pp_now[j] += R_res[j]
         # --- task: desired yaw rate ----------------------------------------------------------------
-        if course:  # ω̂* with the course χ = ψ + atan2(v_y, v) for ψ
+        if course:  # ω̂* with the course χ = ψ + atan2(v_y, v) for ψ (the angle itself only in mode 1)
             for j in range(L):
                 c_ref, s_ref = course_direction(cps[j], sps[j], v, vy[j])
-                om_star[j] = desired_yaw_rate(X[j], Y[j], course_angle(psi[j], v, vy[j]), c_ref, s_ref, y_t[j], v,
-                                              T_P[j], omode)
+                chi = course_angle(psi[j], v, vy[j]) if omode == 1 else psi[j]
+                om_star[j] = desired_yaw_rate(X[j], Y[j], chi, c_ref, s_ref, y_t[j], v, T_P[j], omode)
         elif omode == 0:
             for j in range(L):
                 dx, dy = preview_offset(Y[j], cps[j], sps[j], y_t[j], v, T_P[j])

@@ -329,9 +329,10 @@ def _run_one(prm, iprm, noise_sense, noise_motor, Gdot, H, table, vesA, vesB, ve
             n = i
             break
         # --- task: desired yaw rate ----------------------------------------------------------------
-        if course:  # ω̂* with the course χ = ψ + atan2(v_y, v) for ψ
+        if course:  # ω̂* with the course χ = ψ + atan2(v_y, v) for ψ (the angle itself only in mode 1)
             c_ref, s_ref = course_direction(cps, sps, v, vy)
-            om_star = desired_yaw_rate(X, Y, course_angle(psi, v, vy), c_ref, s_ref, y_t, v, T_P, omode)
+            chi = course_angle(psi, v, vy) if omode == 1 else psi
+            om_star = desired_yaw_rate(X, Y, chi, c_ref, s_ref, y_t, v, T_P, omode)
         else:
             om_star = desired_yaw_rate(X, Y, psi, cps, sps, y_t, v, T_P, omode)
         # --- perception ----------------------------------------------------------------------------
