@@ -117,19 +117,28 @@ def plain_run(config: SteeringConfig, seed_sequence) -> dict:
             "predicted": np.array(Pp_log)}
 
 
-def control_run(config: SteeringConfig, seed_sequence, loop_system=None) -> dict:
+def _control_setup(config: SteeringConfig) -> tuple:
+    """What ``control_run`` builds once per configuration: (ContinuousLoop, its StateSpace, the run's noise
+    block sizes)."""
+    from .model.linear import continuous_loop
+
+    loop = continuous_loop(config)
+    return loop, loop.state_space(), noise_block_sizes(prepare(config))
+
+
+def control_run(config: SteeringConfig, seed_sequence, setup=None) -> dict:
     """One continuous-driver run as python-control's ``forced_response`` of the discrete closed loop.
 
     The peer a control engineer would write: ``linear.continuous_loop(config).state_space()`` (the
     small-angle loop of the continuous driver, so ``kinematics="small_angle"`` and
     ``omega_star_mode="arc_small_angle"``) driven by the preview target y*(X_i + vT_P) and the cue noise on
     Δδ_i, w_i = −K(W_vis σ_vis ν_vis,i + W_ves σ_ves ν_ves,i), with the engine's noise numbers. Step 0, which
-    the state-space form (state z_{i−1}) does not reach, is written out. ``loop_system`` reuses a
-    prebuilt ``(ContinuousLoop, StateSpace)`` pair.
+    the state-space form (state z_{i−1}) does not reach, is written out. ``setup`` reuses what
+    ``_control_setup(config)`` built (the loop, its state space and the noise block sizes).
     """
     import control as ct
 
-    from .model.linear import continuous_loop, small_angle_positions
+    from .model.linear import small_angle_positions
 
     c = config
     needed = {"driver": "continuous", "kinematics": "small_angle", "omega_star_mode": "arc_small_angle",
@@ -140,11 +149,7 @@ def control_run(config: SteeringConfig, seed_sequence, loop_system=None) -> dict
         wrong["cueing"] = c.cueing.kind
     if wrong:
         raise ValueError(f"control_run covers {needed} without a yaw washout; got {wrong}")
-    if loop_system is None:
-        loop = continuous_loop(c)
-        loop_system = (loop, loop.state_space())
-    loop, sys = loop_system
-    n_sense, n_motor = noise_block_sizes(prepare(config))
+    loop, sys, (n_sense, n_motor) = _control_setup(c) if setup is None else setup
     sense, _ = draw_noise(seed_sequence, n_sense, n_motor)
     v, T_P, A_p, D, dt = c.speed_m_s, c.T_P_s, c.path_amplitude_m, c.cone_spacing_m, c.dt_s
     X = small_angle_positions(c.n_cones * D, v, dt)
@@ -257,12 +262,9 @@ def _cases() -> dict:
 
 def _control_batch(config: SteeringConfig, n_runs: int):
     """A function simulating ``n_runs`` continuous runs with python-control (``control_run``, one call a run)."""
-    from .model.linear import continuous_loop
-
-    loop = continuous_loop(config)
-    pair = (loop, loop.state_space())
+    setup = _control_setup(config)
     seeds = run_seeds(12345, n_runs)
-    return lambda: [control_run(config, s, pair) for s in seeds]
+    return lambda: [control_run(config, s, setup) for s in seeds]
 
 
 def benchmark(n_runs: int = 1000, n_plain: int = 10, scaling=(1, 4, 16), progress: bool = True) -> dict:
